@@ -1,0 +1,1 @@
+"""Evaluation: rendering, IK, trial protocol, backends, results and the ``graspeval`` CLI."""

@@ -1,0 +1,83 @@
+"""The ``graspeval`` command: one subcommand per job, flags generated from the config classes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from typing import NoReturn
+
+from eval import configargs
+from graspgen import GraspConfig, GraspError
+
+EXIT_USER_ERROR = 2
+
+
+class UserError(Exception):
+    """A mistake in the command's input; printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """Reports a usage mistake in one line instead of usage text plus message."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        sys.exit(EXIT_USER_ERROR)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    import graspgen
+
+    config = configargs.config_from_args(args, GraspConfig)
+    points = graspgen.load_cloud(args.file)
+    if args.all:
+        grasps = graspgen.plan_candidates(points, method=args.method, config=config)
+        print(json.dumps([g.to_dict() for g in grasps], indent=2))
+    else:
+        print(
+            json.dumps(graspgen.plan(points, method=args.method, config=config).to_dict(), indent=2)
+        )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``graspeval`` parser with every subcommand."""
+    parser = _Parser(prog="graspeval", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    plan = commands.add_parser(
+        "plan",
+        help="plan a grasp on a point cloud file and print it as JSON",
+        description="Plan a grasp on a world-frame cloud (z up, metres) and print it as JSON.",
+    )
+    plan.add_argument("file", help="cloud file: .ply, .pcd, .npy, .xyz, .csv or .txt")
+    plan.add_argument(
+        "--method", choices=("denoun", "suzuki"), default="denoun", help="planner (default: denoun)"
+    )
+    plan.add_argument(
+        "--all",
+        action="store_true",
+        help="print every candidate, preferred first, not only the chosen one",
+    )
+    configargs.add_config_flags(plan, GraspConfig, "planner parameters")
+    plan.set_defaults(handler=_plan)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    handler: Callable[[argparse.Namespace], int] = args.handler
+    try:
+        return handler(args)
+    except (UserError, GraspError, configargs.ConfigValueError) as exc:
+        sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        sys.stderr.write("graspeval: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

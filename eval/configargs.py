@@ -1,0 +1,130 @@
+"""Command-line flags generated from frozen config dataclasses, one flag per field.
+
+A field's type decides how its text is parsed, its ``metadata["help"]`` is the flag's help, and
+``metadata["flags"]`` may add short aliases. The same parser reads config-file values, so a flag
+and a file entry say the same thing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import types
+import typing
+from typing import Any, Literal, get_args, get_origin
+
+NONE_WORDS = ("none", "null", "")
+
+
+class ConfigValueError(ValueError):
+    """A config value could not be read; the message names the field and the expected form."""
+
+
+def field_types(config_cls: type) -> dict[str, Any]:
+    """Resolved type hints of a config dataclass."""
+    return typing.get_type_hints(config_cls)
+
+
+def parse_value(text: str, kind: Any, name: str) -> Any:
+    """Parses the text form of one field value (as written on the command line)."""
+    origin, args = get_origin(kind), get_args(kind)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        if text.strip().lower() in NONE_WORDS and len(inner) < len(args):
+            return None
+        return parse_value(text, inner[0], name)
+    if origin is Literal:
+        if text not in args:
+            raise ConfigValueError(
+                f"{name} must be one of {', '.join(map(str, args))}; got {text!r}"
+            )
+        return text
+    if origin is tuple:
+        return _parse_tuple(text, args, name)
+    if kind is bool:
+        lowered = text.strip().lower()
+        if lowered in ("1", "true", "yes", "on"):
+            return True
+        if lowered in ("0", "false", "no", "off"):
+            return False
+        raise ConfigValueError(f"{name} must be true or false; got {text!r}")
+    try:
+        return kind(text)
+    except (TypeError, ValueError) as exc:
+        raise ConfigValueError(f"{name} must be a {kind.__name__}; got {text!r}") from exc
+
+
+def _parse_tuple(text: str, args: tuple[Any, ...], name: str) -> tuple[Any, ...]:
+    items = [item.strip() for item in text.split(",") if item.strip()]
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(parse_value(item, args[0], name) for item in items)
+    flat = _flat_arity(args)
+    if len(items) != sum(flat):
+        raise ConfigValueError(
+            f"{name} needs {sum(flat)} comma-separated numbers; got {len(items)} in {text!r}"
+        )
+    values, start = [], 0
+    for arg, width in zip(args, flat, strict=True):
+        chunk = items[start : start + width]
+        start += width
+        values.append(
+            _parse_tuple(",".join(chunk), get_args(arg), name)
+            if get_origin(arg) is tuple
+            else parse_value(chunk[0], arg, name)
+        )
+    return tuple(values)
+
+
+def _flat_arity(args: tuple[Any, ...]) -> list[int]:
+    return [sum(_flat_arity(get_args(a))) if get_origin(a) is tuple else 1 for a in args]
+
+
+def format_value(value: Any) -> str:
+    """Text form of a field value, the inverse of ``parse_value``."""
+    if value is None:
+        return "none"
+    if isinstance(value, tuple):
+        return ",".join(format_value(v) for v in value)
+    return str(value)
+
+
+def add_config_flags(parser: argparse.ArgumentParser, config_cls: type, title: str) -> None:
+    """Adds one ``--field-name`` flag per field of ``config_cls`` to ``parser``."""
+    group = parser.add_argument_group(title)
+    hints = field_types(config_cls)
+    for field in dataclasses.fields(config_cls):
+        flags = [f"--{field.name.replace('_', '-')}", *field.metadata.get("flags", ())]
+        default = format_value(field.default)
+        group.add_argument(
+            *flags,
+            dest=f"{config_cls.__name__}.{field.name}",
+            metavar=_metavar(hints[field.name]),
+            default=argparse.SUPPRESS,
+            help=f"{field.metadata.get('help', '')} (default: {default})",
+        )
+
+
+def config_from_args(args: argparse.Namespace, config_cls: type, base: Any | None = None) -> Any:
+    """Builds ``config_cls`` from the flags given (others keep ``base``'s or default values)."""
+    hints = field_types(config_cls)
+    changes = {}
+    for field in dataclasses.fields(config_cls):
+        key = f"{config_cls.__name__}.{field.name}"
+        if hasattr(args, key):
+            changes[field.name] = parse_value(getattr(args, key), hints[field.name], field.name)
+    base = base if base is not None else config_cls()
+    return dataclasses.replace(base, **changes)
+
+
+def _metavar(kind: Any) -> str:
+    origin, args = get_origin(kind), get_args(kind)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        return f"{_metavar(inner[0])}|none"
+    if origin is Literal:
+        return "{" + ",".join(map(str, args)) + "}"
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"{_metavar(args[0])},..."
+        return ",".join(["X"] * sum(_flat_arity(args)))
+    return getattr(kind, "__name__", "VALUE").upper()

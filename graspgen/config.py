@@ -1,0 +1,170 @@
+"""Planner parameters as one frozen dataclass; the CLI flags are generated from its fields."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from graspgen.errors import ConfigError
+
+Vec3 = tuple[float, float, float]
+CropBox = tuple[Vec3, Vec3]
+AxisRule = Literal["results", "literal"]
+AXIS_RULES: tuple[str, ...] = ("results", "literal")
+
+
+def _help(text: str) -> dict[str, str]:
+    return {"help": text}
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """Parameters of the segmentation and of both planners (lengths in metres, world frame z up)."""
+
+    crop: CropBox | None = field(
+        default=None,
+        metadata=_help(
+            "workspace box ((xmin, ymin, zmin), (xmax, ymax, zmax)); points outside are dropped; "
+            "None keeps every point"
+        ),
+    )
+    plane_threshold: float = field(
+        default=0.01, metadata=_help("RANSAC inlier distance to the dominant plane")
+    )
+    ransac_iterations: int = field(default=128, metadata=_help("plane hypotheses drawn by RANSAC"))
+    min_plane_fraction: float = field(
+        default=0.05,
+        metadata=_help("smallest share of the cloud the dominant plane must hold to count as one"),
+    )
+    cluster_tolerance: float = field(
+        default=0.02,
+        metadata=_help(
+            "voxel size of the Euclidean clustering that keeps the largest object cluster"
+        ),
+    )
+    min_object_points: int = field(
+        default=30, metadata=_help("fewest points the object cluster may have")
+    )
+    voxel_size: float | None = field(
+        default=None,
+        metadata=_help("voxel downsampling of the cropped cloud before planning; None keeps all"),
+    )
+    centroid_correction: bool = field(
+        default=True,
+        metadata=_help(
+            "denoun only: put the centroid's height midway between the plane and the object's top "
+            "instead of the plain mean of the visible points"
+        ),
+    )
+    top_percentile: float = field(
+        default=99.0,
+        metadata=_help("percentile of point heights above the plane taken as the object's top"),
+    )
+    finger_length: float = field(
+        default=0.11,
+        metadata=_help("palm-to-fingertip-centre distance: grasp = centroid + finger_length * u"),
+    )
+    pregrasp_distance: float = field(
+        default=0.25,
+        metadata=_help("h: pregrasp = centroid + h * u; must exceed finger_length"),
+    )
+    max_opening: float = field(
+        default=0.11, metadata=_help("widest object the open gripper fits around")
+    )
+    min_fingertip_height: float = field(
+        default=0.008,
+        metadata=_help(
+            "lowest fingertip-centre height above the plane that keeps the fingers off it"
+        ),
+    )
+    axis_rule: AxisRule = field(
+        default="results",
+        metadata=_help(
+            "'results': upright -> side grasp, lying -> top grasp (the reading matching the "
+            "paper's results); 'literal': its last paragraph read literally (upright -> top)"
+        ),
+    )
+    upright_angle_deg: float = field(
+        default=30.0,
+        metadata=_help("principal axis within this angle of vertical -> the object stands upright"),
+    )
+    upright_ratio: float = field(
+        default=1.0,
+        metadata=_help(
+            "height above the plane over largest horizontal extent above this -> upright"
+        ),
+    )
+    round_ratio: float = field(
+        default=0.7,
+        metadata=_help(
+            "minor/major horizontal eigenvalue ratio above which a cross-section counts as round; "
+            "a round object is approached radially from the robot"
+        ),
+    )
+    robot_position: Vec3 = field(
+        default=(0.0, 0.0, 0.0),
+        metadata=_help("robot base in the cloud's frame: side grasps approach from its side"),
+    )
+    seed: int = field(default=0, metadata=_help("seed of RANSAC's random draws"))
+
+    def __post_init__(self) -> None:
+        if self.crop is not None:
+            lo, hi = _as_crop(self.crop)
+            if np.any(lo > hi):
+                raise ConfigError(
+                    f"crop box min {lo.tolist()} exceeds max {hi.tolist()} on some axis; "
+                    "give ((xmin, ymin, zmin), (xmax, ymax, zmax))"
+                )
+            object.__setattr__(self, "crop", (tuple(lo.tolist()), tuple(hi.tolist())))
+        positive = {
+            "plane_threshold": self.plane_threshold,
+            "cluster_tolerance": self.cluster_tolerance,
+            "finger_length": self.finger_length,
+            "max_opening": self.max_opening,
+            "ransac_iterations": self.ransac_iterations,
+            "min_object_points": self.min_object_points,
+            "upright_ratio": self.upright_ratio,
+        }
+        for name, value in positive.items():
+            if not value > 0:
+                raise ConfigError(f"{name} must be positive, got {value}")
+        if self.voxel_size is not None and not self.voxel_size > 0:
+            raise ConfigError(f"voxel_size must be positive or None, got {self.voxel_size}")
+        if self.pregrasp_distance < self.finger_length:
+            raise ConfigError(
+                f"pregrasp_distance ({self.pregrasp_distance}) must be at least finger_length "
+                f"({self.finger_length}): the pregrasp lies behind the grasp along the approach"
+            )
+        if self.axis_rule not in AXIS_RULES:
+            raise ConfigError(f"axis_rule must be one of {AXIS_RULES}, got {self.axis_rule!r}")
+        if not 0.0 < self.min_plane_fraction < 1.0:
+            raise ConfigError(
+                f"min_plane_fraction must be in (0, 1), got {self.min_plane_fraction}"
+            )
+        if not 0.0 <= self.round_ratio <= 1.0:
+            raise ConfigError(f"round_ratio must be in [0, 1], got {self.round_ratio}")
+        if not 0.0 < self.upright_angle_deg < 90.0:
+            raise ConfigError(f"upright_angle_deg must be in (0, 90), got {self.upright_angle_deg}")
+        if not 0.0 < self.top_percentile <= 100.0:
+            raise ConfigError(f"top_percentile must be in (0, 100], got {self.top_percentile}")
+        if len(self.robot_position) != 3:
+            raise ConfigError(f"robot_position needs 3 values, got {self.robot_position}")
+
+    def replace(self, **changes: Any) -> GraspConfig:
+        """Returns a copy with the given fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _as_crop(crop: Any) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        lo, hi = (np.asarray(corner, dtype=float).reshape(3) for corner in crop)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"crop must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) or None, got {crop!r}"
+        ) from exc
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ConfigError(f"crop bounds must be finite, got {crop!r}")
+    return lo, hi

@@ -1,0 +1,135 @@
+"""The Grasp result and the gripper-frame conventions shared by every planner."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+GraspKind = Literal["top", "side"]
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A grasp in the world frame.
+
+    The gripper frame has z = approach (palm towards fingertips), x = closing direction and
+    y = z × x; ``rotation`` holds these axes as columns. ``position`` is the palm (tool) point at
+    the grasp, so the fingertip centre is ``position + finger_length * approach``.
+
+    Attributes:
+        kind: "top" (approach against the plane normal) or "side" (approach along the plane).
+        method: the planner that made it.
+        position: palm position at the grasp.
+        pregrasp: palm position before the straight approach.
+        rotation: (3, 3) gripper orientation, columns x (closing), y, z (approach).
+        centroid: the object centre the fingertips close around.
+        width: object extent along the closing axis.
+        finger_length: palm-to-fingertip-centre distance used.
+        upright: whether the object was judged to stand upright.
+        issues: reasons the grasp may fail (too wide, fingertips in the table, unreachable);
+            empty when none was found.
+    """
+
+    kind: GraspKind
+    method: str
+    position: np.ndarray
+    pregrasp: np.ndarray
+    rotation: np.ndarray
+    centroid: np.ndarray
+    width: float
+    finger_length: float
+    upright: bool
+    issues: tuple[str, ...] = ()
+
+    @property
+    def approach(self) -> np.ndarray:
+        """Unit approach direction (gripper z)."""
+        return self.rotation[:, 2]
+
+    @property
+    def closing(self) -> np.ndarray:
+        """Unit closing direction (gripper x)."""
+        return self.rotation[:, 0]
+
+    @property
+    def fingertip(self) -> np.ndarray:
+        """Fingertip centre at the grasp."""
+        return self.position + self.finger_length * self.approach
+
+    @property
+    def euler(self) -> tuple[float, float, float]:
+        """(θx, θy, θz) in radians, extrinsic x-y-z: rotation = Rz(θz) Ry(θy) Rx(θx)."""
+        return rotation_to_euler(self.rotation)
+
+    @property
+    def feasible(self) -> bool:
+        """True when no issue was found."""
+        return not self.issues
+
+    def with_issues(self, *issues: str) -> Grasp:
+        """Returns a copy with ``issues`` appended."""
+        return dataclasses.replace(self, issues=self.issues + tuple(issues))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description, angles in radians and degrees."""
+        return {
+            "kind": self.kind,
+            "method": self.method,
+            "position": self.position.tolist(),
+            "pregrasp": self.pregrasp.tolist(),
+            "fingertip": self.fingertip.tolist(),
+            "centroid": self.centroid.tolist(),
+            "approach": self.approach.tolist(),
+            "closing": self.closing.tolist(),
+            "rotation": self.rotation.tolist(),
+            "euler_rad": list(self.euler),
+            "euler_deg": np.degrees(self.euler).tolist(),
+            "width": self.width,
+            "upright": self.upright,
+            "feasible": self.feasible,
+            "issues": list(self.issues),
+        }
+
+
+def gripper_frame(approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
+    """Orthonormal rotation with z = approach and x = closing made perpendicular to it."""
+    z = approach / np.linalg.norm(approach)
+    x = closing - (closing @ z) * z
+    norm = np.linalg.norm(x)
+    if norm < 1e-9:
+        raise ValueError("closing direction is parallel to the approach")
+    x /= norm
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def rotation_to_euler(rotation: np.ndarray) -> tuple[float, float, float]:
+    """Extrinsic x-y-z angles (θx, θy, θz) of a rotation matrix, R = Rz Ry Rx."""
+    r = np.asarray(rotation)
+    cos_y = np.hypot(r[0, 0], r[1, 0])
+    theta_y = np.arctan2(-r[2, 0], cos_y)
+    if cos_y > 1e-9:
+        theta_x = np.arctan2(r[2, 1], r[2, 2])
+        theta_z = np.arctan2(r[1, 0], r[0, 0])
+    else:  # gimbal lock: only θx ± θz is defined, put it all in θz
+        theta_x = 0.0
+        theta_z = np.arctan2(-r[0, 1], r[1, 1])
+    return float(theta_x), float(theta_y), float(theta_z)
+
+
+def euler_to_rotation(theta_x: float, theta_y: float, theta_z: float) -> np.ndarray:
+    """Inverse of ``rotation_to_euler``."""
+    cx, sx, cy, sy, cz, sz = (
+        np.cos(theta_x),
+        np.sin(theta_x),
+        np.cos(theta_y),
+        np.sin(theta_y),
+        np.cos(theta_z),
+        np.sin(theta_z),
+    )
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx

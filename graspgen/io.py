@@ -1,0 +1,156 @@
+"""Reading and writing point-cloud files (.ply, .pcd, .npy, .xyz, .csv) with NumPy alone."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from graspgen.errors import CloudFileError
+
+SUFFIXES = (".ply", ".pcd", ".npy", ".xyz", ".csv", ".txt")
+
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+_PLY_ORDER = {"binary_little_endian": "<", "binary_big_endian": ">", "ascii": ""}
+_PCD_TYPES = {
+    ("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4",
+    ("I", 8): "i8", ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8",
+}  # fmt: skip
+
+
+def load_cloud(path: str | Path) -> np.ndarray:
+    """Reads the x, y, z of every point of a cloud file as an (N, 3) float64 array.
+
+    Raises:
+        CloudFileError: the file is missing, unreadable, empty or of an unknown format.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CloudFileError(f"{path}: no such file")
+    suffix = path.suffix.lower()
+    readers = {".ply": _read_ply, ".pcd": _read_pcd, ".npy": _read_npy}
+    reader = readers.get(suffix, _read_text if suffix in SUFFIXES else None)
+    if reader is None:
+        raise CloudFileError(f"{path}: unsupported cloud format {suffix!r}; use one of {SUFFIXES}")
+    try:
+        points = reader(path)
+    except CloudFileError:
+        raise
+    except (OSError, ValueError, KeyError, IndexError, UnicodeDecodeError) as exc:
+        raise CloudFileError(f"{path}: cannot read as {suffix} ({exc})") from exc
+    if points.ndim != 2 or points.shape[1] < 3 or len(points) == 0:
+        raise CloudFileError(f"{path}: expected N x 3 coordinates, found shape {points.shape}")
+    return np.ascontiguousarray(points[:, :3], dtype=np.float64)
+
+
+def save_ply(path: str | Path, points: np.ndarray) -> None:
+    """Writes an (N, 3) cloud as a binary little-endian PLY of float32 x, y, z."""
+    points = np.asarray(points, dtype="<f4").reshape(-1, 3)
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(points)}\n"
+        "property float x\nproperty float y\nproperty float z\nend_header\n"
+    )
+    with open(path, "wb") as stream:
+        stream.write(header.encode("ascii"))
+        stream.write(points.tobytes())
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
+
+
+def _read_text(path: Path) -> np.ndarray:
+    lines = path.read_text().splitlines()
+    rows = [line.replace(",", " ").split() for line in lines if line.strip()]
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]  # a header line of column names
+    return np.array([[float(v) for v in row[:3]] for row in rows], dtype=np.float64)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _read_ply(path: Path) -> np.ndarray:
+    data = path.read_bytes()
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise CloudFileError(f"{path}: not a PLY file (no 'ply' magic or no end_header)")
+    body_start = data.index(b"\n", end) + 1
+    header = data[:end].decode("ascii").splitlines()
+    fmt, elements = "", []  # elements: [name, count, [(prop, type)]]
+    for line in header:
+        words = line.split()
+        if not words:
+            continue
+        if words[0] == "format":
+            fmt = words[1]
+        elif words[0] == "element":
+            elements.append([words[1], int(words[2]), []])
+        elif words[0] == "property" and elements:
+            if words[1] == "list":
+                elements[-1][2].append((words[-1], None))
+            else:
+                elements[-1][2].append((words[2], _PLY_TYPES[words[1]]))
+    if fmt not in _PLY_ORDER:
+        raise CloudFileError(f"{path}: unknown PLY format {fmt!r}")
+    if not elements or elements[0][0] != "vertex":
+        raise CloudFileError(f"{path}: the first PLY element must be 'vertex'")
+    _, count, props = elements[0]
+    names = [name for name, _ in props]
+    if any(kind is None for _, kind in props) or not {"x", "y", "z"} <= set(names):
+        raise CloudFileError(f"{path}: PLY vertices need scalar x, y, z properties")
+    if fmt == "ascii":
+        lines = data[body_start:].decode("ascii").split("\n")[:count]
+        table = np.array([line.split()[: len(names)] for line in lines], dtype=np.float64)
+        return table[:, [names.index(axis) for axis in "xyz"]]
+    dtype = np.dtype([(name, _PLY_ORDER[fmt] + kind) for name, kind in props])
+    table = np.frombuffer(data, dtype=dtype, count=count, offset=body_start)
+    return np.stack([table[axis].astype(np.float64) for axis in "xyz"], axis=1)
+
+
+def _read_pcd(path: Path) -> np.ndarray:
+    data = path.read_bytes()
+    fields: dict[str, list[str]] = {}
+    offset = 0
+    while "DATA" not in fields:
+        newline = data.index(b"\n", offset)
+        words = data[offset:newline].decode("ascii").split()
+        offset = newline + 1
+        if words and not words[0].startswith("#"):
+            fields[words[0]] = words[1:]
+    names = fields["FIELDS"]
+    counts = [int(c) for c in fields.get("COUNT", ["1"] * len(names))]
+    points = int(fields["POINTS"][0])
+    encoding = fields["DATA"][0]
+    if not {"x", "y", "z"} <= set(names):
+        raise CloudFileError(f"{path}: PCD needs x, y, z fields, has {names}")
+    columns = np.cumsum([0, *counts])
+    picks = [columns[names.index(axis)] for axis in "xyz"]
+    if encoding == "ascii":
+        text = data[offset:].decode("ascii").split("\n")[:points]
+        table = np.array([line.split() for line in text if line.strip()], dtype=np.float64)
+        return table[:, picks]
+    if encoding != "binary":
+        raise CloudFileError(
+            f"{path}: PCD DATA {encoding} is not supported; save as ascii or binary"
+        )
+    kinds = [_PCD_TYPES[(t, int(s))] for t, s in zip(fields["TYPE"], fields["SIZE"], strict=True)]
+    dtype = np.dtype(
+        [
+            (name, "<" + kind, (count,))
+            for name, kind, count in zip(names, kinds, counts, strict=True)
+        ]
+    )
+    table = np.frombuffer(data, dtype=dtype, count=points, offset=offset)
+    return np.stack([table[axis][:, 0].astype(np.float64) for axis in "xyz"], axis=1)

@@ -1,0 +1,119 @@
+"""The two planners and the entry point ``plan``.
+
+``denoun``: Denoun et al.'s method as DESIGN §2 reads it. ``suzuki``: the baseline, rebuilt from
+the way Denoun et al. characterise Suzuki & Oka (2016).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from graspgen.candidates import Target, side_grasp, top_grasp
+from graspgen.config import GraspConfig
+from graspgen.errors import ConfigError
+from graspgen.estimate import ObjectEstimate, estimate
+from graspgen.grasp import Grasp
+from graspgen.segment import Segmentation, segment
+
+Reachable = Callable[[Grasp], bool]
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Segmentation and shape estimate of one view, shared by all planners."""
+
+    segmentation: Segmentation
+    estimate: ObjectEstimate
+
+
+def analyse(points: object, config: GraspConfig | None = None) -> Analysis:
+    """Segments the view and estimates the object's shape (see ``segment`` and ``estimate``)."""
+    config = config or GraspConfig()
+    seg = segment(points, config)
+    return Analysis(seg, estimate(seg.object_points, seg.plane, config.top_percentile))
+
+
+def denoun_candidates(analysis: Analysis, config: GraspConfig) -> list[Grasp]:
+    """Top and side candidates around the plane-corrected centroid, preferred one first.
+
+    With ``axis_rule="results"`` an upright object prefers the side grasp and a lying one the top
+    grasp; ``"literal"`` swaps them, as the paper's last paragraph reads literally.
+    """
+    est = analysis.estimate
+    upright = est.is_upright(config.upright_angle_deg, config.upright_ratio)
+    target = Target(
+        estimate=est,
+        object_points=analysis.segmentation.object_points,
+        centroid=est.corrected if config.centroid_correction else est.mean,
+        upright=upright,
+        method="denoun",
+        config=config,
+    )
+    side_first = upright == (config.axis_rule == "results")
+    top, side = top_grasp(target), side_grasp(target)
+    return [side, top] if side_first else [top, side]
+
+
+def suzuki_candidates(analysis: Analysis, config: GraspConfig) -> list[Grasp]:
+    """The baseline, reconstructed from Denoun et al.'s description of Suzuki & Oka (2016).
+
+    The centroid is the plain mean of the visible object points (no plane correction), only top
+    grasps are made, and the fingers close across the principal axis of the points projected on
+    the table. It cannot make a grasp suited to a standing object.
+    """
+    est = analysis.estimate
+    target = Target(
+        estimate=est,
+        object_points=analysis.segmentation.object_points,
+        centroid=est.mean,
+        upright=est.is_upright(config.upright_angle_deg, config.upright_ratio),
+        method="suzuki",
+        config=config,
+    )
+    return [top_grasp(target)]
+
+
+METHODS: dict[str, Callable[[Analysis, GraspConfig], list[Grasp]]] = {
+    "denoun": denoun_candidates,
+    "suzuki": suzuki_candidates,
+}
+
+
+def plan_candidates(
+    points: object,
+    method: str = "denoun",
+    config: GraspConfig | None = None,
+    reachable: Reachable | None = None,
+) -> list[Grasp]:
+    """All candidates of ``method`` for a world-frame (N, 3) cloud, preferred first.
+
+    ``reachable`` (for example an IK check) marks the candidates the robot cannot reach.
+    """
+    config = config or GraspConfig()
+    if method not in METHODS:
+        raise ConfigError(f"unknown method {method!r}; choose one of {sorted(METHODS)}")
+    candidates = METHODS[method](analyse(points, config), config)
+    if reachable is None:
+        return candidates
+    return [g if reachable(g) else g.with_issues("unreachable by the robot") for g in candidates]
+
+
+def plan(
+    points: object,
+    method: str = "denoun",
+    config: GraspConfig | None = None,
+    reachable: Reachable | None = None,
+) -> Grasp:
+    """Plans one grasp from a world-frame (N, 3) point cloud (z up, metres).
+
+    The preferred candidate is returned unless it has an issue (too wide for the gripper,
+    fingertips in the table, unreachable) and another candidate has none; when every candidate
+    has issues the preferred one is returned with its issues listed.
+
+    Raises:
+        GraspError: (or a subclass) for bad input: wrong shape, too few or no finite points,
+            no plane, nothing above the plane, unknown method.
+    """
+    candidates = plan_candidates(points, method, config, reachable)
+    return next((g for g in candidates if g.feasible), candidates[0])

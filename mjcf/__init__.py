@@ -1,0 +1,1 @@
+"""Procedural MuJoCo scenes built with ``mujoco.MjSpec``: arm, grippers, camera, objects."""

@@ -1,0 +1,79 @@
+"""``graspeval plan``: JSON out for a good cloud, one line and exit code 2 for bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import graspgen
+from eval.cli import main
+from tests.graspgen.synthetic import scene_points, standing
+
+CROP_FLAG = ["--crop", "0.15,-0.3,-0.05,0.75,0.3,0.5"]
+
+
+@pytest.fixture(scope="module")
+def standing_cloud(tmp_path_factory):
+    path = tmp_path_factory.mktemp("clouds") / "standing.ply"
+    graspgen.save_ply(path, scene_points([standing("cylinder", (0.03, 0.1), (0.45, 0.05), 0.0)]))
+    return path
+
+
+def test_plan_prints_the_chosen_grasp(standing_cloud, capsys):
+    assert main(["plan", str(standing_cloud), *CROP_FLAG]) == 0
+    grasp = json.loads(capsys.readouterr().out)
+    assert grasp["kind"] == "side" and grasp["method"] == "denoun"
+    assert grasp["fingertip"][2] == pytest.approx(0.1, abs=0.005)
+    assert len(grasp["euler_rad"]) == 3
+
+
+def test_plan_all_and_flags_reach_the_config(standing_cloud, capsys):
+    assert (
+        main(["plan", str(standing_cloud), *CROP_FLAG, "--all", "--pregrasp-distance", "0.3"]) == 0
+    )
+    grasps = json.loads(capsys.readouterr().out)
+    assert [g["kind"] for g in grasps] == ["side", "top"]
+    for g in grasps:
+        offset = np.subtract(g["fingertip"], g["pregrasp"])
+        assert np.linalg.norm(offset) == pytest.approx(0.3)
+
+
+def test_suzuki_method_flag(standing_cloud, capsys):
+    assert main(["plan", str(standing_cloud), *CROP_FLAG, "--method", "suzuki"]) == 0
+    assert json.loads(capsys.readouterr().out)["kind"] == "top"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["plan", "/nonexistent/cloud.ply"], "no such file"),
+        (["plan", "{cloud}", "--crop", "1,1,1,0,0,0"], "exceeds max"),
+        (["plan", "{cloud}", "--crop", "1,2,3"], "needs 6 comma-separated numbers"),
+        (["plan", "{cloud}", "--axis-rule", "up"], "axis_rule must be one of"),
+        (["plan", "{cloud}", "--plane-threshold", "abc"], "must be a float"),
+        (["plan", "{cloud}", "--method", "magic"], "invalid choice"),
+        (["plan", "{cloud}", "--crop", "5,5,5,6,6,6"], "inside the crop box"),
+    ],
+)
+def test_bad_input_gives_one_line_and_exit_code_2(standing_cloud, capsys, args, message):
+    args = [a.format(cloud=standing_cloud) for a in args]
+    with pytest.raises(SystemExit) as exit_info:
+        raise SystemExit(main(args))
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_console_script_is_installed(standing_cloud):
+    exe = shutil.which("graspeval")
+    assert exe is not None, "pip install -e . puts graspeval on PATH"
+    done = subprocess.run(
+        [exe, "plan", str(standing_cloud), *CROP_FLAG], capture_output=True, text=True
+    )
+    assert done.returncode == 0 and json.loads(done.stdout)["kind"] == "side"
+    bad = subprocess.run([exe, "plan", "missing.pcd"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.strip().endswith("no such file")

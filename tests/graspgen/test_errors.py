@@ -1,0 +1,92 @@
+"""Every bad input raises a GraspError subclass whose message says what was wrong."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import graspgen
+from tests.graspgen.synthetic import lying, scene_points
+
+TABLE_ONLY = scene_points([])
+CROPPED = graspgen.GraspConfig(crop=((0.15, -0.3, -0.05), (0.75, 0.3, 0.5)))
+
+
+def test_errors_are_value_errors():
+    assert issubclass(graspgen.GraspError, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("points", "error", "message"),
+    [
+        (np.zeros((10, 2)), graspgen.InvalidCloudError, r"shape \(N, 3\)"),
+        (np.zeros(9), graspgen.InvalidCloudError, "shape"),
+        ("not a cloud", graspgen.InvalidCloudError, "numeric"),
+        (np.full((100, 3), np.nan), graspgen.InvalidCloudError, "all 100 points are NaN"),
+        (np.zeros((4, 3)), graspgen.InsufficientPointsError, "4 finite points"),
+        (np.zeros((0, 3)), graspgen.InsufficientPointsError, "0 finite points"),
+        (TABLE_ONLY, graspgen.NoObjectError, "above the plane"),
+    ],
+)
+def test_bad_clouds_are_refused(points, error, message):
+    with pytest.raises(error, match=message):
+        graspgen.plan(points, config=CROPPED)
+
+
+def test_without_a_crop_the_table_above_the_floor_is_the_object():
+    grasp = graspgen.plan(TABLE_ONLY)  # the floor is the dominant plane
+    assert grasp.width > 0.5 and not grasp.feasible
+
+
+def test_all_nan_cloud_is_named_even_with_a_crop():
+    config = graspgen.GraspConfig(crop=((0, 0, 0), (1, 1, 1)))
+    with pytest.raises(graspgen.InvalidCloudError, match="NaN"):
+        graspgen.plan(np.full((50, 3), np.nan), config=config)
+
+
+def test_no_plane_is_refused():
+    rng = np.random.default_rng(0)
+    with pytest.raises(graspgen.NoPlaneError):
+        graspgen.plan(
+            rng.uniform(-1, 1, (5000, 3)), config=graspgen.GraspConfig(plane_threshold=1e-4)
+        )
+
+
+def test_crop_box_with_min_above_max_is_refused():
+    with pytest.raises(graspgen.ConfigError, match="exceeds max"):
+        graspgen.GraspConfig(crop=((0, 0, 1), (1, 1, 0)))
+
+
+def test_crop_that_removes_everything_is_refused():
+    config = graspgen.GraspConfig(crop=((5, 5, 5), (6, 6, 6)))
+    with pytest.raises(graspgen.InsufficientPointsError, match="inside the crop box"):
+        graspgen.plan(
+            scene_points([lying("box", (0.05, 0.03, 0.02), (0.45, 0.0), 0.0)]), config=config
+        )
+
+
+def test_object_smaller_than_the_minimum_cluster_is_refused():
+    view = scene_points([lying("box", (0.004, 0.004, 0.02), (0.45, 0.0), 0.0)])
+    with pytest.raises(graspgen.NoObjectError):
+        graspgen.plan(view, config=CROPPED.replace(min_object_points=500))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"plane_threshold": 0.0}, "plane_threshold must be positive"),
+        ({"pregrasp_distance": 0.05}, "pregrasp_distance"),
+        ({"axis_rule": "sideways"}, "axis_rule"),
+        ({"voxel_size": -1.0}, "voxel_size"),
+        ({"crop": ((0, 0), (1, 1))}, "crop must be"),
+        ({"round_ratio": 2.0}, "round_ratio"),
+    ],
+)
+def test_bad_parameters_are_refused(changes, message):
+    with pytest.raises(graspgen.ConfigError, match=message):
+        graspgen.GraspConfig(**changes)
+
+
+def test_unknown_method_is_refused():
+    with pytest.raises(graspgen.ConfigError, match="unknown method"):
+        graspgen.plan(TABLE_ONLY, method="magic", config=CROPPED)
