@@ -8,8 +8,9 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
-from eval import configargs
+from eval import configargs, objects_cli
 from graspgen import GraspConfig, GraspError
+from mjcf.objects import ObjectError
 
 EXIT_USER_ERROR = 2
 
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     configargs.add_config_flags(plan, GraspConfig, "planner parameters")
     plan.set_defaults(handler=_plan)
+    objects_cli.add_parser(commands)
     return parser
 
 
@@ -71,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)
-    except (UserError, GraspError, configargs.ConfigValueError) as exc:
+    except (UserError, GraspError, ObjectError, configargs.ConfigValueError) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
         return EXIT_USER_ERROR
     except KeyboardInterrupt:

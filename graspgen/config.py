@@ -64,7 +64,7 @@ class GraspConfig:
         metadata=_help("percentile of point heights above the plane taken as the object's top"),
     )
     finger_length: float = field(
-        default=0.11,
+        default=0.115,
         metadata=_help("palm-to-fingertip-centre distance: grasp = centroid + finger_length * u"),
     )
     pregrasp_distance: float = field(

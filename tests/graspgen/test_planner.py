@@ -145,7 +145,7 @@ def test_grasp_conventions_hold():
     np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-9)
     assert np.linalg.det(r) == pytest.approx(1.0)
     np.testing.assert_allclose(r[:, 1], np.cross(r[:, 2], r[:, 0]), atol=1e-9)
-    np.testing.assert_allclose(grasp.fingertip, grasp.position + 0.11 * grasp.approach)
+    np.testing.assert_allclose(grasp.fingertip, grasp.position + 0.115 * grasp.approach)
     np.testing.assert_allclose(grasp.fingertip, grasp.centroid)
     np.testing.assert_allclose(grasp.pregrasp, grasp.centroid - 0.25 * grasp.approach)
     np.testing.assert_allclose(graspgen.euler_to_rotation(*grasp.euler), r, atol=1e-9)

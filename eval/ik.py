@@ -1,0 +1,122 @@
+"""Inverse kinematics of the arm with mink: a palm frame task, a light posture task, joint and
+velocity limits, and collision avoidance between the gripper/forearm and the table."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mink
+import mujoco
+import numpy as np
+
+from mjcf.arm import HOME, JOINT_NAMES, JOINT_SPEED
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """Differential IK settings; converged means within both tolerances."""
+
+    position_tolerance: float = field(default=1e-3, metadata={"help": "converged within (m)"})
+    orientation_tolerance_deg: float = field(
+        default=1.0, metadata={"help": "converged within (degrees)"}
+    )
+    max_iterations: int = field(default=300, metadata={"help": "IK steps before giving up"})
+    step: float = field(default=0.02, metadata={"help": "integration step of each IK update (s)"})
+    posture_cost: float = field(default=1e-3, metadata={"help": "pull towards the home posture"})
+    table_clearance: float = field(
+        default=0.002, metadata={"help": "least gripper/forearm distance to the table (m)"}
+    )
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Joint angles of the arm and how close they bring the palm to its target."""
+
+    q: np.ndarray
+    converged: bool
+    position_error: float
+    orientation_error_deg: float
+    iterations: int
+
+
+class ArmIK:
+    """IK on a scene model; only the arm's six joints move, every other DoF is frozen."""
+
+    def __init__(
+        self, model: mujoco.MjModel, palm_site: str = "palm", config: IKConfig | None = None
+    ):
+        self.model = model
+        self.config = config or IKConfig()
+        self.palm_site = palm_site
+        self._configuration = mink.Configuration(model)
+        self._arm_qpos = np.array([model.joint(n).qposadr[0] for n in JOINT_NAMES])
+        arm_dofs = {int(model.joint(n).dofadr[0]) for n in JOINT_NAMES}
+        self._frame = mink.FrameTask(
+            palm_site, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1e-6
+        )
+        posture_cost = np.zeros(model.nv)
+        posture_cost[sorted(arm_dofs)] = self.config.posture_cost
+        self._posture = mink.PostureTask(model, cost=posture_cost)
+        self._freeze = mink.DofFreezingTask(
+            model, dof_indices=[i for i in range(model.nv) if i not in arm_dofs]
+        )
+        self._limits = [
+            mink.ConfigurationLimit(model),
+            mink.VelocityLimit(model, {name: JOINT_SPEED for name in JOINT_NAMES}),
+            mink.CollisionAvoidanceLimit(
+                model,
+                geom_pairs=[(_moving_geoms(model), ["table"])],
+                minimum_distance_from_collisions=self.config.table_clearance,
+                collision_detection_distance=0.05,
+            ),
+        ]
+        home = self._configuration.q.copy()
+        home[self._arm_qpos] = HOME
+        self._posture.set_target(home)
+
+    def solve(self, position: np.ndarray, rotation: np.ndarray, q_start: np.ndarray) -> IKResult:
+        """Joint angles putting the palm site at ``position`` with ``rotation`` (columns x, y, z).
+
+        ``q_start`` is a full qpos of the model (the arm part is the seed).
+        """
+        target = mink.SE3.from_rotation_and_translation(
+            mink.SO3.from_matrix(np.asarray(rotation, dtype=float)), np.asarray(position, float)
+        )
+        self._frame.set_target(target)
+        self._configuration.update(np.asarray(q_start, dtype=float).copy())
+        cfg = self.config
+        pos_err, rot_err = np.inf, np.inf
+        for iteration in range(1, cfg.max_iterations + 1):
+            velocity = mink.solve_ik(
+                self._configuration,
+                [self._frame, self._posture],
+                cfg.step,
+                solver="daqp",
+                damping=1e-4,
+                limits=self._limits,
+                constraints=[self._freeze],
+            )
+            self._configuration.integrate_inplace(velocity, cfg.step)
+            error = self._frame.compute_error(self._configuration)
+            pos_err = float(np.linalg.norm(error[:3]))
+            rot_err = float(np.degrees(np.linalg.norm(error[3:])))
+            if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg:
+                break
+        converged = pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg
+        return IKResult(
+            q=self._configuration.q[self._arm_qpos].copy(),
+            converged=converged,
+            position_error=pos_err,
+            orientation_error_deg=rot_err,
+            iterations=iteration,
+        )
+
+
+def _moving_geoms(model: mujoco.MjModel) -> list[int]:
+    """Collision geoms of the gripper and the forearm/wrist links."""
+    names = ("palm", "left_", "right_", "link_3", "link_4", "link_5", "link_6")
+    return [
+        g
+        for g in range(model.ngeom)
+        if model.geom_contype[g] and (model.geom(g).name or "").startswith(names)
+    ]

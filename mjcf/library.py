@@ -1,0 +1,173 @@
+"""Named objects: the paper's five as procedural meshes, optional pybullet ones, or any file.
+
+Sizes and masses of the built-ins (the paper gives none; these are common real items):
+- ``tube``: cardboard tube, 5 cm across, 3 mm wall, 20 cm long, 40 g (a kitchen-roll core
+  cut to the gripper's scale: 5 cm fits the 11 cm opening with room to spare).
+- ``screwdriver``: 3.2 cm x 10 cm handle and a 6 mm x 10 cm shaft, 120 g (a common No. 2 size).
+- ``gloves``: a pair of thick plastic gloves folded flat, 25 x 12 x 3 cm rounded slab, 200 g;
+  only 3 cm thick, so it is easily taken for the table, as in the paper.
+- ``duct_tape``: roll 10 cm outside, 7.6 cm core (the standard 3-inch core), 5 cm wide, 250 g;
+  the small roll size, under the 11 cm opening.
+- ``adversarial``: a 9 cm star-shaped polyhedron with lobes and concavities between them, in
+  the spirit of Dex-Net's adversarial objects (flat facets, few antipodal pairs), 150 g.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from mjcf.objects import (
+    DecompositionParams,
+    ObjectAsset,
+    ObjectError,
+    build_object,
+    load_mesh,
+    prepare_mesh,
+)
+
+PYBULLET_PATTERN = re.compile(r"^random_(\d{3})$")
+
+
+@dataclass(frozen=True)
+class Builtin:
+    """A procedural object: mesh maker, mass, friction and one line about it."""
+
+    make: Callable[[], trimesh.Trimesh]
+    mass: float
+    friction: float
+    description: str
+
+
+def _tube() -> trimesh.Trimesh:
+    return trimesh.creation.annulus(r_min=0.022, r_max=0.025, height=0.20, sections=32)
+
+
+def _screwdriver() -> trimesh.Trimesh:
+    handle = trimesh.creation.cylinder(radius=0.016, height=0.10, sections=24)
+    shaft = trimesh.creation.cylinder(radius=0.003, height=0.10, sections=12)
+    shaft.apply_translation([0, 0, 0.099])  # sunk 1 mm into the handle
+    return trimesh.util.concatenate([handle, shaft])
+
+
+def _superellipsoid(half: tuple[float, float, float], power: float, subdivisions: int = 4):
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    directions = np.asarray(sphere.vertices)
+    radius = np.sum(np.abs(directions / np.asarray(half)) ** power, axis=1) ** (-1.0 / power)
+    return trimesh.Trimesh(directions * radius[:, None], sphere.faces)
+
+
+def _gloves() -> trimesh.Trimesh:
+    return _superellipsoid((0.125, 0.06, 0.015), power=4.0)
+
+
+def _duct_tape() -> trimesh.Trimesh:
+    return trimesh.creation.annulus(r_min=0.038, r_max=0.05, height=0.05, sections=40)
+
+
+def _adversarial() -> trimesh.Trimesh:
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    directions = np.asarray(sphere.vertices)
+    lobes = np.array([[1, 0.2, 0.1], [-0.3, 1, -0.2], [-0.6, -0.7, 0.5], [0.2, -0.1, -1]])
+    lobes /= np.linalg.norm(lobes, axis=1, keepdims=True)
+    reach = np.max(np.clip(directions @ lobes.T, 0, None) ** 3, axis=1)
+    return trimesh.Trimesh(directions * (0.026 + 0.024 * reach)[:, None], sphere.faces)
+
+
+BUILTINS: dict[str, Builtin] = {
+    "tube": Builtin(_tube, 0.04, 0.6, "cardboard tube, 5 cm x 20 cm, hollow"),
+    "screwdriver": Builtin(_screwdriver, 0.12, 0.7, "screwdriver, 3.2 cm handle, 20 cm long"),
+    "gloves": Builtin(_gloves, 0.20, 0.9, "pair of thick plastic gloves, flat, 25 x 12 x 3 cm"),
+    "duct_tape": Builtin(_duct_tape, 0.25, 0.8, "duct tape roll, 10 cm across, 5 cm wide"),
+    "adversarial": Builtin(_adversarial, 0.15, 0.6, "Dex-Net-style adversarial polyhedron, 9 cm"),
+}
+
+
+def pybullet_objects() -> dict[str, Path]:
+    """``random_NNN`` URDFs of the installed ``pybullet`` wheel's data, or nothing."""
+    try:
+        import pybullet_data  # type: ignore[import-not-found]
+    except ImportError:
+        return {}
+    root = Path(pybullet_data.getDataPath()) / "random_urdfs"
+    return {f"random_{p.stem}": p for p in sorted(root.glob("*/*.urdf"))} if root.is_dir() else {}
+
+
+def resolve(
+    name_or_path: str,
+    scale: float | None = None,
+    mass: float | None = None,
+    params: DecompositionParams | None = None,
+) -> ObjectAsset:
+    """Builds a built-in by name, a pybullet ``random_NNN``, a URDF, or a mesh file (metres).
+
+    Raises:
+        ObjectError: unknown name, or a file that cannot become an object.
+    """
+    if name_or_path in BUILTINS:
+        item = BUILTINS[name_or_path]
+        mesh = item.make()
+        if scale is not None:
+            mesh.apply_scale(scale)
+        mesh = prepare_mesh(mesh, name_or_path)
+        return build_object(
+            mesh, name_or_path, "builtin", mass=mass or item.mass, friction=item.friction,
+            params=params,
+        )  # fmt: skip
+    if PYBULLET_PATTERN.match(name_or_path):
+        urdfs = pybullet_objects()
+        if name_or_path not in urdfs:
+            raise ObjectError(
+                f"{name_or_path}: pybullet objects need the pybullet wheel (pip install pybullet)"
+            )
+        return load_urdf(urdfs[name_or_path], name_or_path, scale, mass, params)
+    path = Path(name_or_path)
+    if path.suffix.lower() == ".urdf":
+        return load_urdf(path, path.stem, scale, mass, params)
+    if path.suffix or path.exists():
+        mesh = load_mesh(path, scale if scale is not None else 1.0)
+        return build_object(mesh, path.stem, str(path), mass=mass, params=params)
+    raise ObjectError(
+        f"unknown object {name_or_path!r}: use a built-in ({', '.join(BUILTINS)}), random_NNN "
+        "with pybullet installed, or a mesh file path"
+    )
+
+
+def load_urdf(
+    path: Path,
+    name: str,
+    scale: float | None = None,
+    mass: float | None = None,
+    params: DecompositionParams | None = None,
+) -> ObjectAsset:
+    """A one-link URDF object: its visual mesh, mesh scale and inertial mass."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError) as exc:
+        raise ObjectError(f"{path}: cannot read the URDF ({exc})") from exc
+    mesh_tag = root.find(".//visual/geometry/mesh") or root.find(".//collision/geometry/mesh")
+    if mesh_tag is None or "filename" not in mesh_tag.attrib:
+        raise ObjectError(f"{path}: the URDF names no mesh file")
+    urdf_scale = [float(v) for v in mesh_tag.attrib.get("scale", "1 1 1").split()]
+    mass_tag = root.find(".//inertial/mass")
+    urdf_mass = float(mass_tag.attrib["value"]) if mass_tag is not None else None
+    mesh_path = path.parent / mesh_tag.attrib["filename"].removeprefix("package://")
+    factor = np.asarray(urdf_scale) * (scale if scale is not None else 1.0)
+    mesh = load_mesh(mesh_path, tuple(factor))
+    return build_object(mesh, name, str(path), mass=mass or urdf_mass, params=params)
+
+
+def catalogue() -> list[tuple[str, str]]:
+    """(name, description) of every object that can be named."""
+    items = [(name, b.description) for name, b in BUILTINS.items()]
+    urdfs = pybullet_objects()
+    if urdfs:
+        items.append((f"random_000 .. random_{len(urdfs) - 1:03d}", "pybullet random objects"))
+    return items

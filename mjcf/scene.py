@@ -1,0 +1,130 @@
+"""Object + gripper + cell -> a compiled model with the sites and sensors the trials read."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from mjcf.arm import HOME, JOINT_NAMES, add_ur5
+from mjcf.cell import CellConfig, add_cell
+from mjcf.grippers import GRIPPERS, GripperInfo
+from mjcf.objects import ObjectAsset, ObjectError
+from mjcf.poses import RestingPose
+
+OBJECT = "object"
+OBJECT_JOINT = "object_free"
+# Sensor names: object pose in the TCP frame, object and TCP positions in the world.
+SENSORS = ("object_in_tcp_pos", "object_in_tcp_quat", "object_pos", "tcp_pos")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled cell with one object, and the names to find things in it."""
+
+    model: mujoco.MjModel
+    gripper: GripperInfo
+    cell: CellConfig
+    object_name: str
+
+    def home_data(self) -> mujoco.MjData:
+        """Data at the arm's home pose with the object where the model put it."""
+        data = mujoco.MjData(self.model)
+        for name, angle in zip(JOINT_NAMES, HOME, strict=True):
+            data.joint(name).qpos = angle
+            data.actuator(f"{name}_servo").ctrl = angle
+        mujoco.mj_forward(self.model, data)
+        return data
+
+    def place_object(
+        self, data: mujoco.MjData, pose: RestingPose, xy: tuple[float, float], yaw: float
+    ) -> None:
+        """Puts the object at rest in ``pose`` at table position ``xy`` turned by ``yaw``."""
+        qpos = data.joint(OBJECT_JOINT).qpos
+        qpos[:3] = [xy[0], xy[1], self.cell.table_top + pose.height]
+        qpos[3:] = pose.quaternion(yaw)
+        data.joint(OBJECT_JOINT).qvel = 0.0
+        mujoco.mj_forward(self.model, data)
+
+
+def build_scene(
+    asset: ObjectAsset, gripper: str = "ezgripper", cell: CellConfig | None = None
+) -> Scene:
+    """Compiles the cell with the UR5, the named gripper and ``asset`` on the table.
+
+    Raises:
+        ObjectError: unknown gripper name.
+    """
+    if gripper not in GRIPPERS:
+        raise ObjectError(f"unknown gripper {gripper!r}; choose one of {sorted(GRIPPERS)}")
+    cell = cell or CellConfig()
+    spec = mujoco.MjSpec()
+    spec.modelname = f"graspeval_{asset.name}"
+    spec.compiler.degree = False  # every angle here is in radians
+    spec.option.timestep = 0.002
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 100.0  # stiff friction: a held object creeps < 1 mm in 3 s
+    spec.option.iterations = 50
+    spec.option.ls_iterations = 20
+    add_cell(spec, cell)
+    flange = add_ur5(spec, (0.0, 0.0, cell.table_top))
+    info = GRIPPERS[gripper](spec, flange)
+    _add_object(spec, asset, cell)
+    _add_sensors(spec, info)
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler error, e.g. a degenerate mesh
+        raise ObjectError(f"{asset.name}: the scene does not compile ({exc})") from exc
+    return Scene(model=model, gripper=info, cell=cell, object_name=asset.name)
+
+
+def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, cell: CellConfig) -> None:
+    volumes = [ConvexHull(h).volume for h in asset.hulls]
+    density = asset.mass / sum(volumes)
+    body = spec.worldbody.add_body(name=OBJECT, pos=[*cell.table_centre, cell.table_top + 0.3])
+    body.add_freejoint(name=OBJECT_JOINT)
+    for i, hull in enumerate(asset.hulls):
+        spec.add_mesh(name=f"object_hull_{i}", uservert=np.asarray(hull, dtype=float).ravel())
+        body.add_geom(
+            name=f"object_hull_{i}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=f"object_hull_{i}",
+            density=density,
+            friction=[asset.friction, 0.005, 0.0001],
+            rgba=[0.9, 0.5, 0.2, 0.35],
+            contype=1,
+            conaffinity=3,
+            group=3,
+        )
+    visual = spec.add_mesh(
+        name="object_visual", uservert=asset.vertices.ravel(), userface=asset.faces.ravel()
+    )
+    visual.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL  # open surfaces compile too
+    body.add_geom(
+        name="object_visual",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="object_visual",
+        rgba=[0.85, 0.45, 0.15, 1],
+        density=0.0,  # the collision hulls carry the mass
+        contype=0,
+        conaffinity=0,
+        group=2,
+    )
+    body.add_site(name="object_com", pos=[0, 0, 0], size=[0.005, 0, 0])
+
+
+def _add_sensors(spec: mujoco.MjSpec, info: GripperInfo) -> None:
+    site = mujoco.mjtObj.mjOBJ_SITE
+    relative = {"reftype": site, "refname": info.tcp_site}
+    for name, kind, extra in (
+        ("object_in_tcp_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, relative),
+        ("object_in_tcp_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT, relative),
+        ("object_pos", mujoco.mjtSensor.mjSENS_FRAMEPOS, {}),
+    ):
+        spec.add_sensor(name=name, type=kind, objtype=site, objname="object_com", **extra)
+    spec.add_sensor(
+        name="tcp_pos", type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=site, objname=info.tcp_site
+    )
