@@ -85,8 +85,9 @@ class ArmIK:
         self._frame.set_target(target)
         self._configuration.update(np.asarray(q_start, dtype=float).copy())
         cfg = self.config
-        pos_err, rot_err = np.inf, np.inf
-        for iteration in range(1, cfg.max_iterations + 1):
+        pos_err, rot_err, iterations = np.inf, np.inf, 0
+        while iterations < cfg.max_iterations:
+            iterations += 1
             velocity = mink.solve_ik(
                 self._configuration,
                 [self._frame, self._posture],
@@ -108,7 +109,7 @@ class ArmIK:
             converged=converged,
             position_error=pos_err,
             orientation_error_deg=rot_err,
-            iterations=iteration,
+            iterations=iterations,
         )
 
 

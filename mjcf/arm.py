@@ -1,4 +1,4 @@
-"""UR5 arm from its public DH parameters: capsule links, position servos with gravity compensation."""
+"""UR5 arm from its public DH parameters: capsule links, gravity-compensated position servos."""
 
 from __future__ import annotations
 
