@@ -115,7 +115,7 @@ def _add_link_geom(body: mujoco.MjsBody, k: int) -> None:
         size=[radius, 0, 0],
         mass=LINK_MASSES[k],
         rgba=[0.55, 0.6, 0.68, 1],
-        contype=2,
-        conaffinity=1,
+        contype=2,  # touches the object; the table is kept away by the IK, not by contacts
+        conaffinity=0,
         group=1,
     )

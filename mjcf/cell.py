@@ -10,6 +10,7 @@ import numpy as np
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics
 
 CAMERA = "kinect"
+TABLE = "table"
 
 
 @dataclass(frozen=True)
@@ -53,18 +54,30 @@ def add_cell(spec: mujoco.MjSpec, cell: CellConfig, intrinsics: Intrinsics = KIN
         size=[3, 3, 0.1],
         pos=[0, 0, cell.floor],
         rgba=[0.45, 0.45, 0.42, 1],
-        contype=1,
+        contype=0,
         conaffinity=0,
     )
     world.add_geom(
-        name="table",
+        name="table_top",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[half, half, 0.025],
         pos=[*cell.table_centre, cell.table_top - 0.025],
         rgba=[0.62, 0.5, 0.36, 1],
+        contype=0,
+        conaffinity=0,
+    )
+    # Objects collide with a plane through the table top: plane-convex contacts are the
+    # cheapest kind in MJX and report several vertices of a part (a box reports one point per
+    # part). Invisible (group 3); the box above is what the camera sees.
+    world.add_geom(
+        name=TABLE,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 1],
+        pos=[0, 0, cell.table_top],
         friction=[cell.table_friction, 0.005, 0.0001],
         contype=1,
         conaffinity=0,
+        group=3,
     )
     pedestal = (cell.table_top - cell.floor) / 2
     world.add_geom(

@@ -173,12 +173,12 @@ def add_parallel_jaw(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo
     palm = _palm(flange, finger_length)
     joints = []
     for side, sign in (("left", 1.0), ("right", -1.0)):
-        jaw = palm.add_body(name=f"{side}_jaw", pos=[0, 0, PALM_DEPTH])
+        jaw = palm.add_body(name=f"{side}_jaw", pos=[sign * PJ_STROKE, 0, PALM_DEPTH])
         jaw.gravcomp = 1.0
-        jaw.add_joint(
+        jaw.add_joint(  # zero is open; positive travel moves the jaw towards the centre
             name=f"{side}_slide",
             type=mujoco.mjtJoint.mjJNT_SLIDE,
-            axis=[sign, 0, 0],
+            axis=[-sign, 0, 0],
             range=[0.0, PJ_STROKE],
             damping=5.0,
             armature=0.01,
@@ -187,7 +187,7 @@ def add_parallel_jaw(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo
         jaw.add_geom(
             name=f"{side}_jaw_geom",
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.006, 0.012, 0.03],
+            size=[0.006, 0.012, 0.015],
             pos=[sign * 0.006, 0, finger_length - PALM_DEPTH],
             mass=0.05,
             friction=list(FINGER_FRICTION),
@@ -200,7 +200,7 @@ def add_parallel_jaw(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo
         jaw.add_site(
             name=f"{side}_pad",
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.009, 0.015, 0.033],
+            size=[0.009, 0.015, 0.018],
             pos=[sign * 0.003, 0, finger_length - PALM_DEPTH],
             rgba=[1, 0, 0, 0.2],
         )
@@ -210,15 +210,15 @@ def add_parallel_jaw(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo
         name2="left_slide",
         data=[0, 1] + [0] * (mujoco.mjNEQDATA - 2),
     )
-    # Force = kp (stroke (1 - ctrl) - q) - kv q': ctrl 0 opens fully, 1 drives the jaws shut.
+    # Force = kp (stroke ctrl - q) - kv q': ctrl 0 opens fully, 1 drives the jaws shut.
     spec.add_actuator(
         name=ACTUATOR,
         target="left_slide",
         trntype=mujoco.mjtTrn.mjTRN_JOINT,
         gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-        gainprm=[-PJ_KP * PJ_STROKE] + [0] * 9,
+        gainprm=[PJ_KP * PJ_STROKE] + [0] * 9,
         biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-        biasprm=[PJ_KP * PJ_STROKE, -PJ_KP, -40.0] + [0] * 7,
+        biasprm=[0.0, -PJ_KP, -40.0] + [0] * 7,
         ctrlrange=[0.0, 1.0],
         ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
         forcerange=[-PJ_FORCE, PJ_FORCE],

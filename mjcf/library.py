@@ -152,7 +152,9 @@ def load_urdf(
         root = ElementTree.parse(path).getroot()
     except (OSError, ElementTree.ParseError) as exc:
         raise ObjectError(f"{path}: cannot read the URDF ({exc})") from exc
-    mesh_tag = root.find(".//visual/geometry/mesh") or root.find(".//collision/geometry/mesh")
+    mesh_tag = root.find(".//visual/geometry/mesh")
+    if mesh_tag is None:
+        mesh_tag = root.find(".//collision/geometry/mesh")
     if mesh_tag is None or "filename" not in mesh_tag.attrib:
         raise ObjectError(f"{path}: the URDF names no mesh file")
     urdf_scale = [float(v) for v in mesh_tag.attrib.get("scale", "1 1 1").split()]

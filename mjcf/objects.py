@@ -57,6 +57,7 @@ class ObjectAsset:
         faces: (F, 3) triangle indices.
         hulls: convex parts, each an (n, 3) vertex array in the object frame.
         mass: kilograms.
+        inertia: (3, 3) inertia tensor about the centre of mass (kg m²), of the solid.
         friction: sliding friction coefficient.
         source: where the mesh came from.
         cached: whether the decomposition came from the disk cache.
@@ -67,6 +68,7 @@ class ObjectAsset:
     faces: np.ndarray
     hulls: tuple[np.ndarray, ...]
     mass: float
+    inertia: np.ndarray
     friction: float
     source: str
     cached: bool = False
@@ -134,16 +136,12 @@ def prepare_mesh(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:
 
 
 def _centre_of_mass(mesh: trimesh.Trimesh) -> np.ndarray:
-    if mesh.is_watertight and mesh.volume > 0:
-        return np.asarray(mesh.center_mass)
-    return np.asarray(mesh.convex_hull.center_mass)
+    return np.asarray(solid(mesh).center_mass)
 
 
-def solid_volume(mesh: trimesh.Trimesh) -> float:
-    """Enclosed volume, or the convex hull's where the surface is not closed."""
-    if mesh.is_watertight and mesh.volume > 0:
-        return float(mesh.volume)
-    return float(mesh.convex_hull.volume)
+def solid(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The closed surface whose interior is the object: the mesh, or its hull if it is open."""
+    return mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
 
 
 def decompose(mesh: trimesh.Trimesh, params: DecompositionParams) -> tuple[list[np.ndarray], bool]:
@@ -218,19 +216,24 @@ def build_object(
 ) -> ObjectAsset:
     """Decomposes a prepared mesh (see ``prepare_mesh``) into a simulation-ready object.
 
-    The mass is ``mass`` if given, else the enclosed volume times ``density`` (kg/m³).
+    The mass is ``mass`` if given, else the enclosed volume times ``density`` (kg/m³); the
+    inertia is that of the solid of uniform density, so the simulated body balances where the
+    real one does, whatever the convex parts' overlaps.
     """
     if mass is not None and not mass > 0:
         raise ObjectError(f"{name}: mass must be positive, got {mass}")
     if not friction > 0:
         raise ObjectError(f"{name}: friction must be positive, got {friction}")
     hulls, cached = decompose(mesh, params or DecompositionParams())
+    body = solid(mesh)
+    mass = float(mass) if mass is not None else density * float(body.volume)
     return ObjectAsset(
         name=name,
         vertices=np.asarray(mesh.vertices, dtype=np.float64),
         faces=np.asarray(mesh.faces, dtype=np.int32),
         hulls=tuple(hulls),
-        mass=float(mass) if mass is not None else density * solid_volume(mesh),
+        mass=mass,
+        inertia=np.asarray(body.moment_inertia) * (mass / float(body.volume)),
         friction=friction,
         source=source,
         cached=cached,

@@ -10,6 +10,8 @@ import trimesh
 from mjcf.objects import ObjectAsset, ObjectError
 
 MIN_PROBABILITY = 0.005  # rarer poses balance on an edge or tip and topple at a touch
+MIN_MARGIN = 0.003  # m: the centre of mass must project this far inside the support polygon
+LIKELY = 0.2  # poses this probable are kept on any margin: a lying cylinder rolls, then rests
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,9 @@ def stable_poses(asset: ObjectAsset, count: int | None = None) -> list[RestingPo
     Poses are about the object frame's origin (the centre of mass), the collision hulls touching
     z = 0.
     Poses that look alike (same height and footprint, as the facets of a cylinder's side do)
-    are one pose, their probabilities summed; poses rarer than MIN_PROBABILITY are dropped.
+    are one pose, their probabilities summed. Poses rarer than MIN_PROBABILITY are dropped, and
+    so are unlikely ones (below LIKELY) whose centre of mass lies within MIN_MARGIN of the
+    support polygon's edge: they topple at a touch, or in simulation on the contacts' softness.
     """
     # The simulated body rests on its collision hulls, so their joint convex hull decides.
     support = np.vstack(asset.hulls)
@@ -51,22 +55,58 @@ def stable_poses(asset: ObjectAsset, count: int | None = None) -> list[RestingPo
     )
     if len(transforms) == 0:
         raise ObjectError(f"{asset.name}: no stable resting pose found")
-    classes: list[tuple[np.ndarray, float, np.ndarray, float]] = []  # rotation, height, shape, p
+    classes: list[dict] = []
     for transform, probability in zip(transforms, probabilities, strict=True):
         rotation = np.asarray(transform)[:3, :3]
         rested = support @ rotation.T
-        height = -float(rested[:, 2].min())
-        shape = _shape_signature(rested)
-        for k, (_, other_height, other_shape, other_p) in enumerate(classes):
-            if abs(other_height - height) < 0.002 and np.allclose(other_shape, shape, atol=0.003):
-                classes[k] = (*classes[k][:3], other_p + float(probability))
+        facet = {
+            "rotation": rotation,
+            "height": -float(rested[:, 2].min()),
+            "shape": _shape_signature(rested),
+            "probability": float(probability),
+            "margin": _stability_margin(rested),
+        }
+        for pose in classes:
+            if abs(pose["height"] - facet["height"]) < 0.002 and np.allclose(
+                pose["shape"], facet["shape"], atol=0.003
+            ):
+                pose["probability"] += facet["probability"]
+                if facet["margin"] > pose["margin"]:  # rest it on its steadiest facet
+                    pose.update(rotation=rotation, margin=facet["margin"])
                 break
         else:
-            classes.append((rotation, height, shape, float(probability)))
-    classes = [c for c in classes if c[3] >= MIN_PROBABILITY] or classes[:1]
-    classes.sort(key=lambda item: -item[3])
-    selected = classes[:count] if count else classes
-    return [RestingPose(i, r, h, p) for i, (r, h, _, p) in enumerate(selected)]
+            classes.append(facet)
+    firm = [
+        c
+        for c in classes
+        if c["probability"] >= MIN_PROBABILITY
+        and (c["margin"] >= MIN_MARGIN or c["probability"] >= LIKELY)
+    ]
+    if not firm:  # nothing rests firmly: keep the steadiest pose
+        firm = [max(classes, key=lambda c: c["margin"])]
+    firm.sort(key=lambda c: -c["probability"])
+    selected = firm[:count] if count else firm
+    return [
+        RestingPose(i, c["rotation"], c["height"], c["probability"]) for i, c in enumerate(selected)
+    ]
+
+
+def _stability_margin(rested: np.ndarray) -> float:
+    """Distance from the centre of mass's projection (the origin) to the support polygon's edge.
+
+    Negative when it falls outside; the polygon is the hull of the points touching the plane.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    low = rested[:, 2].min()
+    footprint = rested[rested[:, 2] < low + 1e-3, :2]  # within the contacts' softness
+    if len(footprint) < 3:
+        return -np.inf
+    try:
+        hull = ConvexHull(footprint)
+    except QhullError:  # collinear contacts: an edge, not a face
+        return -np.inf
+    return float(-np.max(hull.equations[:, 2]))
 
 
 def _shape_signature(rested: np.ndarray) -> np.ndarray:

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from mjcf.arm import HOME, JOINT_NAMES, add_ur5
 from mjcf.cell import CellConfig, add_cell
@@ -66,7 +65,7 @@ def build_scene(
     spec.option.timestep = 0.002
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 100.0  # stiff friction: a held object creeps < 1 mm in 3 s
+    spec.option.impratio = 30.0  # stiff friction against creep; 100 makes resting parts jitter
     spec.option.iterations = 50
     spec.option.ls_iterations = 20
     add_cell(spec, cell)
@@ -82,9 +81,12 @@ def build_scene(
 
 
 def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, cell: CellConfig) -> None:
-    volumes = [ConvexHull(h).volume for h in asset.hulls]
-    density = asset.mass / sum(volumes)
     body = spec.worldbody.add_body(name=OBJECT, pos=[*cell.table_centre, cell.table_top + 0.3])
+    inertia = asset.inertia
+    body.explicitinertial = True
+    body.mass = asset.mass
+    body.ipos = [0.0, 0.0, 0.0]
+    body.fullinertia = [*np.diag(inertia), inertia[0, 1], inertia[0, 2], inertia[1, 2]]
     body.add_freejoint(name=OBJECT_JOINT)
     for i, hull in enumerate(asset.hulls):
         spec.add_mesh(name=f"object_hull_{i}", uservert=np.asarray(hull, dtype=float).ravel())
@@ -92,7 +94,6 @@ def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, cell: CellConfig) -> No
             name=f"object_hull_{i}",
             type=mujoco.mjtGeom.mjGEOM_MESH,
             meshname=f"object_hull_{i}",
-            density=density,
             friction=[asset.friction, 0.005, 0.0001],
             rgba=[0.9, 0.5, 0.2, 0.35],
             contype=1,
@@ -108,7 +109,6 @@ def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, cell: CellConfig) -> No
         type=mujoco.mjtGeom.mjGEOM_MESH,
         meshname="object_visual",
         rgba=[0.85, 0.45, 0.15, 1],
-        density=0.0,  # the collision hulls carry the mass
         contype=0,
         conaffinity=0,
         group=2,

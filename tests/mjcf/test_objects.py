@@ -1,0 +1,155 @@
+"""Objects from meshes: caps on hulls, mass, cache, resting poses, and refusals of bad meshes."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from mjcf import library, objects, poses, scene
+from tests.conftest import shared_manifest
+
+CAPS = objects.DecompositionParams()
+
+
+def _check_caps(asset: objects.ObjectAsset) -> None:
+    assert 1 <= len(asset.hulls) <= CAPS.max_hulls
+    assert all(4 <= len(h) <= CAPS.max_hull_vertices for h in asset.hulls)
+
+
+def _rests(asset: objects.ObjectAsset, count: int = 3) -> None:
+    """From each top resting pose: settles within 1 s without toppling over (a curved bottom
+    may roll a little), then stays put; no penetration."""
+    built = scene.build_scene(asset)
+    model = built.model
+    for pose in poses.stable_poses(asset, count):
+        data = built.home_data()
+        built.place_object(data, pose, (0.55, 0.05), 0.7)
+        start = data.joint(scene.OBJECT_JOINT).qpos.copy()
+        for _ in range(500):
+            mujoco.mj_step(model, data)
+        settled = data.joint(scene.OBJECT_JOINT).qpos.copy()
+        for _ in range(500):
+            mujoco.mj_step(model, data)
+        end = data.joint(scene.OBJECT_JOINT).qpos
+        turned = np.degrees(2 * np.arccos(min(1.0, abs(start[3:] @ settled[3:]))))
+        assert turned < 30.0, f"{asset.name} pose {pose.index} toppled ({turned:.1f} deg)"
+        assert np.linalg.norm(end[:3] - settled[:3]) < 1e-3, f"{asset.name} drifts"
+        velocity = data.joint(scene.OBJECT_JOINT).qvel
+        assert np.linalg.norm(velocity[:3]) < 5e-3 and np.linalg.norm(velocity[3:]) < 0.1
+        depth = min((c.dist for c in data.contact[: data.ncon]), default=0.0)
+        assert depth > -1e-3, f"{asset.name} pose {pose.index} sinks {depth * 1000:.1f} mm"
+
+
+@pytest.mark.parametrize("name", sorted(library.BUILTINS))
+def test_builtins_build_within_caps_with_their_masses_and_rest(name):
+    asset = library.resolve(name)
+    _check_caps(asset)
+    assert asset.mass == library.BUILTINS[name].mass
+    built = scene.build_scene(asset)
+    assert built.model.body(scene.OBJECT).mass[0] == pytest.approx(asset.mass, rel=1e-6)
+    _rests(asset)
+
+
+def test_builtin_sizes_are_the_documented_ones():
+    extents = {name: np.sort(library.resolve(name).extents) for name in library.BUILTINS}
+    np.testing.assert_allclose(extents["tube"], [0.05, 0.05, 0.20], atol=1e-3)
+    np.testing.assert_allclose(extents["duct_tape"], [0.05, 0.10, 0.10], atol=1e-3)
+    np.testing.assert_allclose(extents["gloves"], [0.03, 0.12, 0.25], atol=1e-3)
+    assert extents["screwdriver"][2] == pytest.approx(0.199, abs=2e-3)
+
+
+MANIFEST = shared_manifest()
+
+
+@pytest.mark.parametrize("entry", MANIFEST, ids=[e["name"] for e in MANIFEST])
+def test_every_shared_mesh_builds_within_caps_and_rests(shared_objects, entry):
+    asset = objects.build_object(
+        objects.load_mesh(shared_objects / entry["file"], tuple(entry["scale"])),
+        entry["name"],
+        entry["file"],
+        mass=entry["mass_kg"],
+    )
+    _check_caps(asset)
+    np.testing.assert_allclose(np.sort(asset.extents), np.sort(entry["extents_m"]), atol=2e-3)
+    _rests(asset, count=2)
+
+
+def test_box_rests_on_each_face_with_the_largest_face_most_likely():
+    box = objects.prepare_mesh(trimesh.creation.box([0.08, 0.06, 0.04]), "box")
+    asset = objects.build_object(box, "box", "test", mass=0.2)
+    found = poses.stable_poses(asset)
+    assert [round(p.height, 4) for p in found] == [0.02, 0.03, 0.04]
+    assert found[0].probability > found[1].probability > found[2].probability
+    assert sum(p.probability for p in found) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_tube_lies_or_stands():
+    found = poses.stable_poses(library.resolve("tube"))
+    assert [round(p.height, 3) for p in found] == [0.025, 0.1]  # radius, half length
+
+
+def test_second_build_comes_from_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
+    first = library.resolve("duct_tape")
+    second = library.resolve("duct_tape")
+    assert not first.cached and second.cached
+    for a, b in zip(first.hulls, second.hulls, strict=True):
+        np.testing.assert_array_equal(a, b)
+    other = library.resolve("duct_tape", params=objects.DecompositionParams(max_hulls=3))
+    assert not other.cached and len(other.hulls) <= 3
+
+
+def test_mass_from_density_when_not_given(tmp_path):
+    path = tmp_path / "cube.stl"
+    trimesh.creation.box([0.05, 0.05, 0.05]).export(path)
+    asset = library.resolve(str(path))
+    assert asset.mass == pytest.approx(500.0 * 0.05**3, rel=1e-6)
+
+
+def test_urdf_object_reads_scale_and_mass(shared_objects, tmp_path):
+    entry = next(e for e in MANIFEST if e["name"] == "random_000")
+    urdf = tmp_path / "thing.urdf"
+    scale = " ".join(map(str, entry["scale"]))
+    urdf.write_text(
+        f'<robot name="thing"><link name="base"><inertial><mass value="0.37"/></inertial>'
+        f'<visual><geometry><mesh filename="{shared_objects / entry["file"]}" scale="{scale}"/>'
+        "</geometry></visual></link></robot>"
+    )
+    asset = library.resolve(str(urdf))
+    assert asset.mass == pytest.approx(0.37)
+    np.testing.assert_allclose(np.sort(asset.extents), np.sort(entry["extents_m"]), atol=2e-3)
+
+
+@pytest.mark.parametrize(
+    ("content", "suffix", "message"),
+    [
+        (None, ".obj", "no such mesh file"),
+        ("this is not a mesh", ".stl", "cannot read|no triangles"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n", ".obj", "degenerate"),
+        ("v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n", ".obj", "no triangles|degenerate"),
+        ("", ".xyz", "unsupported mesh format"),
+    ],
+)
+def test_bad_meshes_are_refused(tmp_path, content, suffix, message):
+    path = tmp_path / f"bad{suffix}"
+    if content is not None:
+        path.write_text(content)
+    with pytest.raises(objects.ObjectError, match=message):
+        objects.load_mesh(path)
+
+
+def test_mesh_in_millimetres_is_refused_with_a_hint(tmp_path):
+    path = tmp_path / "mm.stl"
+    trimesh.creation.box([50.0, 50.0, 50.0]).export(path)
+    with pytest.raises(objects.ObjectError, match="--scale"):
+        library.resolve(str(path))
+    assert library.resolve(str(path), scale=0.001).extents == pytest.approx([0.05] * 3)
+
+
+def test_unknown_names_are_refused():
+    with pytest.raises(objects.ObjectError, match="unknown object"):
+        library.resolve("teapot")
+    with pytest.raises(objects.ObjectError, match="unknown gripper"):
+        scene.build_scene(library.resolve("tube"), "hook")
