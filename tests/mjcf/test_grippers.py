@@ -29,7 +29,7 @@ def test_tcp_is_finger_length_ahead_of_the_palm_along_the_approach(free_gripper)
 
 
 def test_fingers_sit_on_either_side_of_the_closing_axis(free_gripper):
-    built, data = free_gripper
+    _, data = free_gripper
     palm = data.site("palm")
     closing = palm.xmat.reshape(3, 3)[:, 0]
     left = data.site("left_pad").xpos - palm.xpos
