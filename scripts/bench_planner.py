@@ -1,7 +1,8 @@
 """Planner latency per Kinect v2-sized view (512 x 424 depth, cropped), one core.
 
-Prints median and p95 milliseconds of ``graspgen.plan`` per method on views of lying and
-standing primitives, plus the machine. Run: ``python scripts/bench_planner.py [--repeats N]``.
+Prints median and p95 milliseconds of ``graspgen.plan`` per method on noisy rendered views of
+every built-in object, lying and standing (the full 217,088-point cloud goes in; the planner
+crops it), plus the machine. Run: ``python scripts/bench_planner.py [--repeats N]``.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import os
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"  # one core, before NumPy loads its BLAS
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -22,27 +24,34 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import graspgen  # noqa: E402
-from tests.graspgen.synthetic import lying, scene_points, standing  # noqa: E402
+from eval.render import DepthCamera, DepthNoise  # noqa: E402
+from mjcf import library, poses, scene  # noqa: E402
 
-CROP = ((0.15, -0.3, -0.05), (0.75, 0.3, 0.5))
+
+def rendered_views() -> tuple[dict[str, np.ndarray], tuple]:
+    """Noisy full-frame clouds of every built-in in its two likeliest poses, and the crop box."""
+    views = {}
+    for name in library.BUILTINS:
+        asset = library.resolve(name)
+        built = scene.build_scene(asset)
+        with DepthCamera(built.model) as camera:
+            for pose in poses.stable_poses(asset, 2):
+                data = built.home_data()
+                built.place_object(data, pose, (0.64, 0.08), 0.5)
+                views[f"{name}_{pose.index}"] = camera.points(data, DepthNoise(), seed=pose.index)
+    return views, built.cell.workspace
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=200, help="timed plans per view")
     args = parser.parse_args()
-    views = {
-        "lying_cylinder": [lying("cylinder", (0.025, 0.1), (0.5, 0.05), 0.6)],
-        "standing_cylinder": [standing("cylinder", (0.03, 0.1), (0.4, -0.1), 0.0)],
-        "lying_box": [lying("box", (0.08, 0.03, 0.025), (0.45, 0.0), 1.0)],
-        "standing_box": [standing("box", (0.04, 0.02, 0.1), (0.5, 0.1), 0.3)],
-    }
-    config = graspgen.GraspConfig(crop=CROP)
+    views, workspace = rendered_views()
+    config = graspgen.GraspConfig(crop=workspace)
     results = {}
     for method in graspgen.METHODS:
         samples = []
-        for shapes in views.values():
-            points = scene_points(shapes, noise_seed=1).astype(np.float32)
+        for points in views.values():
             graspgen.plan(points, method, config)  # warm caches
             for _ in range(args.repeats):
                 start = time.perf_counter()
@@ -55,7 +64,7 @@ def main() -> None:
         }
     report = {
         "benchmark": "planner_latency",
-        "points_per_view": len(points),
+        "points_per_view": len(next(iter(views.values()))),
         "views": list(views),
         "repeats_per_view": args.repeats,
         "threads": 1,

@@ -1,27 +1,37 @@
 """Writes ``assets/clouds/example_standing_tube.ply``, the cloud of the README's first command.
 
-A standing cardboard-tube-sized cylinder (radius 3 cm, 20 cm tall) on the 60 x 60 cm table, seen
-by the Kinect v2 model 1.72 m above it (analytic ray cast, with depth noise), cropped to the table.
+The built-in cardboard tube standing on the table, seen by the simulated Kinect v2 1.72 m above
+it (with its depth noise), cropped to the table: what a user would record on the real cell.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
+os.environ.setdefault("MUJOCO_GL", "egl")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
 import graspgen  # noqa: E402
+from eval.render import DepthCamera, DepthNoise  # noqa: E402
 from graspgen.cloud import crop  # noqa: E402
-from tests.graspgen.synthetic import scene_points, standing  # noqa: E402
+from mjcf import library, poses, scene  # noqa: E402
 
 
 def main() -> None:
-    points = scene_points([standing("cylinder", (0.03, 0.10), (0.48, 0.06), 0.0)], noise_seed=0)
-    points = crop(points, np.array([0.15, -0.3, -0.05]), np.array([0.75, 0.3, 0.5]))
+    tube = library.resolve("tube")
+    built = scene.build_scene(tube)
+    data = built.home_data()
+    standing = next(p for p in poses.stable_poses(tube) if p.height > 0.05)
+    built.place_object(data, standing, (0.66, 0.1), 0.0)
+    with DepthCamera(built.model) as camera:
+        points = camera.points(data, DepthNoise(), seed=0)
+    lower, upper = (np.array(c) for c in built.cell.workspace)
+    points = crop(points, lower, upper)
     out = ROOT / "assets" / "clouds" / "example_standing_tube.ply"
     graspgen.save_ply(out, points)
     print(f"wrote {out} ({len(points)} points)")

@@ -1,0 +1,48 @@
+"""``graspeval objects``: listing, building, and one-line refusals."""
+
+from __future__ import annotations
+
+import pytest
+import trimesh
+
+from eval.cli import main
+
+
+def test_list_names_every_builtin(capsys):
+    assert main(["objects", "list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("tube", "screwdriver", "gloves", "duct_tape", "adversarial"):
+        assert name in out
+
+
+def test_build_prints_hulls_vertices_and_mass(capsys, tmp_path):
+    cube = tmp_path / "cube.obj"
+    trimesh.creation.box([0.05, 0.04, 0.03]).export(cube)
+    assert main(["objects", "build", "tube", str(cube), "--mass", "0.3"]) == 0
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()[1:]}
+    assert set(rows) == {"tube", "cube"}
+    hulls, max_vertices, mass = int(rows["cube"][1]), int(rows["cube"][2]), float(rows["cube"][3])
+    assert hulls == 1 and max_vertices == 8 and mass == pytest.approx(0.3)
+
+
+def test_build_expands_a_folder(capsys, tmp_path):
+    for i, size in enumerate((0.03, 0.05)):
+        trimesh.creation.icosphere(radius=size).export(tmp_path / f"ball_{i}.stl")
+    (tmp_path / "notes.txt").write_text("not a mesh")
+    assert main(["objects", "build", str(tmp_path)]) == 0
+    assert {"ball_0", "ball_1"} <= {
+        line.split()[0] for line in capsys.readouterr().out.splitlines()
+    }
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [(None, "no such mesh file"), ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "degenerate")],
+)
+def test_bad_mesh_gives_one_line_and_exit_code_2(tmp_path, capsys, content, message):
+    path = tmp_path / "bad.obj"
+    if content is not None:
+        path.write_text(content)
+    assert main(["objects", "build", str(path)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
