@@ -53,12 +53,10 @@ def _palm(flange: mujoco.MjsBody, finger_length: float) -> mujoco.MjsBody:
     return palm
 
 
-def _finger_geom(body: mujoco.MjsBody, name: str, fromto: list[float], radius: float, mass: float):
+def _finger_geom(body: mujoco.MjsBody, name: str, mass: float, **shape) -> None:
+    """A finger link's collision geom: rubber-pad friction, touches the object and the table."""
     body.add_geom(
         name=name,
-        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-        fromto=fromto,
-        size=[radius, 0, 0],
         mass=mass,
         friction=list(FINGER_FRICTION),
         condim=4,
@@ -66,6 +64,14 @@ def _finger_geom(body: mujoco.MjsBody, name: str, fromto: list[float], radius: f
         contype=2,
         conaffinity=1,
         group=1,
+        **shape,
+    )
+
+
+def _pad_site(body: mujoco.MjsBody, side: str, size: list[float], pos: list[float]) -> None:
+    """The volume whose contacts the finger's touch sensor sums."""
+    body.add_site(
+        name=f"{side}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos, rgba=[1, 0, 0, 0.2]
     )
 
 
@@ -114,29 +120,28 @@ def add_ezgripper(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo:
             )
             joints.append(f"{side}_{link}_joint")
         _finger_geom(
-            proximal, f"{side}_proximal_geom", [0, 0, 0, 0, 0, EZ_PROXIMAL], EZ_RADIUS, 0.03
+            proximal,
+            f"{side}_proximal_geom",
+            0.03,
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[0, 0, 0, 0, 0, EZ_PROXIMAL],
+            size=[EZ_RADIUS, 0, 0],
         )
         # The distal link is a wide flat pad, as on the EZGripper: a face contact holds far
         # better than the single point of a capsule.
-        distal.add_geom(
-            name=f"{side}_distal_geom",
+        _finger_geom(
+            distal,
+            f"{side}_distal_geom",
+            0.02,
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[EZ_RADIUS, EZ_PAD_HALF_WIDTH, EZ_DISTAL / 2],
             pos=[0, 0, EZ_DISTAL / 2],
-            mass=0.02,
-            friction=list(FINGER_FRICTION),
-            condim=4,
-            rgba=[0.2, 0.25, 0.3, 1],
-            contype=2,
-            conaffinity=1,
-            group=1,
         )
-        distal.add_site(
-            name=f"{side}_pad",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
+        _pad_site(
+            distal,
+            side,
             size=[EZ_RADIUS * 1.6, EZ_PAD_HALF_WIDTH * 1.2, EZ_DISTAL / 2 + EZ_RADIUS],
             pos=[-sign * EZ_RADIUS * 0.5, 0, EZ_DISTAL / 2],
-            rgba=[1, 0, 0, 0.2],
         )
     tendon = spec.add_tendon(name="ez_tendon")
     for joint in joints:
@@ -184,25 +189,16 @@ def add_parallel_jaw(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo
             armature=0.01,
         )
         joints.append(f"{side}_slide")
-        jaw.add_geom(
-            name=f"{side}_jaw_geom",
+        _finger_geom(
+            jaw,
+            f"{side}_jaw_geom",
+            0.05,
             type=mujoco.mjtGeom.mjGEOM_BOX,
             size=[0.006, 0.012, 0.015],
             pos=[sign * 0.006, 0, finger_length - PALM_DEPTH],
-            mass=0.05,
-            friction=list(FINGER_FRICTION),
-            condim=4,
-            rgba=[0.2, 0.25, 0.3, 1],
-            contype=2,
-            conaffinity=1,
-            group=1,
         )
-        jaw.add_site(
-            name=f"{side}_pad",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.009, 0.015, 0.018],
-            pos=[sign * 0.003, 0, finger_length - PALM_DEPTH],
-            rgba=[1, 0, 0, 0.2],
+        _pad_site(
+            jaw, side, size=[0.009, 0.015, 0.018], pos=[sign * 0.003, 0, finger_length - PALM_DEPTH]
         )
     spec.add_equality(
         type=mujoco.mjtEq.mjEQ_JOINT,
