@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from eval import configargs, objects_cli
+from eval.config import RunConfigError
 from graspgen import GraspConfig, GraspError
 from mjcf.objects import ObjectError
 
@@ -42,6 +43,27 @@ def _plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from datetime import datetime
+    from pathlib import Path
+
+    from eval.config import RunConfig
+    from eval.results import markdown, write_run
+    from eval.runner import run_trials
+
+    config = configargs.config_from_args(args, RunConfig)
+    config.grasp_config(0.115)  # refuse bad planner parameters before any work
+    out = Path(config.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
+    rows, timer = run_trials(config)
+    summary = write_run(out, rows, config, timer.seconds)
+    print(markdown(summary).split("\n## Per ")[0])
+    print(
+        f"\nwrote {out}/: trials.parquet, summary.json, summary.md, failure_rates.png, "
+        "manifest.json"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``graspeval`` parser with every subcommand."""
     parser = _Parser(prog="graspeval", description=__doc__)
@@ -64,6 +86,18 @@ def build_parser() -> argparse.ArgumentParser:
     configargs.add_config_flags(plan, GraspConfig, "planner parameters")
     plan.set_defaults(handler=_plan)
     objects_cli.add_parser(commands)
+
+    from eval.config import RunConfig
+
+    run = commands.add_parser(
+        "run",
+        help="run the paper's stability protocol and write the results",
+        description="Randomised grasp trials (the paper's protocol by default: 5 objects x 3 poses "
+        "x 5 repetitions x 2 methods on the cpu backend); writes trials.parquet, summary.json, "
+        "summary.md, failure_rates.png and manifest.json.",
+    )
+    configargs.add_config_flags(run, RunConfig, "run parameters")
+    run.set_defaults(handler=_run)
     return parser
 
 
@@ -73,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)
-    except (UserError, GraspError, ObjectError, configargs.ConfigValueError) as exc:
+    except (UserError, GraspError, ObjectError, RunConfigError, configargs.ConfigValueError) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
         return EXIT_USER_ERROR
     except KeyboardInterrupt:

@@ -1,5 +1,8 @@
 """Inverse kinematics of the arm with mink: a palm frame task, a light posture task, joint and
-velocity limits, and collision avoidance between the gripper/forearm and the table."""
+velocity limits, and collision avoidance between the palm/forearm and the table.
+
+The fingers may touch the table: the open EZGripper's fingertips reach 3 cm past the pad centre,
+and on a flat object they scoop along the table as they close, as the real one does."""
 
 from __future__ import annotations
 
@@ -10,6 +13,7 @@ import mujoco
 import numpy as np
 
 from mjcf.arm import HOME, JOINT_NAMES, JOINT_SPEED
+from mjcf.cell import TABLE
 
 
 @dataclass(frozen=True)
@@ -24,7 +28,7 @@ class IKConfig:
     step: float = field(default=0.02, metadata={"help": "integration step of each IK update (s)"})
     posture_cost: float = field(default=1e-3, metadata={"help": "pull towards the home posture"})
     table_clearance: float = field(
-        default=0.002, metadata={"help": "least gripper/forearm distance to the table (m)"}
+        default=0.002, metadata={"help": "least palm/forearm distance to the table (m)"}
     )
 
 
@@ -60,14 +64,17 @@ class ArmIK:
         self._freeze = mink.DofFreezingTask(
             model, dof_indices=[i for i in range(model.nv) if i not in arm_dofs]
         )
+        self._guarded = _moving_geoms(model)
+        self._table = model.geom(TABLE).id
         self._limits = [
             mink.ConfigurationLimit(model),
             mink.VelocityLimit(model, {name: JOINT_SPEED for name in JOINT_NAMES}),
             mink.CollisionAvoidanceLimit(
                 model,
-                geom_pairs=[(_moving_geoms(model), ["table"])],
+                geom_pairs=[(self._guarded, [TABLE])],
                 minimum_distance_from_collisions=self.config.table_clearance,
                 collision_detection_distance=0.05,
+                broadphase=False,  # a plane's bounding radius is 0 ("infinite"): check every pair
             ),
         ]
         home = self._configuration.q.copy()
@@ -77,8 +84,31 @@ class ArmIK:
     def solve(self, position: np.ndarray, rotation: np.ndarray, q_start: np.ndarray) -> IKResult:
         """Joint angles putting the palm site at ``position`` with ``rotation`` (columns x, y, z).
 
-        ``q_start`` is a full qpos of the model (the arm part is the seed).
+        ``q_start`` is a full qpos of the model; its arm part is the first seed. Differential IK
+        finds the nearest solution, so where that one fails, canonical seeds facing the target
+        (wrist down, wrist turned) are tried; the first converged result, else the closest.
         """
+        best = None
+        for seed in self._seeds(np.asarray(position, float), np.asarray(q_start, float)):
+            result = self._descend(position, rotation, seed)
+            if result.converged:
+                return result
+            if best is None or result.position_error < best.position_error:
+                best = result
+        return best
+
+    def _seeds(self, position: np.ndarray, q_start: np.ndarray):
+        yield q_start
+        pan = float(np.arctan2(position[1], position[0]))  # shoulder facing the target
+        wrist_down = (pan, -1.3, 1.6, -1.87, -np.pi / 2, 0.0)
+        # Tool level and pointing away, the wrist above it (wrist below would strike the table).
+        wrist_up = (pan - 0.27, -1.25, 2.12, -0.86, 1.3, np.pi)
+        for arm in (wrist_down, wrist_up):
+            seed = q_start.copy()
+            seed[self._arm_qpos] = arm
+            yield seed
+
+    def _descend(self, position: np.ndarray, rotation: np.ndarray, q_start: np.ndarray) -> IKResult:
         target = mink.SE3.from_rotation_and_translation(
             mink.SO3.from_matrix(np.asarray(rotation, dtype=float)), np.asarray(position, float)
         )
@@ -103,7 +133,11 @@ class ArmIK:
             rot_err = float(np.degrees(np.linalg.norm(error[3:])))
             if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg:
                 break
-        converged = pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg
+        converged = (
+            pos_err <= cfg.position_tolerance
+            and rot_err <= cfg.orientation_tolerance_deg
+            and self._clear_of_table()
+        )
         return IKResult(
             q=self._configuration.q[self._arm_qpos].copy(),
             converged=converged,
@@ -112,10 +146,19 @@ class ArmIK:
             iterations=iterations,
         )
 
+    def _clear_of_table(self) -> bool:
+        """No guarded geom inside the table: the avoidance limit is a linearised velocity bound,
+        which a fast descent can overshoot, so the end point is checked exactly."""
+        data, fromto = self._configuration.data, np.zeros(6)
+        return all(
+            mujoco.mj_geomDistance(self.model, data, g, self._table, 0.05, fromto) > -1e-3
+            for g in self._guarded
+        )
+
 
 def _moving_geoms(model: mujoco.MjModel) -> list[int]:
-    """Collision geoms of the gripper and the forearm/wrist links."""
-    names = ("palm", "left_", "right_", "link_3", "link_4", "link_5", "link_6")
+    """Collision geoms of the palm and the forearm/wrist links (not the fingers)."""
+    names = ("palm", "link_3", "link_4", "link_5", "link_6")
     return [
         g
         for g in range(model.ngeom)

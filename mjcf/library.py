@@ -126,16 +126,26 @@ def resolve(
                 f"{name_or_path}: pybullet objects need the pybullet wheel (pip install pybullet)"
             )
         return load_urdf(urdfs[name_or_path], name_or_path, scale, mass, params)
+    check_name(name_or_path)
     path = Path(name_or_path)
     if path.suffix.lower() == ".urdf":
         return load_urdf(path, path.stem, scale, mass, params)
-    if path.suffix or path.exists():
-        mesh = load_mesh(path, scale if scale is not None else 1.0)
-        return build_object(mesh, path.stem, str(path), mass=mass, params=params)
-    raise ObjectError(
-        f"unknown object {name_or_path!r}: use a built-in ({', '.join(BUILTINS)}), random_NNN "
-        "with pybullet installed, or a mesh file path"
-    )
+    mesh = load_mesh(path, scale if scale is not None else 1.0)
+    return build_object(mesh, path.stem, str(path), mass=mass, params=params)
+
+
+def check_name(name_or_path: str) -> None:
+    """Refuses, before any work, a name that is no built-in, pybullet object or existing file."""
+    if name_or_path in BUILTINS or PYBULLET_PATTERN.match(name_or_path):
+        return
+    path = Path(name_or_path)
+    if path.suffix and not path.exists():
+        raise ObjectError(f"{path}: no such mesh file")
+    if not path.exists():
+        raise ObjectError(
+            f"unknown object {name_or_path!r}: use a built-in ({', '.join(BUILTINS)}), "
+            "random_NNN with pybullet installed, or the path of a mesh file"
+        )
 
 
 def load_urdf(

@@ -66,6 +66,8 @@ def build_scene(
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 30.0  # stiff friction against creep; 100 makes resting parts jitter
+    # A diverged state stays NaN, to be reported as a sim_error, instead of a silent reset.
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     spec.option.iterations = 50
     spec.option.ls_iterations = 20
     add_cell(spec, cell)

@@ -1,0 +1,46 @@
+"""Simulation backends: each runs a batch of (initial state, control sequence) trials of one
+model and returns the sensors at each trial's checkpoints."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+# The state a trial starts from and the backends exchange.
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Trials of one scene.
+
+    Attributes:
+        models: the compiled scene of each trial; all share one size signature (they differ at
+            most in values such as the object's mass or friction).
+        initial_states: (n, nstate) full physics states (``STATE_SPEC``).
+        controls: n arrays (nstep_i, nu) of actuator controls, one row per physics step.
+        checkpoints: (n, k) step indices: the sensors after the control of that step acted.
+    """
+
+    models: list[mujoco.MjModel]
+    initial_states: np.ndarray
+    controls: list[np.ndarray]
+    checkpoints: np.ndarray
+
+    def padded_controls(self) -> np.ndarray:
+        """(n, max nstep, nu): shorter sequences hold their last control to the end."""
+        longest = max(len(c) for c in self.controls)
+        out = np.empty((len(self.controls), longest, self.models[0].nu))
+        for i, c in enumerate(self.controls):
+            out[i, : len(c)] = c
+            out[i, len(c) :] = c[-1]
+        return out
+
+
+def initial_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The full physics state of ``data`` as a backend starts from it."""
+    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
+    return state

@@ -1,0 +1,92 @@
+"""The run configuration: every field is a ``graspeval run`` flag (and, later, a config key)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import graspgen
+from mjcf.cell import CellConfig
+from mjcf.library import BUILTINS, check_name
+
+_WORKSPACE = CellConfig().workspace
+
+
+class RunConfigError(ValueError):
+    """A run parameter is out of range; the message names it."""
+
+
+def _help(text: str, *flags: str) -> dict:
+    return {"help": text, "flags": flags}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What to evaluate and how: objects, trials, methods, backend, and the planner's knobs."""
+
+    objects: tuple[str, ...] = field(
+        default=tuple(BUILTINS), metadata=_help("objects: built-in names and/or mesh paths")
+    )
+    poses: int = field(default=3, metadata=_help("resting poses per object (the paper: 3)"))
+    reps: int = field(default=5, metadata=_help("repetitions per pose (the paper: 5)"))
+    methods: tuple[str, ...] = field(
+        default=("denoun", "suzuki"), metadata=_help("planners to compare")
+    )
+    backend: Literal["cpu", "mjx"] = field(default="cpu", metadata=_help("physics backend"))
+    seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
+    out: str | None = field(
+        default=None, metadata=_help("output folder (default: runs/<timestamp>)")
+    )
+    workers: int = field(default=0, metadata=_help("simulation threads (0: every core)"))
+    gripper: Literal["ezgripper", "parallel"] = field(
+        default="ezgripper", metadata=_help("gripper model")
+    )
+    noise: bool = field(default=True, metadata=_help("Kinect v2 depth noise on the views"))
+    h: float = field(default=0.25, metadata=_help("pregrasp distance h from the object centre (m)"))
+    crop_x_min: float = field(default=_WORKSPACE[0][0], metadata=_help("crop box x min (m)"))
+    crop_x_max: float = field(default=_WORKSPACE[1][0], metadata=_help("crop box x max (m)"))
+    crop_y_min: float = field(default=_WORKSPACE[0][1], metadata=_help("crop box y min (m)"))
+    crop_y_max: float = field(default=_WORKSPACE[1][1], metadata=_help("crop box y max (m)"))
+    crop_z_min: float = field(default=_WORKSPACE[0][2], metadata=_help("crop box z min (m)"))
+    crop_z_max: float = field(default=_WORKSPACE[1][2], metadata=_help("crop box z max (m)"))
+    axis_rule: Literal["results", "literal"] = field(
+        default="results", metadata=_help("denoun's upright/lying reading (DESIGN §2)")
+    )
+    centroid_correction: bool = field(
+        default=True, metadata=_help("denoun's plane-height correction of the centroid")
+    )
+    mass_jitter: float = field(default=0.0, metadata=_help("relative object mass jitter (±)"))
+    friction_jitter: float = field(
+        default=0.0, metadata=_help("relative object friction jitter (±)")
+    )
+
+    def __post_init__(self) -> None:
+        if not self.objects:
+            raise RunConfigError("objects: name at least one object")
+        for name in self.objects:
+            check_name(name)
+        unknown = sorted(set(self.methods) - set(graspgen.METHODS))
+        if unknown or not self.methods:
+            raise RunConfigError(
+                f"methods: {unknown or 'none'}; choose from {sorted(graspgen.METHODS)}"
+            )
+        for name in ("poses", "reps"):
+            if getattr(self, name) < 1:
+                raise RunConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.workers < 0:
+            raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
+        if not (0 <= self.mass_jitter < 1 and 0 <= self.friction_jitter < 1):
+            raise RunConfigError("mass_jitter and friction_jitter must be in [0, 1)")
+
+    def grasp_config(self, finger_length: float) -> graspgen.GraspConfig:
+        """The planner's parameters for this run (checked by GraspConfig)."""
+        return graspgen.GraspConfig(
+            crop=(
+                (self.crop_x_min, self.crop_y_min, self.crop_z_min),
+                (self.crop_x_max, self.crop_y_max, self.crop_z_max),
+            ),
+            finger_length=finger_length,
+            pregrasp_distance=self.h,
+            axis_rule=self.axis_rule,
+            centroid_correction=self.centroid_correction,
+        )

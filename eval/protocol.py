@@ -1,0 +1,254 @@
+"""The paper's stability check as one open-loop control sequence per trial, and its verdict.
+
+pregrasp -> straight approach -> close -> move to a fixed location [check: empty gripper is a
+failed attempt] -> lift and hold still 3 s [check: fallen is unstable] -> pre-programmed shake
+[check: fallen is dropped] -> success. Every trial is fully described before simulation by an
+initial state and the control sequence; the backends return the sensors at the phase ends and
+``classify`` turns them into one of the outcome classes, whatever the backend.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from eval.ik import ArmIK
+from graspgen import Grasp
+from mjcf.arm import HOME, JOINT_SPEED
+
+OUTCOMES = (
+    "success",
+    "failed_attempt",
+    "unstable",
+    "dropped",
+    "unreachable",
+    "no_grasp",
+    "sim_error",
+)
+DIVERGED = 100.0  # m: a body this far from the cell has left it numerically, not physically
+# Phase ends at which the sensors are kept; the checks read the last three.
+CHECKPOINTS = ("start", "closed", "moved", "held", "shaken")
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Durations (s) and geometry (m, rad) of the trial's phases."""
+
+    approach_speed: float = field(default=0.1, metadata={"help": "straight approach speed (m/s)"})
+    approach_points: int = field(default=6, metadata={"help": "IK points along the approach"})
+    close_time: float = field(default=1.5, metadata={"help": "time to close the gripper (s)"})
+    lift_height: float = field(
+        default=0.15, metadata={"help": "lift straight up after closing (m)"}
+    )
+    transport: tuple[float, float, float] = field(
+        default=(0.45, -0.2, 0.35), metadata={"help": "the fixed location the palm moves to (m)"}
+    )
+    raise_height: float = field(default=0.1, metadata={"help": "lift before the static hold (m)"})
+    hold_time: float = field(default=3.0, metadata={"help": "static hold (s), the paper's 3 s"})
+    shake_amplitude: float = field(default=0.3, metadata={"help": "shake amplitude (rad)"})
+    shake_frequency: float = field(default=1.45, metadata={"help": "shake frequency (Hz)"})
+    shake_weights: tuple[float, float, float, float, float, float] = field(
+        default=(0.25, 0.5, -0.5, 1.0, 0.0, 0.0),
+        metadata={"help": "share of the shake on each arm joint: pan, lift and elbow against "
+                  "each other (an up-down jolt), wrist 1 swinging the gripper"},
+    )  # fmt: skip
+    shake_time: float = field(default=3.0, metadata={"help": "shake duration (s)"})
+    settle_time: float = field(default=0.5, metadata={"help": "still time before each check (s)"})
+    speed_fraction: float = field(
+        default=0.5, metadata={"help": "share of the joint speed limit used by joint moves"}
+    )
+    held_height: float = field(
+        default=0.1, metadata={"help": "object above the table by this much counts as held (m)"}
+    )
+    held_distance: float = field(
+        default=0.15, metadata={"help": "object centre within this of the TCP counts as held (m)"}
+    )
+
+    def __post_init__(self) -> None:
+        # |d/dt A sin^2(pi t / T) sin(2 pi f t)| <= A (2 pi f + pi / T): within the joint limit
+        peak = (
+            self.shake_amplitude
+            * max(abs(w) for w in self.shake_weights)
+            * (2 * np.pi * self.shake_frequency + np.pi / self.shake_time)
+        )
+        if peak > JOINT_SPEED:
+            raise ValueError(
+                f"the shake would turn the wrist at up to {peak:.2f} rad/s, over the UR5's "
+                f"{JOINT_SPEED:.2f}: lower shake_amplitude or shake_frequency"
+            )
+
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """A trial before simulation: controls at every physics step and the checkpoint steps."""
+
+    controls: np.ndarray  # (nstep, nu)
+    checkpoints: np.ndarray  # (len(CHECKPOINTS),) step index whose sensors are kept
+
+
+class UnreachableError(Exception):
+    """A waypoint of the trial has no IK solution."""
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Joint targets of the arm (6,) at every Cartesian waypoint of the protocol."""
+
+    via: tuple[np.ndarray, ...]  # on the way to the pregrasp (above it, for a side grasp)
+    approach: tuple[np.ndarray, ...]  # pregrasp, then points of the straight approach to the grasp
+    approach_length: float  # metres from pregrasp to grasp
+    lift: np.ndarray
+    transport: np.ndarray
+    raised: np.ndarray
+
+
+def plan_waypoints(
+    ik: ArmIK, grasp: Grasp, q_start: np.ndarray, config: ProtocolConfig
+) -> Waypoints:
+    """IK of every waypoint, each seeded by the one before so the arm keeps one configuration.
+
+    Raises:
+        UnreachableError: naming the first waypoint IK cannot reach within tolerance.
+    """
+    seed = np.asarray(q_start, dtype=float).copy()
+    arm = slice(0, 6)
+
+    def reach(name: str, position: np.ndarray) -> np.ndarray:
+        result = ik.solve(position, grasp.rotation, seed)
+        if not result.converged:
+            raise UnreachableError(
+                f"{name}: IK ends {result.position_error * 1000:.1f} mm / "
+                f"{result.orientation_error_deg:.1f} deg from the target"
+            )
+        seed[arm] = result.q
+        return result.q
+
+    up = np.array([0.0, 0.0, 1.0])
+    # A side pregrasp is low beside the object: reach it from above, not by sweeping through.
+    via = ()
+    if grasp.kind == "side":
+        via = (reach("above pregrasp", grasp.pregrasp + config.lift_height * up),)
+    fractions = np.linspace(0.0, 1.0, config.approach_points + 1)
+    approach = tuple(
+        reach(
+            "pregrasp" if f == 0 else "approach",
+            grasp.pregrasp + f * (grasp.position - grasp.pregrasp),
+        )
+        for f in fractions
+    )
+    transport = np.asarray(config.transport, dtype=float)
+    return Waypoints(
+        via=via,
+        approach=approach,
+        approach_length=float(np.linalg.norm(grasp.position - grasp.pregrasp)),
+        lift=reach("lift", grasp.position + config.lift_height * up),
+        transport=reach("transport", transport),
+        raised=reach("raised", transport + config.raise_height * up),
+    )
+
+
+def _move_time(start: np.ndarray, end: np.ndarray, speed: float, minimum: float = 0.3) -> float:
+    """Duration of a smooth joint move whose peak speed (1.5x the mean) stays within ``speed``."""
+    return max(minimum, 1.5 * float(np.max(np.abs(end - start))) / speed)
+
+
+class _Sequence:
+    """Joint and gripper targets at every physics step, built phase by phase."""
+
+    def __init__(self, timestep: float) -> None:
+        self.timestep = timestep
+        self.arm = [np.asarray(HOME, dtype=float)]
+        self.grip = [0.0]
+
+    def _steps(self, seconds: float) -> np.ndarray:
+        n = max(1, round(seconds / self.timestep))
+        s = np.arange(1, n + 1) / n
+        return s * s * (3.0 - 2.0 * s)  # smoothstep: starts and stops at rest
+
+    def path(self, points: list[np.ndarray], seconds: float, gripper: float | None = None):
+        """Along a polyline of joint targets, evenly in its index, with one smooth profile."""
+        nodes = np.array([self.arm[-1], *points])
+        start_grip = self.grip[-1]
+        for s in self._steps(seconds):
+            u = s * (len(nodes) - 1)
+            k = min(int(u), len(nodes) - 2)
+            self.arm.append(nodes[k] + (u - k) * (nodes[k + 1] - nodes[k]))
+            self.grip.append(
+                start_grip if gripper is None else start_grip + s * (gripper - start_grip)
+            )
+
+    def hold(self, seconds: float, gripper: float | None = None) -> None:
+        self.path([self.arm[-1]], seconds, gripper)
+
+    @property
+    def last(self) -> int:
+        return len(self.arm) - 1
+
+
+def build_plan(
+    waypoints: Waypoints, timestep: float, nu: int, gripper_index: int, config: ProtocolConfig
+) -> TrialPlan:
+    """The control sequence of a trial (see the module docstring) from its joint waypoints."""
+    speed = config.speed_fraction * JOINT_SPEED
+    seq = _Sequence(timestep)
+    marks = {"start": 0}
+    for target in (*waypoints.via, waypoints.approach[0]):
+        seq.path([target], _move_time(seq.arm[-1], target, speed))
+    seq.path(list(waypoints.approach[1:]), waypoints.approach_length / config.approach_speed * 1.5)
+    seq.hold(config.close_time, gripper=1.0)
+    seq.hold(config.settle_time)
+    marks["closed"] = seq.last
+    for target in (waypoints.lift, waypoints.transport):
+        seq.path([target], _move_time(seq.arm[-1], target, speed))
+    seq.hold(config.settle_time)
+    marks["moved"] = seq.last
+    seq.path([waypoints.raised], _move_time(seq.arm[-1], waypoints.raised, speed))
+    seq.hold(config.hold_time)
+    marks["held"] = seq.last
+    base = seq.arm[-1].copy()
+    t = np.arange(1, round(config.shake_time / timestep) + 1) * timestep
+    envelope = np.sin(np.pi * t / config.shake_time) ** 2  # the shake starts and ends at rest
+    wave = config.shake_amplitude * envelope * np.sin(2 * np.pi * config.shake_frequency * t)
+    weights = np.asarray(config.shake_weights)
+    for w in wave:
+        seq.arm.append(base + w * weights)
+        seq.grip.append(seq.grip[-1])
+    seq.hold(config.settle_time)
+    marks["shaken"] = seq.last
+    controls = np.zeros((len(seq.arm), nu))
+    controls[:, :6] = np.array(seq.arm)
+    controls[:, gripper_index] = seq.grip
+    return TrialPlan(controls=controls, checkpoints=np.array([marks[c] for c in CHECKPOINTS]))
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """Sensors at one phase end: object and TCP positions in the world, finger forces."""
+
+    object_pos: np.ndarray
+    tcp_pos: np.ndarray
+    touch: np.ndarray
+
+
+def is_held(point: Checkpoint, table_top: float, config: ProtocolConfig) -> bool:
+    """The object is off the table and moving with the gripper."""
+    lifted = point.object_pos[2] > table_top + config.held_height
+    near = np.linalg.norm(point.object_pos - point.tcp_pos) < config.held_distance
+    return bool(lifted and near)
+
+
+def classify(trace: list[Checkpoint], table_top: float, config: ProtocolConfig) -> str:
+    """Outcome class of a simulated trial from its checkpoints (in CHECKPOINTS order)."""
+    values = np.concatenate([np.r_[p.object_pos, p.tcp_pos, p.touch] for p in trace])
+    positions = np.concatenate([np.r_[p.object_pos, p.tcp_pos] for p in trace])
+    if not np.all(np.isfinite(values)) or np.any(np.abs(positions) > DIVERGED):
+        return "sim_error"
+    checks = dict(zip(CHECKPOINTS, trace, strict=True))
+    if not is_held(checks["moved"], table_top, config):
+        return "failed_attempt"
+    if not is_held(checks["held"], table_top, config):
+        return "unstable"
+    if not is_held(checks["shaken"], table_top, config):
+        return "dropped"
+    return "success"

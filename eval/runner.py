@@ -1,0 +1,241 @@
+"""A run end to end: for each trial render -> plan (each method) -> IK -> protocol -> backend ->
+classify, one row per (trial, method)."""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+import graspgen
+from eval.backends import Batch, initial_state
+from eval.config import RunConfig
+from eval.ik import ArmIK
+from eval.protocol import (
+    CHECKPOINTS,
+    Checkpoint,
+    ProtocolConfig,
+    UnreachableError,
+    build_plan,
+    classify,
+    plan_waypoints,
+)
+from eval.render import DepthCamera, DepthNoise
+from eval.sampling import TrialSpec, sample_trials
+from mjcf import library, poses, scene
+from mjcf.objects import ObjectAsset
+
+
+@dataclass
+class Timer:
+    """Seconds spent per stage of the pipeline."""
+
+    seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - start
+
+
+@dataclass(frozen=True)
+class PreparedObject:
+    """An object's compiled scene and everything reused across its trials."""
+
+    asset: ObjectAsset
+    built: scene.Scene
+    resting: list[poses.RestingPose]
+
+
+def make_backend(config: RunConfig):
+    """The backend named by the run configuration."""
+    if config.backend == "cpu":
+        from eval.backends.cpu import CpuBackend
+
+        return CpuBackend(workers=config.workers)
+    from eval.backends.mjx import MjxBackend  # optional: needs jax
+
+    return MjxBackend()
+
+
+def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject]:
+    """Builds (or loads from the cache) every object of the run and its scene."""
+    prepared = {}
+    for name in tqdm(config.objects, desc="objects", unit="obj", leave=False):
+        with timer.stage("build"):
+            asset = library.resolve(name)
+            built = scene.build_scene(asset, config.gripper)
+            prepared[name] = PreparedObject(asset, built, poses.stable_poses(asset, config.poses))
+    return prepared
+
+
+def run_trials(config: RunConfig, protocol: ProtocolConfig | None = None) -> tuple[list, Timer]:
+    """Runs every trial of ``config``; returns the rows (dicts) and the time per stage."""
+    protocol = protocol or ProtocolConfig()
+    timer = Timer()
+    prepared = prepare_objects(config, timer)
+    any_scene = next(iter(prepared.values())).built
+    trials = sample_trials(
+        {name: len(p.resting) for name, p in prepared.items()},
+        config.poses,
+        config.reps,
+        config.seed,
+        any_scene.cell,
+        config.mass_jitter,
+        config.friction_jitter,
+    )
+    backend = make_backend(config)
+    rows: list[dict] = []
+    with tqdm(total=len(trials) * len(config.methods), desc="trials", unit="trial") as bar:
+        for name, item in prepared.items():
+            mine = [t for t in trials if t.object == name]
+            pending = _prepare_trials(item, mine, config, protocol, timer, rows, bar)
+            if pending:
+                _simulate(item, pending, backend, protocol, timer, rows, bar)
+    rows.sort(key=lambda r: (r["trial"], config.methods.index(r["method"])))
+    return rows, timer
+
+
+@dataclass
+class _Pending:
+    row: dict
+    model: mujoco.MjModel
+    state: np.ndarray
+    controls: np.ndarray
+    checkpoints: np.ndarray
+
+
+def _trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:
+    model = item.built.model
+    if trial.mass_scale == 1.0 and trial.friction_scale == 1.0:
+        return model
+    model = copy.copy(model)  # this trial's object differs: its own model
+    body = model.body(scene.OBJECT).id
+    model.body_mass[body] *= trial.mass_scale
+    model.body_inertia[body] *= trial.mass_scale
+    model.geom_friction[model.geom_bodyid == body, 0] *= trial.friction_scale
+    mujoco.mj_setConst(model, mujoco.MjData(model))  # derived quantities follow the new mass
+    return model
+
+
+def _prepare_trials(item, trials, config, protocol, timer, rows, bar) -> list[_Pending]:
+    built = item.built
+    ik = ArmIK(built.model)
+    noise = DepthNoise() if config.noise else None
+    grasp_config = config.grasp_config(built.gripper.finger_length)
+    gripper_index = built.model.actuator(built.gripper.actuator).id
+    pending = []
+    with DepthCamera(built.model) as camera:
+        for trial in trials:
+            data = built.home_data()
+            built.place_object(data, item.resting[trial.pose], trial.xy, trial.yaw)
+            with timer.stage("render"):
+                points = camera.points(data, noise, seed=trial.seed)
+            for method in config.methods:
+                row = _row(trial, method)
+                with timer.stage("plan"):
+                    try:
+                        grasp = graspgen.plan(
+                            points, method, grasp_config.replace(seed=trial.seed),
+                            reachable=lambda g, q=data.qpos: _reachable(ik, g, q),
+                        )  # fmt: skip
+                    except graspgen.GraspError as exc:
+                        rows.append({**row, "outcome": "no_grasp", "detail": str(exc)})
+                        bar.update()
+                        continue
+                row.update(_grasp_columns(grasp))
+                with timer.stage("ik"):
+                    try:
+                        waypoints = plan_waypoints(ik, grasp, data.qpos, protocol)
+                    except UnreachableError as exc:
+                        rows.append({**row, "outcome": "unreachable", "detail": str(exc)})
+                        bar.update()
+                        continue
+                    plan = build_plan(
+                        waypoints, built.model.opt.timestep, built.model.nu, gripper_index, protocol
+                    )
+                model = _trial_model(item, trial)
+                pending.append(
+                    _Pending(
+                        row, model, initial_state(model, data), plan.controls, plan.checkpoints
+                    )
+                )
+    return pending
+
+
+def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray) -> bool:
+    return all(ik.solve(p, grasp.rotation, q).converged for p in (grasp.pregrasp, grasp.position))
+
+
+def _simulate(item, pending, backend, protocol, timer, rows, bar) -> None:
+    built = item.built
+    model = built.model
+    sensors = {n: slice(model.sensor(n).adr[0], model.sensor(n).adr[0] + model.sensor(n).dim[0])
+               for n in ("object_pos", "tcp_pos", *built.gripper.touch_sensors)}  # fmt: skip
+    batch = Batch(
+        models=[p.model for p in pending],
+        initial_states=np.array([p.state for p in pending]),
+        controls=[p.controls for p in pending],
+        checkpoints=np.array([p.checkpoints for p in pending]),
+    )
+    with timer.stage("physics"):
+        traces = backend.run(batch)
+    for p, trace in zip(pending, traces, strict=True):
+        points = [
+            Checkpoint(
+                object_pos=t[sensors["object_pos"]],
+                tcp_pos=t[sensors["tcp_pos"]],
+                touch=np.concatenate([t[sensors[s]] for s in built.gripper.touch_sensors]),
+            )
+            for t in trace
+        ]
+        outcome = classify(points, built.cell.table_top, protocol)
+        moved = points[CHECKPOINTS.index("moved")]
+        rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
+        bar.update()
+
+
+def _row(trial: TrialSpec, method: str) -> dict:
+    return {
+        "trial": trial.trial,
+        "object": trial.object,
+        "pose": trial.pose,
+        "pose_slot": trial.pose_slot,
+        "rep": trial.rep,
+        "method": method,
+        "grasp_kind": None,
+        "outcome": None,
+        "seed": trial.seed,
+        "x": trial.xy[0],
+        "y": trial.xy[1],
+        "yaw": trial.yaw,
+        "mass_scale": trial.mass_scale,
+        "friction_scale": trial.friction_scale,
+        "detail": "",
+    }
+
+
+def _grasp_columns(grasp: graspgen.Grasp) -> dict:
+    euler = grasp.euler
+    return {
+        "grasp_kind": grasp.kind,
+        "upright": grasp.upright,
+        "grasp_x": float(grasp.position[0]),
+        "grasp_y": float(grasp.position[1]),
+        "grasp_z": float(grasp.position[2]),
+        "theta_x": euler[0],
+        "theta_y": euler[1],
+        "theta_z": euler[2],
+        "width": grasp.width,
+        "issues": "; ".join(grasp.issues),
+    }

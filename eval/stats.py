@@ -1,0 +1,26 @@
+"""Honest small-sample statistics: Wilson score intervals and Fisher's exact test."""
+
+from __future__ import annotations
+
+import math
+
+from scipy.stats import fisher_exact, norm
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion; (0, 1) when n is 0."""
+    if n == 0:
+        return 0.0, 1.0
+    z = float(norm.ppf(0.5 + confidence / 2))
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def fisher_p(hits_a: int, n_a: int, hits_b: int, n_b: int) -> float:
+    """Two-sided Fisher's exact p-value that two proportions are equal."""
+    if n_a == 0 or n_b == 0:
+        return 1.0
+    _, p = fisher_exact([[hits_a, n_a - hits_a], [hits_b, n_b - hits_b]])
+    return float(p)

@@ -1,0 +1,65 @@
+"""IK reaches sampled table targets within 1 mm and 1 degree, and says so when it cannot."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from eval.ik import ArmIK
+from eval.sampling import reachable_position
+from graspgen.grasp import gripper_frame
+from mjcf import library, scene
+
+
+@pytest.fixture(scope="module")
+def arm():
+    built = scene.build_scene(library.resolve("tube"))
+    return built, ArmIK(built.model)
+
+
+def _palm_pose(built: scene.Scene, qpos: np.ndarray, q_arm: np.ndarray):
+    data = mujoco.MjData(built.model)
+    data.qpos[:] = qpos
+    data.qpos[:6] = q_arm
+    mujoco.mj_kinematics(built.model, data)
+    site = data.site("palm")
+    return site.xpos.copy(), site.xmat.reshape(3, 3).copy()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_sampled_top_and_side_targets_are_reached_within_tolerance(arm, seed):
+    built, ik = arm
+    rng = np.random.default_rng(seed)
+    start = built.home_data().qpos.copy()
+    xy = np.array(reachable_position(rng, built.cell))
+    yaw = rng.uniform(-np.pi, np.pi)
+    targets = [
+        (
+            np.r_[xy, 0.03 + 0.115],
+            gripper_frame(np.array([0, 0, -1.0]), np.r_[np.cos(yaw), np.sin(yaw), 0]),
+        ),
+    ]
+    radial = np.r_[xy / np.linalg.norm(xy), 0.0]
+    if np.linalg.norm(xy) > 0.5:  # side grasps need room between the robot and the object
+        targets.append(
+            (np.r_[xy, 0.1] - 0.115 * radial, gripper_frame(radial, np.cross(radial, [0, 0, 1])))
+        )
+    for position, rotation in targets:
+        result = ik.solve(position, rotation, start)
+        assert result.converged
+        reached, frame = _palm_pose(built, start, result.q)
+        assert np.linalg.norm(reached - position) <= 1e-3
+        angle = np.degrees(np.arccos(np.clip((np.trace(frame.T @ rotation) - 1) / 2, -1, 1)))
+        assert angle <= 1.0
+
+
+def test_unreachable_targets_are_reported(arm):
+    built, ik = arm
+    start = built.home_data().qpos.copy()
+    down = gripper_frame(np.array([0, 0, -1.0]), np.array([1.0, 0, 0]))
+    far = ik.solve(np.array([1.4, 0.0, 0.3]), down, start)
+    assert not far.converged and far.position_error > 0.1
+    # The palm 5 cm into the table: the arm can get there, but not without striking the table.
+    into_table = ik.solve(np.array([0.55, 0.0, -0.05]), down, start)
+    assert not into_table.converged

@@ -1,0 +1,77 @@
+"""``graspeval run`` end to end on a tiny protocol, and its reproducibility."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import pandas as pd
+import pandas.testing
+import pytest
+
+from eval.cli import main
+from eval.protocol import OUTCOMES
+
+TINY = ["--objects", "tube,duct_tape", "--poses", "1", "--reps", "1", "--seed", "3"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    exe = shutil.which("graspeval")
+    done = subprocess.run([exe, "run", *TINY, "--out", str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return out, done
+
+
+def test_run_writes_every_output_with_the_contract_columns(tiny_run):
+    out, done = tiny_run
+    for name in (
+        "trials.parquet",
+        "summary.json",
+        "summary.md",
+        "failure_rates.png",
+        "manifest.json",
+    ):
+        assert (out / name).stat().st_size > 0
+    frame = pd.read_parquet(out / "trials.parquet")
+    assert {"trial", "object", "pose", "rep", "method", "grasp_kind", "outcome", "seed"} <= set(
+        frame
+    )
+    assert len(frame) == 2 * 2  # 2 objects x 1 pose x 1 rep x 2 methods
+    assert set(frame["outcome"]) <= set(OUTCOMES)
+    summary = json.loads((out / "summary.json").read_text())
+    for method in ("denoun", "suzuki"):
+        entry = summary["methods"][method]
+        assert entry["n"] == 2 and set(entry["counts"]) == set(OUTCOMES)
+        assert sum(entry["counts"].values()) == 2
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["objects"] == ["tube", "duct_tape"] and manifest["seed"] == 3
+    assert "failed attempt" in done.stdout and "| denoun |" in done.stdout
+
+
+def test_same_seed_gives_identical_trials(tiny_run, tmp_path):
+    out, _ = tiny_run
+    assert main(["run", *TINY, "--out", str(tmp_path), "--workers", "1"]) == 0
+    pandas.testing.assert_frame_equal(
+        pd.read_parquet(out / "trials.parquet"), pd.read_parquet(tmp_path / "trials.parquet")
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--objects", "teapot"], "unknown object"),
+        (["--methods", "magic"], "methods"),
+        (["--reps", "0"], "reps must be at least 1"),
+        (["--crop-z-min", "1", "--crop-z-max", "0"], "exceeds max"),
+        (["--backend", "gpu"], "invalid choice|must be one of"),
+    ],
+)
+def test_bad_run_flags_are_refused_in_one_line(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        raise SystemExit(main(["run", *args, "--out", str(tmp_path / "x")]))
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and any(m in err[0] for m in message.split("|"))

@@ -1,0 +1,21 @@
+"""Wilson intervals and Fisher's exact test against hand-computed values."""
+
+from __future__ import annotations
+
+import pytest
+
+from eval.stats import fisher_p, wilson_interval
+
+
+def test_wilson_interval_known_values():
+    # z = 1.96: 0/10 -> [0, z^2 / (n + z^2)] = [0, 0.2775]; 5/10 -> 0.5 ± 0.2634
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_fisher_exact_known_value():
+    # [[1, 9], [11, 3]]: the classic tea-tasting-sized table, two-sided p = 0.002759
+    assert fisher_p(1, 10, 11, 14) == pytest.approx(0.002759, abs=1e-5)
+    assert fisher_p(3, 10, 3, 10) == pytest.approx(1.0)
