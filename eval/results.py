@@ -166,8 +166,8 @@ def plot(summary: dict, path: Path) -> None:
     for i, method in enumerate(methods):
         cols = summary["methods"][method]["paper_columns"]
         rates = np.array([cols[c]["rate"] for c in columns]) * 100
-        low = rates - np.array([cols[c]["wilson95"][0] for c in columns]) * 100
-        high = np.array([cols[c]["wilson95"][1] for c in columns]) * 100 - rates
+        bounds = np.array([cols[c]["wilson95"] for c in columns]).T * 100
+        low, high = np.clip(rates - bounds[0], 0, None), np.clip(bounds[1] - rates, 0, None)
         x = np.arange(len(columns)) + (i - (len(methods) - 1) / 2) * width
         ax.bar(
             x,
