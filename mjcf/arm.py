@@ -115,7 +115,9 @@ def _add_link_geom(body: mujoco.MjsBody, k: int) -> None:
         size=[radius, 0, 0],
         mass=LINK_MASSES[k],
         rgba=[0.55, 0.6, 0.68, 1],
-        contype=2,  # touches the object; the table is kept away by the IK, not by contacts
+        # No contacts: the IK keeps the links off the table, and link-object pairs would cost
+        # MJX six capsule-mesh tests per convex part for contacts the protocol never makes.
+        contype=0,
         conaffinity=0,
         group=1,
     )
