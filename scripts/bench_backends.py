@@ -1,0 +1,166 @@
+"""Backend benchmark for a GPU host: mjx (jax and warp) against raw ``mjx.step`` and the cpu
+backend on the host's cores, on the same trials.
+
+Two steps, so the GPU host needs no renderer: ``--prepare DIR`` (anywhere) renders, plans and
+solves the IK of real trials of the tube, rolls each out in C MuJoCo to the moment the gripper
+has closed, and saves the compiled model (.mjb) with those states and the controls that follow
+(lift, transport, hold: the object in hand, the contact-rich part); ``--run DIR`` (on the GPU
+host) tiles them to each batch size and times ``--steps`` physics steps of each backend.
+Prints JSON with the device.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import mujoco
+import numpy as np
+
+from eval.backends import Batch
+
+
+def prepare(folder: Path, trials: int, keep_steps: int = 2000) -> None:
+    from eval.config import RunConfig
+    from eval.protocol import ProtocolConfig
+    from eval.runner import Timer, _prepare_trials, prepare_objects
+    from eval.sampling import sample_trials
+
+    config = RunConfig(objects=("tube",), poses=2, reps=trials // 2, methods=("denoun",))
+    item = prepare_objects(config, Timer())["tube"]
+    specs = sample_trials({"tube": len(item.resting)}, 2, trials // 2, 0, item.built.cell)
+
+    class _Silent:
+        def update(self) -> None: ...
+
+    pending = _prepare_trials(item, specs, config, ProtocolConfig(), Timer(), [], _Silent())
+    from mujoco import rollout
+
+    from eval.protocol import CHECKPOINTS
+
+    model = item.built.model
+    closed = CHECKPOINTS.index("closed")
+    states, controls, marks = [], [], []
+    for p in pending:
+        split = int(p.checkpoints[closed]) + 1
+        path, _ = rollout.rollout(
+            model, mujoco.MjData(model), p.state[None], p.controls[None, :split]
+        )
+        states.append(path[0, -1])
+        controls.append(p.controls[split : split + keep_steps])
+        marks.append(np.clip(p.checkpoints - split, 0, keep_steps - 1))
+    length = min(len(c) for c in controls)
+    folder.mkdir(parents=True, exist_ok=True)
+    mujoco.mj_saveModel(model, str(folder / "scene.mjb"), None)
+    np.savez_compressed(
+        folder / "trials.npz",
+        states=np.array(states),
+        controls=np.array([c[:length] for c in controls], dtype=np.float32),
+        checkpoints=np.minimum(np.array(marks), length - 1),
+    )
+    print(f"prepared {len(pending)} trials in {folder}")
+
+
+def _tile(stored, n: int, steps: int, model) -> Batch:
+    index = np.arange(n) % len(stored["states"])
+    controls = stored["controls"][index, :steps]
+    marks = np.minimum(stored["checkpoints"][index], steps - 1)
+    return Batch([model] * n, stored["states"][index], list(controls), marks)
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def run(folder: Path, sizes: list[int], steps: int, impls: list[str], cpu_trials: int) -> dict:
+    import jax
+
+    from eval.backends.cpu import CpuBackend
+    from eval.backends.mjx import MjxBackend
+
+    model = mujoco.MjModel.from_binary_path(str(folder / "scene.mjb"))
+    stored = dict(np.load(folder / "trials.npz"))
+    report: dict = {"device": str(jax.devices()[0]), "steps": steps, "mjx": {}, "raw_mjx_step": {}}
+    for impl in impls:
+        for n in sizes:
+            batch = _tile(stored, n, steps, model)
+            backend = MjxBackend(impl=impl, chunk=n)
+            first = _timed(lambda b=batch, k=backend: k.run(b))
+            second = _timed(lambda b=batch, k=backend: k.run(b))
+            stats = jax.devices()[0].memory_stats() or {}
+            report["mjx"][f"{impl}/{n}"] = {
+                "first_call_s": round(first, 1),
+                "steps_per_s": round(n * steps / second),
+                "compile_s_estimate": round(first - second, 1),
+                "peak_device_bytes": stats.get("peak_bytes_in_use"),
+            }
+            print(json.dumps({f"{impl}/{n}": report["mjx"][f"{impl}/{n}"]}), flush=True)
+        report["raw_mjx_step"][impl] = _raw_step(model, stored, max(sizes), steps, impl)
+        print(json.dumps({"raw": report["raw_mjx_step"][impl]}), flush=True)
+    cpu_batch = _tile(stored, cpu_trials, steps, model)
+    seconds = _timed(lambda: CpuBackend().run(cpu_batch))
+    report["cpu_backend"] = {
+        "trials": cpu_trials,
+        "threads": os.cpu_count(),
+        "steps_per_s": round(cpu_trials * steps / seconds),
+    }
+    report["machine"] = {"cpu": platform.processor(), "cores": os.cpu_count()}
+    return report
+
+
+def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
+    """vmap(mjx.step) under a scan with no checkpoint bookkeeping: the ceiling for the backend."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    mx = mjx.put_model(model, impl=impl)
+    data = mjx.put_data(model, mujoco.MjData(model), impl=impl)
+    index = np.arange(n) % len(stored["states"])
+    nq, nv = model.nq, model.nv
+    qpos = jnp.asarray(stored["states"][index, 1 : 1 + nq])
+    qvel = jnp.asarray(stored["states"][index, 1 + nq : 1 + nq + nv])
+    ctrl = jnp.asarray(stored["controls"][index, :steps].transpose(1, 0, 2))
+
+    def one(qpos, qvel, ctrl):
+        def step(d, c):
+            return mjx.step(mx, d.replace(ctrl=c)), None
+
+        return jax.lax.scan(step, data.replace(qpos=qpos, qvel=qvel), ctrl)[0].qpos
+
+    rollout = jax.jit(jax.vmap(one, in_axes=(0, 0, 1)))
+    jax.block_until_ready(rollout(qpos, qvel, ctrl))
+    seconds = _timed(lambda: jax.block_until_ready(rollout(qpos, qvel, ctrl)))
+    return {"worlds": n, "steps_per_s": round(n * steps / seconds)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--prepare", type=Path, help="folder to write prepared trials to")
+    parser.add_argument("--trials", type=int, default=64, help="distinct trials to prepare")
+    parser.add_argument("--run", type=Path, help="folder of prepared trials to time")
+    parser.add_argument("--sizes", default="1024,4096", help="batch sizes (comma-separated)")
+    parser.add_argument("--steps", type=int, default=1000, help="physics steps timed per batch")
+    parser.add_argument("--impls", default="jax", help="mjx implementations (jax,warp)")
+    parser.add_argument("--cpu-trials", type=int, default=256, help="trials for the cpu backend")
+    args = parser.parse_args()
+    if args.prepare:
+        prepare(args.prepare, args.trials)
+    if args.run:
+        sizes = [int(s) for s in args.sizes.split(",")]
+        report = run(args.run, sizes, args.steps, args.impls.split(","), args.cpu_trials)
+        print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
