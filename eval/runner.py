@@ -99,7 +99,7 @@ def run_trials(config: RunConfig, protocol: ProtocolConfig | None = None) -> tup
     with tqdm(total=len(trials) * len(config.methods), desc="trials", unit="trial") as bar:
         for name, item in prepared.items():
             mine = [t for t in trials if t.object == name]
-            pending = _prepare_trials(item, mine, config, protocol, timer, rows, bar)
+            pending = prepare_trials(item, mine, config, protocol, timer, rows, bar)
             if pending:
                 _simulate(item, pending, backend, protocol, timer, rows, bar)
     rows.sort(key=lambda r: (r["trial"], config.methods.index(r["method"])))
@@ -107,7 +107,7 @@ def run_trials(config: RunConfig, protocol: ProtocolConfig | None = None) -> tup
 
 
 @dataclass
-class _Pending:
+class Pending:
     row: dict
     model: mujoco.MjModel
     state: np.ndarray
@@ -128,7 +128,19 @@ def _trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:
     return model
 
 
-def _prepare_trials(item, trials, config, protocol, timer, rows, bar) -> list[_Pending]:
+def prepare_trials(
+    item: PreparedObject,
+    trials: list[TrialSpec],
+    config: RunConfig,
+    protocol: ProtocolConfig,
+    timer: Timer,
+    rows: list[dict],
+    bar: tqdm | None = None,
+) -> list[Pending]:
+    """Renders, plans and solves the IK of ``trials``; returns those left to simulate.
+
+    Trials that end before simulation (no_grasp, unreachable) are appended to ``rows``.
+    """
     built = item.built
     ik = ArmIK(built.model)
     noise = DepthNoise() if config.noise else None
@@ -151,7 +163,8 @@ def _prepare_trials(item, trials, config, protocol, timer, rows, bar) -> list[_P
                         )  # fmt: skip
                     except graspgen.GraspError as exc:
                         rows.append({**row, "outcome": "no_grasp", "detail": str(exc)})
-                        bar.update()
+                        if bar is not None:
+                            bar.update()
                         continue
                 row.update(_grasp_columns(grasp))
                 with timer.stage("ik"):
@@ -159,16 +172,15 @@ def _prepare_trials(item, trials, config, protocol, timer, rows, bar) -> list[_P
                         waypoints = plan_waypoints(ik, grasp, data.qpos, protocol)
                     except UnreachableError as exc:
                         rows.append({**row, "outcome": "unreachable", "detail": str(exc)})
-                        bar.update()
+                        if bar is not None:
+                            bar.update()
                         continue
                     plan = build_plan(
                         waypoints, built.model.opt.timestep, built.model.nu, gripper_index, protocol
                     )
                 model = _trial_model(item, trial)
                 pending.append(
-                    _Pending(
-                        row, model, initial_state(model, data), plan.controls, plan.checkpoints
-                    )
+                    Pending(row, model, initial_state(model, data), plan.controls, plan.checkpoints)
                 )
     return pending
 

@@ -31,17 +31,14 @@ from eval.backends import Batch
 def prepare(folder: Path, trials: int, keep_steps: int = 2000) -> None:
     from eval.config import RunConfig
     from eval.protocol import ProtocolConfig
-    from eval.runner import Timer, _prepare_trials, prepare_objects
+    from eval.runner import Timer, prepare_objects, prepare_trials
     from eval.sampling import sample_trials
 
     config = RunConfig(objects=("tube",), poses=2, reps=trials // 2, methods=("denoun",))
     item = prepare_objects(config, Timer())["tube"]
     specs = sample_trials({"tube": len(item.resting)}, 2, trials // 2, 0, item.built.cell)
 
-    class _Silent:
-        def update(self) -> None: ...
-
-    pending = _prepare_trials(item, specs, config, ProtocolConfig(), Timer(), [], _Silent())
+    pending = prepare_trials(item, specs, config, ProtocolConfig(), Timer(), [])
     from mujoco import rollout
 
     from eval.protocol import CHECKPOINTS

@@ -25,7 +25,7 @@ from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
 from eval.protocol import ProtocolConfig
-from eval.runner import Timer, _prepare_trials, prepare_objects, run_trials
+from eval.runner import Timer, prepare_objects, prepare_trials, run_trials
 from eval.sampling import sample_trials
 
 
@@ -41,10 +41,7 @@ def main() -> None:
     trials = sample_trials({"tube": len(item.resting)}, 2, args.trials // 2, 0, item.built.cell)
     rows: list = []
 
-    class _Silent:
-        def update(self) -> None: ...
-
-    pending = _prepare_trials(item, trials, config, ProtocolConfig(), timer, rows, _Silent())
+    pending = prepare_trials(item, trials, config, ProtocolConfig(), timer, rows)
     batch = Batch(
         models=[p.model for p in pending],
         initial_states=np.array([p.state for p in pending]),
