@@ -38,10 +38,9 @@ class CellConfig:
         """The table's volume up to 0.5 m, the default crop box of the planner."""
         half = self.table_size / 2
         x, y = self.table_centre
-        return (
-            (x - half, y - half, self.table_top - 0.05),
-            (x + half, y + half, self.table_top + 0.5),
-        )
+        lower = (x - half, y - half, self.table_top - 0.05)
+        upper = (x + half, y + half, self.table_top + 0.5)
+        return tuple(round(v, 6) for v in lower), tuple(round(v, 6) for v in upper)
 
 
 def add_cell(spec: mujoco.MjSpec, cell: CellConfig, intrinsics: Intrinsics = KINECT_V2_DEPTH):
