@@ -34,9 +34,7 @@ class RunConfig:
     )
     backend: Literal["cpu", "mjx"] = field(default="cpu", metadata=_help("physics backend"))
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
-    out: str | None = field(
-        default=None, metadata=_help("output folder; none: runs/<timestamp>")
-    )
+    out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))
     workers: int = field(default=0, metadata=_help("simulation threads (0: every core)"))
     gripper: Literal["ezgripper", "parallel"] = field(
         default="ezgripper", metadata=_help("gripper model")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from eval.ik import ArmIK
@@ -229,6 +230,25 @@ class Checkpoint:
     object_pos: np.ndarray
     tcp_pos: np.ndarray
     touch: np.ndarray
+
+
+def read_checkpoints(
+    model: mujoco.MjModel, touch_sensors: tuple[str, ...], rows: np.ndarray
+) -> list[Checkpoint]:
+    """Checkpoints from the sensor rows (k, nsensordata) a backend returns for one trial."""
+
+    def read(row: np.ndarray, name: str) -> np.ndarray:
+        sensor = model.sensor(name)
+        return row[sensor.adr[0] : sensor.adr[0] + sensor.dim[0]]
+
+    return [
+        Checkpoint(
+            object_pos=read(row, "object_pos"),
+            tcp_pos=read(row, "tcp_pos"),
+            touch=np.concatenate([read(row, name) for name in touch_sensors]),
+        )
+        for row in rows
+    ]
 
 
 def is_held(point: Checkpoint, table_top: float, config: ProtocolConfig) -> bool:

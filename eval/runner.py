@@ -20,12 +20,12 @@ from eval.config import RunConfig
 from eval.ik import ArmIK
 from eval.protocol import (
     CHECKPOINTS,
-    Checkpoint,
     ProtocolConfig,
     UnreachableError,
     build_plan,
     classify,
     plan_waypoints,
+    read_checkpoints,
 )
 from eval.render import DepthCamera, DepthNoise
 from eval.sampling import TrialSpec, sample_trials
@@ -192,8 +192,6 @@ def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray) -> bool:
 def _simulate(item, pending, backend, protocol, timer, rows, bar) -> None:
     built = item.built
     model = built.model
-    sensors = {n: slice(model.sensor(n).adr[0], model.sensor(n).adr[0] + model.sensor(n).dim[0])
-               for n in ("object_pos", "tcp_pos", *built.gripper.touch_sensors)}  # fmt: skip
     batch = Batch(
         models=[p.model for p in pending],
         initial_states=np.array([p.state for p in pending]),
@@ -203,14 +201,7 @@ def _simulate(item, pending, backend, protocol, timer, rows, bar) -> None:
     with timer.stage("physics"):
         traces = backend.run(batch)
     for p, trace in zip(pending, traces, strict=True):
-        points = [
-            Checkpoint(
-                object_pos=t[sensors["object_pos"]],
-                tcp_pos=t[sensors["tcp_pos"]],
-                touch=np.concatenate([t[sensors[s]] for s in built.gripper.touch_sensors]),
-            )
-            for t in trace
-        ]
+        points = read_checkpoints(model, built.gripper.touch_sensors, trace)
         outcome = classify(points, built.cell.table_top, protocol)
         moved = points[CHECKPOINTS.index("moved")]
         rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})

@@ -78,11 +78,6 @@ class ObjectAsset:
         """Axis-aligned size of the visual mesh in the object frame."""
         return self.vertices.max(axis=0) - self.vertices.min(axis=0)
 
-    @property
-    def mesh(self) -> trimesh.Trimesh:
-        """The visual surface as a trimesh."""
-        return trimesh.Trimesh(self.vertices, self.faces, process=False)
-
 
 def cache_dir() -> Path:
     """Where decompositions are cached: $GRASPEVAL_CACHE, else ~/.cache/graspeval."""

@@ -17,12 +17,12 @@ from eval.config import RunConfig
 from eval.ik import ArmIK
 from eval.protocol import (
     CHECKPOINTS,
-    Checkpoint,
     ProtocolConfig,
     UnreachableError,
     build_plan,
     classify,
     plan_waypoints,
+    read_checkpoints,
 )
 from eval.render import DepthCamera
 from mjcf import library, poses, scene
@@ -59,19 +59,8 @@ def _plan(trial: Trial, grasp: graspgen.Grasp, protocol: ProtocolConfig = PROTOC
     )
 
 
-def _checkpoints(model: mujoco.MjModel, rows: np.ndarray) -> list[Checkpoint]:
-    def read(row, name):
-        adr, dim = model.sensor(name).adr[0], model.sensor(name).dim[0]
-        return row[adr : adr + dim]
-
-    return [
-        Checkpoint(
-            read(r, "object_pos"),
-            read(r, "tcp_pos"),
-            np.r_[read(r, "touch_left"), read(r, "touch_right")],
-        )
-        for r in rows
-    ]
+def _checkpoints(model: mujoco.MjModel, rows: np.ndarray):
+    return read_checkpoints(model, ("touch_left", "touch_right"), rows)
 
 
 def _verdict(trial: Trial, plan, state: np.ndarray | None = None) -> str:
