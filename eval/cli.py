@@ -64,6 +64,25 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from datetime import datetime
+    from pathlib import Path
+
+    from eval.config import RunConfig
+    from eval.results import sweep_markdown
+    from eval.sweep import parse_grid, run_sweep
+
+    base = configargs.config_from_args(args, RunConfig)
+    grid = parse_grid(args.grid or [])
+    out = Path(base.out or Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
+    frame = run_sweep(base, grid, out)
+    table = sweep_markdown(frame, list(grid))
+    (out / "summary.md").write_text(table)
+    print(table)
+    print(f"wrote {out}/: trials.parquet, points/, sweep.json, summary.md")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``graspeval`` parser with every subcommand."""
     parser = _Parser(prog="graspeval", description=__doc__)
@@ -98,6 +117,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     configargs.add_config_flags(run, RunConfig, "run parameters")
     run.set_defaults(handler=_run)
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run the protocol at every point of a grid of run fields, resumably",
+        description="Every combination of the --grid values, each on the same randomised "
+        "trials; re-running with the same --out resumes where it stopped.",
+    )
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        metavar="NAME=V1,V2,...",
+        help="a run field and its values (repeat for more fields), e.g. --grid h=0.2,0.25",
+    )
+    configargs.add_config_flags(sweep, RunConfig, "run parameters (the base of every point)")
+    sweep.set_defaults(handler=_sweep)
     return parser
 
 

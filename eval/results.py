@@ -244,3 +244,18 @@ def write_run(out: Path, rows: list[dict], config, timings: dict[str, float]) ->
     record = manifest(config, timings)
     write_atomic(out / "manifest.json", lambda p: p.write_text(json.dumps(record, indent=2)))
     return summary
+
+
+def sweep_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
+    """One row per (point, method): n and the paper's failure columns with Wilson intervals."""
+    columns = (*PAPER_COLUMNS, "success")
+    lines = [
+        "| " + " | ".join([*swept, "method", "n", *columns]) + " |",
+        "| " + " | ".join(["---"] * (len(swept) + 2)) + " |" + " ---: |" * len(columns),
+    ]
+    for (_, method), part in frame.groupby(["point", "method"], sort=True):
+        rates = _rates(_counts(part), len(part))
+        values = [str(part[name].iloc[0]) for name in swept]
+        cells = [_pct(rates[c]) for c in columns]
+        lines.append("| " + " | ".join([*values, method, str(len(part)), *cells]) + " |")
+    return "\n".join(lines) + "\n"

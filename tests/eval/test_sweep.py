@@ -1,0 +1,74 @@
+"""Sweeps: a real SIGKILL mid-way and a re-run give exactly the rows of an uninterrupted run."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import pandas as pd
+import pandas.testing
+import pytest
+
+from eval.cli import main
+
+SWEEP = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "2", "--grid", "h=0.2,0.25,0.3"]
+
+
+def _sorted(path) -> pd.DataFrame:
+    frame = pd.read_parquet(path)
+    return frame.sort_values(["point", "trial", "method"]).reset_index(drop=True)
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert main([*SWEEP, "--out", str(whole)]) == 0
+    process = subprocess.Popen(
+        [shutil.which("graspeval"), *SWEEP, "--out", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 300
+    while not (killed / "points" / "0000.parquet").exists():
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (killed / "trials.parquet").exists()  # it died before the end
+    assert main([*SWEEP, "--out", str(killed)]) == 0
+    pandas.testing.assert_frame_equal(
+        _sorted(whole / "trials.parquet"), _sorted(killed / "trials.parquet")
+    )
+    frame = _sorted(killed / "trials.parquet")
+    assert sorted(frame["h"].unique()) == [0.2, 0.25, 0.3]
+    assert len(frame) == 3 * 2 * 2  # points x reps x methods
+    # common random numbers: every point runs the same placements
+    placements = frame.groupby("point")[["x", "y", "yaw"]].apply(
+        lambda f: tuple(map(tuple, f.values))
+    )
+    assert placements.nunique() == 1
+
+
+def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "s"
+    small = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
+    assert main([*small, "--grid", "h=0.25", "--out", str(out)]) == 0
+    assert main([*small, "--grid", "h=0.3", "--out", str(out)]) == 2
+    assert "another config or grid" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("grid", "message"),
+    [
+        ("h", "NAME=V1"),
+        ("colour=red", "not a sweepable"),
+        ("h=abc", "must be a float"),
+        ("workers=1,2", "not a sweepable"),
+    ],
+)
+def test_bad_grid_is_refused_in_one_line(tmp_path, capsys, grid, message):
+    assert main(["sweep", "--grid", grid, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
