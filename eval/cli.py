@@ -43,15 +43,30 @@ def _plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_config(args: argparse.Namespace):
+    """The run config: the --config file's values, then the flags given over them."""
+    from eval.config import RunConfig
+
+    base = configargs.load_config_file(args.config, RunConfig) if args.config else None
+    return configargs.config_from_args(args, RunConfig, base)
+
+
+def _add_config_file_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="TOML file of run fields (or a run's manifest.json); flags given override it",
+    )
+
+
 def _run(args: argparse.Namespace) -> int:
     from datetime import datetime
     from pathlib import Path
 
-    from eval.config import RunConfig
     from eval.results import markdown, write_run
     from eval.runner import run_trials
 
-    config = configargs.config_from_args(args, RunConfig)
+    config = _run_config(args)
     config.grasp_config(0.115)  # refuse bad planner parameters before any work
     out = Path(config.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     rows, timer = run_trials(config)
@@ -68,11 +83,10 @@ def _sweep(args: argparse.Namespace) -> int:
     from datetime import datetime
     from pathlib import Path
 
-    from eval.config import RunConfig
     from eval.results import sweep_markdown
     from eval.sweep import parse_grid, run_sweep
 
-    base = configargs.config_from_args(args, RunConfig)
+    base = _run_config(args)
     grid = parse_grid(args.grid or [])
     out = Path(base.out or Path("runs") / datetime.now().strftime("sweep-%Y%m%d-%H%M%S"))
     frame = run_sweep(base, grid, out)
@@ -115,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
         "x 5 repetitions x 2 methods on the cpu backend); writes trials.parquet, summary.json, "
         "summary.md, failure_rates.png and manifest.json.",
     )
+    _add_config_file_flag(run)
     configargs.add_config_flags(run, RunConfig, "run parameters")
     run.set_defaults(handler=_run)
 
@@ -130,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=V1,V2,...",
         help="a run field and its values (repeat for more fields), e.g. --grid h=0.2,0.25",
     )
+    _add_config_file_flag(sweep)
     configargs.add_config_flags(sweep, RunConfig, "run parameters (the base of every point)")
     sweep.set_defaults(handler=_sweep)
     return parser

@@ -128,3 +128,47 @@ def _metavar(kind: Any) -> str:
             return f"{_metavar(args[0])},..."
         return ",".join(["X"] * sum(_flat_arity(args)))
     return getattr(kind, "__name__", "VALUE").upper()
+
+
+def load_config_file(path: str, config_cls: type) -> Any:
+    """A config from a TOML file of field = value lines, or from a run's manifest.json.
+
+    Keys are the field names (dashes allowed); a value is written as in TOML (lists for tuples)
+    or as the text a flag would take. Unknown keys are refused.
+    """
+    import json
+    import tomllib
+    from pathlib import Path
+
+    file = Path(path)
+    if not file.is_file():
+        raise ConfigValueError(f"{file}: no such config file")
+    try:
+        if file.suffix == ".json":
+            entries = json.loads(file.read_text()).get("config", {})
+        else:
+            entries = tomllib.loads(file.read_text())
+    except (ValueError, OSError) as exc:
+        raise ConfigValueError(f"{file}: cannot read it ({exc})") from exc
+    hints = field_types(config_cls)
+    changes = {}
+    for key, value in entries.items():
+        name = key.replace("-", "_")
+        if name not in hints:
+            raise ConfigValueError(f"{file}: unknown field {key!r}; see --help for the fields")
+        changes[name] = _from_file(value, hints[name], name)
+    return config_cls(**changes)
+
+
+def _from_file(value: Any, kind: Any, name: str) -> Any:
+    if isinstance(value, str):
+        return parse_value(value, kind, name)
+    if isinstance(value, list):
+        return parse_value(",".join(map(str, _flatten(value))), kind, name)
+    if isinstance(value, bool) or value is None:
+        return parse_value(format_value(value), kind, name)
+    return parse_value(str(value), kind, name)
+
+
+def _flatten(items: list) -> list:
+    return [x for item in items for x in (_flatten(item) if isinstance(item, list) else [item])]

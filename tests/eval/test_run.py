@@ -75,3 +75,38 @@ def test_bad_run_flags_are_refused_in_one_line(tmp_path, capsys, args, message):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and any(m in err[0] for m in message.split("|"))
+
+
+def test_config_file_says_what_the_flags_say(tmp_path, tiny_run):
+    out, _ = tiny_run
+    toml = tmp_path / "tiny.toml"
+    toml.write_text('objects = ["tube", "duct_tape"]\nposes = 1\nreps = 1\nseed = 3\nworkers = 1\n')
+    assert main(["run", "--config", str(toml), "--out", str(tmp_path / "a")]) == 0
+    pandas.testing.assert_frame_equal(
+        pd.read_parquet(out / "trials.parquet"), pd.read_parquet(tmp_path / "a" / "trials.parquet")
+    )
+    # the manifest of a run feeds back in; a flag given with it wins
+    manifest = out / "manifest.json"
+    assert (
+        main(["run", "--config", str(manifest), "--reps", "1", "--out", str(tmp_path / "b")]) == 0
+    )
+    again = json.loads((tmp_path / "b" / "manifest.json").read_text())["config"]
+    assert {k: v for k, v in again.items() if k != "out"} == {
+        k: v for k, v in json.loads(manifest.read_text())["config"].items() if k != "out"
+    }
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("colour = 'red'\n", "unknown field 'colour'"),
+        ("poses = 'many'\n", "must be a int"),
+        ("= =", "cannot read"),
+    ],
+)
+def test_bad_config_file_is_refused_in_one_line(tmp_path, capsys, content, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(content)
+    assert main(["run", "--config", str(path), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
