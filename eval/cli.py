@@ -10,6 +10,7 @@ from typing import NoReturn
 
 from eval import configargs, objects_cli
 from eval.config import RunConfigError
+from eval.report import ReportError
 from graspgen import GraspConfig, GraspError
 from mjcf.objects import ObjectError
 
@@ -97,6 +98,16 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from eval.report import build_report
+
+    md_path, html_path = build_report(Path(args.folder))
+    print(f"wrote {md_path} and {html_path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``graspeval`` parser with every subcommand."""
     parser = _Parser(prog="graspeval", description=__doc__)
@@ -148,6 +159,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_file_flag(sweep)
     configargs.add_config_flags(sweep, RunConfig, "run parameters (the base of every point)")
     sweep.set_defaults(handler=_sweep)
+
+    report = commands.add_parser(
+        "report", help="Markdown and self-contained HTML report of a run or sweep folder"
+    )
+    report.add_argument("folder", help="a folder written by graspeval run or sweep")
+    report.set_defaults(handler=_report)
     return parser
 
 
@@ -157,7 +174,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)
-    except (UserError, GraspError, ObjectError, RunConfigError, configargs.ConfigValueError) as exc:
+    except (
+        UserError,
+        GraspError,
+        ObjectError,
+        RunConfigError,
+        ReportError,
+        configargs.ConfigValueError,
+    ) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
         return EXIT_USER_ERROR
     except KeyboardInterrupt:

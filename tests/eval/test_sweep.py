@@ -72,3 +72,20 @@ def test_bad_grid_is_refused_in_one_line(tmp_path, capsys, grid, message):
     assert main(["sweep", "--grid", grid, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_report_renders_from_a_small_two_field_sweep(tmp_path):
+    out = tmp_path / "s"
+    args = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "1", "--out", str(out)]
+    assert main([*args, "--grid", "h=0.2,0.3", "--grid", "crop_z_max=0.3,0.5"]) == 0
+    assert main(["report", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    assert "| h | crop_z_max | method |" in text and "## Overall" in text
+    for name in ("failure_vs_h", "failure_vs_crop_z_max", "heatmap_denoun", "heatmap_suzuki"):
+        assert (out / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    page = (out / "report.html").read_text()
+    assert (
+        page.count("data:image/png;base64,") == 4
+        and "<table>" in page
+        and 'src="heatmap' not in page
+    )
