@@ -11,6 +11,7 @@ from typing import NoReturn
 from eval import configargs, objects_cli
 from eval.config import RunConfigError
 from eval.report import ReportError
+from eval.show import ShowError
 from graspgen import GraspConfig, GraspError
 from mjcf.objects import ObjectError
 
@@ -108,6 +109,26 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _show(args: argparse.Namespace) -> int:
+    import os
+    from pathlib import Path
+
+    from eval.show import replay, view_live, write_sheet, write_video
+
+    folder = Path(args.folder)
+    if args.viewer:
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise UserError("--viewer needs a display; this machine has none (drop --viewer)")
+        view_live(folder, args.trial, args.method)
+        return 0
+    result = replay(folder, args.trial, args.method)
+    stem = f"trial_{args.trial:04d}" + (f"_{args.method}" if args.method else "")
+    video = write_video(result.frames, folder / "show" / f"{stem}.{args.format}")
+    sheet = write_sheet(result, folder / "show" / f"{stem}.png", stem)
+    print(f"{result.outcome}: wrote {video} ({len(result.frames)} frames) and {sheet}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``graspeval`` parser with every subcommand."""
     parser = _Parser(prog="graspeval", description=__doc__)
@@ -165,6 +186,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("folder", help="a folder written by graspeval run or sweep")
     report.set_defaults(handler=_report)
+
+    show = commands.add_parser("show", help="replay one trial of a run as a video and a PNG sheet")
+    show.add_argument("folder", help="a folder written by graspeval run")
+    show.add_argument("--trial", type=int, required=True, help="trial number (column 'trial')")
+    show.add_argument("--method", default=None, help="which method's row (default: the first)")
+    show.add_argument("--format", choices=("mp4", "gif"), default="mp4", help="video format")
+    show.add_argument("--viewer", action="store_true", help="replay in mujoco.viewer instead")
+    show.set_defaults(handler=_show)
     return parser
 
 
@@ -180,6 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ObjectError,
         RunConfigError,
         ReportError,
+        ShowError,
         configargs.ConfigValueError,
     ) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")

@@ -110,3 +110,17 @@ def test_bad_config_file_is_refused_in_one_line(tmp_path, capsys, content, messa
     assert main(["run", "--config", str(path), "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_show_writes_a_video_whose_frames_differ_and_a_sheet(tiny_run):
+    import imageio.v2 as imageio
+    import numpy as np
+
+    out, _ = tiny_run
+    assert main(["show", str(out), "--trial", "0", "--method", "denoun", "--format", "gif"]) == 0
+    video = out / "show" / "trial_0000_denoun.gif"
+    frames = imageio.mimread(video, memtest=False)
+    assert len(frames) > 50
+    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0  # the arm moved
+    assert (out / "show" / "trial_0000_denoun.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["show", str(out), "--trial", "99"]) == 2

@@ -1,0 +1,186 @@
+"""``graspeval show DIR --trial N``: replay one recorded trial as a video and a PNG sheet.
+
+The trial is rebuilt from the folder's manifest and its row (object, pose, place, seed), so the
+replay is the simulation that produced the row: a video from a viewing camera, and a sheet with
+the depth view, the object cloud with the chosen grasp frame, and the scene at each checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pandas as pd
+
+import graspgen
+from eval import configargs
+from eval.config import RunConfig
+from eval.protocol import CHECKPOINTS, ProtocolConfig
+from eval.render import DepthCamera, DepthNoise
+from eval.runner import Timer, prepare_objects, prepare_trials
+from eval.sampling import TrialSpec
+
+
+class ShowError(ValueError):
+    """The folder or trial cannot be replayed; the message says why."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Replay:
+    """Frames of a replayed trial and what the sheet shows."""
+
+    frames: list[np.ndarray]
+    keyframes: dict[str, np.ndarray]
+    depth: np.ndarray
+    object_points: np.ndarray | None
+    grasp: graspgen.Grasp | None
+    outcome: str
+
+
+def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, TrialSpec, str, str]:
+    manifest, trials = folder / "manifest.json", folder / "trials.parquet"
+    if not manifest.is_file() or not trials.is_file():
+        raise ShowError(f"{folder}: needs manifest.json and trials.parquet from graspeval run")
+    config = configargs.load_config_file(str(manifest), RunConfig)
+    rows = pd.read_parquet(trials)
+    rows = rows[rows["trial"] == trial]
+    if method:
+        rows = rows[rows["method"] == method]
+    if rows.empty:
+        raise ShowError(f"{folder}: no trial {trial}" + (f" for method {method}" if method else ""))
+    row = rows.iloc[0]
+    spec = TrialSpec(
+        trial=int(row["trial"]),
+        object=str(row["object"]),
+        pose=int(row["pose"]),
+        pose_slot=int(row["pose_slot"]),
+        rep=int(row["rep"]),
+        xy=(float(row["x"]), float(row["y"])),
+        yaw=float(row["yaw"]),
+        mass_scale=float(row["mass_scale"]),
+        friction_scale=float(row["friction_scale"]),
+        seed=int(row["seed"]),
+    )
+    return config, spec, str(row["method"]), str(row["outcome"])
+
+
+def _rebuild(folder: Path, trial: int, method: str | None):
+    """The trial's config, scene, placed data, and its pending simulation (None: it ended early)."""
+    config, spec, method, outcome = _trial(folder, trial, method)
+    config = dataclasses.replace(config, objects=(spec.object,), methods=(method,))
+    item = prepare_objects(config, Timer())[spec.object]
+    data = item.built.home_data()
+    item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
+    pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer(), [])
+    return config, spec, method, outcome, item.built, data, (pending[0] if pending else None)
+
+
+def view_live(folder: Path, trial: int, method: str | None = None) -> None:
+    """Replays the trial in ``mujoco.viewer`` in real time (needs a display)."""
+    import time
+
+    import mujoco.viewer
+
+    *_, built, data, pending = _rebuild(folder, trial, method)
+    if pending is not None:
+        mujoco.mj_setState(built.model, data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    with mujoco.viewer.launch_passive(built.model, data) as viewer:
+        for ctrl in pending.controls if pending is not None else []:
+            if not viewer.is_running():
+                return
+            start = time.perf_counter()
+            data.ctrl[:] = ctrl
+            mujoco.mj_step(built.model, data)
+            viewer.sync()
+            time.sleep(max(0.0, built.model.opt.timestep - (time.perf_counter() - start)))
+
+
+def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -> Replay:
+    """Rebuilds and re-simulates the trial, rendering ``fps`` frames per simulated second."""
+    config, spec, method, outcome, built, data, pending = _rebuild(folder, trial, method)
+    model = built.model
+    with DepthCamera(model) as camera:
+        depth = camera.depth(data, DepthNoise() if config.noise else None, seed=spec.seed)
+        points = camera.points(data, DepthNoise() if config.noise else None, seed=spec.seed)
+    grasp_config = config.grasp_config(built.gripper.finger_length).replace(seed=spec.seed)
+    try:
+        analysis = graspgen.analyse(points, grasp_config)
+        grasp = graspgen.plan(points, method, grasp_config)
+        object_points = analysis.segmentation.object_points
+    except graspgen.GraspError:
+        grasp, object_points = None, None
+    frames, keyframes = [], {}
+    renderer = mujoco.Renderer(model, height=360, width=480)
+    view = mujoco.MjvCamera()
+    view.lookat[:] = [*built.cell.table_centre, 0.15]
+    view.distance, view.azimuth, view.elevation = 1.4, 150.0, -25.0
+    if pending is not None:
+        trial_data = mujoco.MjData(model)
+        mujoco.mj_setState(model, trial_data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        every = max(1, round(1.0 / (fps * model.opt.timestep)))
+        marks = dict(zip(pending.checkpoints.tolist(), CHECKPOINTS, strict=True))
+        for step, ctrl in enumerate(pending.controls):
+            trial_data.ctrl[:] = ctrl
+            mujoco.mj_step(model, trial_data)
+            if step % every == 0 or step in marks:
+                renderer.update_scene(trial_data, view)
+                frame = renderer.render()
+                if step % every == 0:
+                    frames.append(frame)
+                if step in marks:
+                    keyframes[marks[step]] = frame
+    else:
+        renderer.update_scene(data, view)
+        frames = [renderer.render()]
+        keyframes["start"] = frames[0]
+    renderer.close()
+    return Replay(frames, keyframes, depth, object_points, grasp, outcome)
+
+
+def write_video(frames: list[np.ndarray], path: Path, fps: int = 25) -> Path:
+    """MP4 (H.264 through imageio-ffmpeg), or GIF where the path says so."""
+    import imageio.v2 as imageio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".gif":
+        imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
+    else:
+        imageio.mimsave(path, frames, fps=fps, macro_block_size=8)
+    return path
+
+
+def write_sheet(result: Replay, path: Path, title: str) -> Path:
+    """PNG: depth, the cloud with the grasp frame, and the scene at every checkpoint."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = list(result.keyframes)
+    fig, axes = plt.subplots(1, 2 + len(keys), figsize=(3.2 * (2 + len(keys)), 3.4))
+    axes[0].imshow(result.depth, cmap="viridis")
+    axes[0].set_title("depth (m)", fontsize=9)
+    if result.object_points is not None and result.grasp is not None:
+        pts, grasp = result.object_points, result.grasp
+        axes[1].scatter(pts[:, 0], pts[:, 1], s=2, c=pts[:, 2], cmap="viridis")
+        for column, colour in zip(range(3), ("tab:red", "tab:green", "tab:blue"), strict=True):
+            end = grasp.fingertip + 0.05 * grasp.rotation[:, column]
+            axes[1].plot([grasp.fingertip[0], end[0]], [grasp.fingertip[1], end[1]], color=colour)
+        axes[1].set_aspect("equal")
+        axes[1].set_title(f"{grasp.kind} grasp (x red, z blue)", fontsize=9)
+    else:
+        axes[1].set_title("no grasp", fontsize=9)
+    for ax, key in zip(axes[2:], keys, strict=True):
+        ax.imshow(result.keyframes[key])
+        ax.set_title(key, fontsize=9)
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(f"{title}: {result.outcome}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
