@@ -129,6 +129,21 @@ def _show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tune(args: argparse.Namespace) -> int:
+    from datetime import datetime
+    from pathlib import Path
+
+    from eval.tune import parse_space, tune
+
+    base = _run_config(args)
+    spaces = parse_space(args.param or [])
+    out = Path(base.out or Path("runs") / datetime.now().strftime("tune-%Y%m%d-%H%M%S"))
+    study = tune(base, spaces, out, args.budget, args.method or base.methods[0], args.storage)
+    print(f"best success rate {study.best_value:.3f} with {study.best_params}")
+    print(f"wrote {out}/: best.json, study_trials.csv" + ("" if args.storage else ", study.db"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``graspeval`` parser with every subcommand."""
     parser = _Parser(prog="graspeval", description=__doc__)
@@ -186,6 +201,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("folder", help="a folder written by graspeval run or sweep")
     report.set_defaults(handler=_report)
+
+    tune = commands.add_parser(
+        "tune",
+        help="Optuna study over run fields maximising a method's success rate (resumable)",
+        description="Each study trial runs the protocol on the same randomised trials with one "
+        "parameter set; the study lives in OUT/study.db (or --storage) and resumes.",
+    )
+    tune.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=LO:HI|A,B",
+        help="a tuned run field: a range (float/int) or choices; repeat for more",
+    )
+    tune.add_argument("--budget", type=int, default=20, help="study trials in all (default 20)")
+    tune.add_argument("--method", default=None, help="method to maximise (default: the first)")
+    tune.add_argument("--storage", default=None, help="Optuna storage URL (default: SQLite in OUT)")
+    _add_config_file_flag(tune)
+    configargs.add_config_flags(tune, RunConfig, "run parameters (fixed for every study trial)")
+    tune.set_defaults(handler=_tune)
 
     show = commands.add_parser("show", help="replay one trial of a run as a video and a PNG sheet")
     show.add_argument("folder", help="a folder written by graspeval run")

@@ -1,0 +1,103 @@
+"""``graspeval tune``: an Optuna study over run fields that maximises a method's success rate.
+
+Every study trial evaluates one parameter set on the same randomised grasp trials (the run's
+seed fixes them). Storage is SQLite in the output folder unless a database URL is given (so
+several machines can share a study); re-running resumes it, up to the trial budget.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from eval import configargs
+from eval.config import RunConfig, RunConfigError
+from eval.protocol import ProtocolConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchSpace:
+    """One tuned field: a float or int range ``lo:hi``, or a list of choices."""
+
+    name: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple = ()
+
+
+def parse_space(items: list[str]) -> list[SearchSpace]:
+    """``NAME=LO:HI`` or ``NAME=A,B,C`` strings to search spaces, checked against the fields."""
+    hints = configargs.field_types(RunConfig)
+    spaces = []
+    for item in items:
+        name, sep, spec = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or not spec.strip():
+            raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
+        if name not in hints or name in ("out", "backend", "workers", "seed", "objects"):
+            raise RunConfigError(f"--param {name!r}: not a tunable run field")
+        if ":" in spec:
+            low, high = (configargs.parse_value(v, float, name) for v in spec.split(":", 1))
+            if not low < high:
+                raise RunConfigError(f"--param {name}: low {low} must be below high {high}")
+            spaces.append(SearchSpace(name, low, high))
+        else:
+            values = tuple(
+                configargs.parse_value(v.strip(), hints[name], name) for v in spec.split(",")
+            )
+            spaces.append(SearchSpace(name, choices=values))
+    if not spaces:
+        raise RunConfigError("give at least one --param NAME=LO:HI or NAME=A,B,C")
+    return spaces
+
+
+def tune(
+    base: RunConfig,
+    spaces: list[SearchSpace],
+    out: Path,
+    budget: int,
+    method: str,
+    storage: str | None = None,
+    study_name: str = "graspeval",
+    protocol: ProtocolConfig | None = None,
+):
+    """Runs study trials until ``budget`` of them are complete; returns the Optuna study."""
+    import optuna
+
+    from eval.runner import run_trials
+
+    if method not in base.methods:
+        raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
+    hints = configargs.field_types(RunConfig)
+    out.mkdir(parents=True, exist_ok=True)
+    storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(
+        study_name=study_name,
+        storage=storage,
+        direction="maximize",
+        load_if_exists=True,
+        sampler=optuna.samplers.TPESampler(seed=base.seed),
+    )
+
+    def objective(trial: optuna.Trial) -> float:
+        values = {}
+        for space in spaces:
+            if space.choices:
+                values[space.name] = trial.suggest_categorical(space.name, list(space.choices))
+            elif hints[space.name] is int:
+                values[space.name] = trial.suggest_int(space.name, int(space.low), int(space.high))
+            else:
+                values[space.name] = trial.suggest_float(space.name, space.low, space.high)
+        config = dataclasses.replace(base, methods=(method,), **values)
+        rows, _ = run_trials(config, protocol)
+        return sum(r["outcome"] == "success" for r in rows) / len(rows)
+
+    done = sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+    if done < budget:
+        study.optimize(objective, n_trials=budget - done, show_progress_bar=True)
+    best = {"value": study.best_value, "params": study.best_params, "trials": len(study.trials)}
+    (out / "best.json").write_text(json.dumps(best, indent=2))
+    study.trials_dataframe().to_csv(out / "study_trials.csv", index=False)
+    return study

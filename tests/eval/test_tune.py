@@ -1,0 +1,41 @@
+"""``graspeval tune``: a resumable Optuna study with a trial budget; bad spaces refused."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from eval.cli import main
+
+TUNE = ["tune", "--objects", "tube", "--poses", "1", "--reps", "1", "--param", "h=0.2:0.3"]
+
+
+def test_study_resumes_up_to_its_budget(tmp_path):
+    out = tmp_path / "t"
+    assert (
+        main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "2", "--out", str(out)])
+        == 0
+    )
+    assert json.loads((out / "best.json").read_text())["trials"] == 2
+    assert (
+        main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "3", "--out", str(out)])
+        == 0
+    )
+    best = json.loads((out / "best.json").read_text())
+    assert best["trials"] == 3 and 0.0 <= best["value"] <= 1.0
+    assert 0.2 <= best["params"]["h"] <= 0.3 and best["params"]["axis_rule"] in (
+        "results",
+        "literal",
+    )
+    assert (out / "study.db").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("param", "message"),
+    [("h=0.3:0.2", "must be below"), ("seed=1,2", "not a tunable"), ("h", "NAME=LO:HI")],
+)
+def test_bad_search_space_is_refused_in_one_line(tmp_path, capsys, param, message):
+    assert main(["tune", "--param", param, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
