@@ -52,6 +52,7 @@ class ArmIK:
         self.model = model
         self.config = config or IKConfig()
         self.palm_site = palm_site
+        self._memo: dict[tuple[bytes, bytes, bytes], IKResult] = {}
         self._configuration = mink.Configuration(model)
         self._arm_qpos = np.array([model.joint(n).qposadr[0] for n in JOINT_NAMES])
         arm_dofs = {int(model.joint(n).dofadr[0]) for n in JOINT_NAMES}
@@ -88,8 +89,19 @@ class ArmIK:
         finds the nearest solution, so where that one fails, canonical seeds facing the target
         (wrist down, wrist turned) are tried; the first converged result, else the closest.
         """
+        position, rotation = np.asarray(position, float), np.asarray(rotation, float)
+        q_start = np.asarray(q_start, float)
+        key = (position.tobytes(), rotation.tobytes(), q_start.tobytes())
+        if key in self._memo:  # the planner's reachability check asks what the protocol asks
+            return self._memo[key]
+        if len(self._memo) >= 512:
+            self._memo.clear()
+        self._memo[key] = result = self._solve(position, rotation, q_start)
+        return result
+
+    def _solve(self, position: np.ndarray, rotation: np.ndarray, q_start: np.ndarray) -> IKResult:
         best = None
-        for seed in self._seeds(np.asarray(position, float), np.asarray(q_start, float)):
+        for seed in self._seeds(position, q_start):
             result = self._descend(position, rotation, seed)
             if result.converged:
                 return result

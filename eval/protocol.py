@@ -123,7 +123,7 @@ def plan_waypoints(
                 f"{result.orientation_error_deg:.1f} deg from the target"
             )
         seed[arm] = result.q
-        return result.q
+        return result.q.copy()
 
     up = np.array([0.0, 0.0, 1.0])
     # A side pregrasp is low beside the object: reach it from above, not by sweeping through.
