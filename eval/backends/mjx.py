@@ -76,8 +76,30 @@ def default_impl() -> str:
     return "jax"
 
 
+def _placement(devices: list):
+    """(shard, replicate): arrays split along their trial axis over the devices, and pytrees
+    (model, template data) copied to every device. One device: plain transfers."""
+    import jax
+    import jax.numpy as jnp
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    if len(devices) == 1:
+        return (lambda array, axis=0: jnp.asarray(array)), (lambda tree: tree)
+    mesh = Mesh(np.array(devices), ("trials",))
+
+    def shard(array: np.ndarray, axis: int = 0):
+        spec = [None] * array.ndim
+        spec[axis] = "trials"
+        return jax.device_put(array, NamedSharding(mesh, PartitionSpec(*spec)))
+
+    def replicate(tree):
+        return jax.device_put(tree, NamedSharding(mesh, PartitionSpec()))
+
+    return shard, replicate
+
+
 class MjxBackend:
-    """Runs batches on the default JAX device."""
+    """Runs batches on every local JAX device, the trials split evenly between them."""
 
     name = "mjx"
 
@@ -98,7 +120,6 @@ class MjxBackend:
     def run(self, batch: Batch) -> np.ndarray:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on."""
         import jax
-        import jax.numpy as jnp
         from mujoco import mjx
 
         model = batch.models[0]
@@ -112,7 +133,11 @@ class MjxBackend:
         slices = _state_slices(model)
         controls = batch.padded_controls().astype(np.float32)
         n, steps, _ = controls.shape
+        devices = jax.devices()
         size = min(self.chunk, n)
+        size += -size % len(devices)  # every device gets the same share of a chunk
+        shard, replicate = _placement(devices)
+        mx, template = replicate(mx), replicate(template)
         rollout = self._rollout(mx, template, size, steps, batch.checkpoints.shape[1])
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
         for start in range(0, n, size):
@@ -124,11 +149,11 @@ class MjxBackend:
             result = rollout(
                 mx,
                 template,
-                jnp.asarray(states[:, slices["qpos"]]),
-                jnp.asarray(states[:, slices["qvel"]]),
-                jnp.asarray(states[:, slices["act"]]),
-                jnp.asarray(ctrl.transpose(1, 0, 2)),
-                jnp.asarray(marks),
+                shard(states[:, slices["qpos"]]),
+                shard(states[:, slices["qvel"]]),
+                shard(states[:, slices["act"]]),
+                shard(ctrl.transpose(1, 0, 2), axis=1),
+                shard(marks),
             )
             out[start:stop] = np.asarray(result)[: stop - start]
         return out

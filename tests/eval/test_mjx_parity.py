@@ -6,6 +6,11 @@ a trial only: from the grasp pose, close the gripper and lift (500 steps), two t
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -21,8 +26,8 @@ from mjcf import objects, poses, scene
 mjx_backend = pytest.importorskip("eval.backends.mjx")
 
 
-@pytest.fixture(scope="module")
-def close_and_lift():
+def close_and_lift_batch():
+    """Two close-and-lift trials of a 10 cm bar: (model, Batch)."""
     mesh = objects.prepare_mesh(trimesh.creation.box([0.1, 0.04, 0.04]), "bar")
     bar = objects.build_object(mesh, "bar", "test", mass=0.1)
     built = scene.build_scene(bar, "parallel")
@@ -49,12 +54,18 @@ def close_and_lift():
     return model, Batch([model, model], np.array(states), controls, checkpoints)
 
 
-def test_mjx_follows_c_mujoco_through_close_and_lift(close_and_lift):
-    model, batch = close_and_lift
-    reference = CpuBackend(workers=1).run(batch)
+@pytest.fixture(scope="module")
+def close_and_lift():
+    model, batch = close_and_lift_batch()
     backend = mjx_backend.MjxBackend(impl="jax")
     ours = backend.run(batch)
     assert backend.stats.compiles == 1
+    return model, batch, ours
+
+
+def test_mjx_follows_c_mujoco_through_close_and_lift(close_and_lift):
+    model, batch, ours = close_and_lift
+    reference = CpuBackend(workers=1).run(batch)
     adr = model.sensor("object_pos").adr[0]
     ref_pos, our_pos = reference[..., adr : adr + 3], ours[..., adr : adr + 3]
     assert np.all(np.isfinite(our_pos))
@@ -64,3 +75,32 @@ def test_mjx_follows_c_mujoco_through_close_and_lift(close_and_lift):
     assert np.all(ref_pos[:, -1, 2] > 0.07) and np.all(our_pos[:, -1, 2] > 0.07)
     touch = model.sensor("touch_left").adr[0]
     assert np.all(ours[:, 2:, touch] > 0.5)  # the jaws are in contact after closing
+
+
+SHARDED = """
+import numpy as np, sys
+from tests.eval.test_mjx_parity import close_and_lift_batch
+from eval.backends.mjx import MjxBackend
+import jax
+assert len(jax.devices()) == 2, jax.devices()
+model, batch = close_and_lift_batch()
+np.save(sys.argv[1], MjxBackend(impl="jax").run(batch))
+"""
+
+
+def test_two_devices_split_the_batch_and_agree_with_one(close_and_lift, tmp_path):
+    model, _, single = close_and_lift
+    out = tmp_path / "sharded.npy"
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run(
+        [sys.executable, "-c", SHARDED, str(out)], env=env, cwd=root, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    sharded = np.load(out)
+    # Per-device batches compile to other float32 reduction orders, so contact forces differ in
+    # the last digits; where the bar is, and whether it is held, does not.
+    adr = model.sensor("object_pos").adr[0]
+    np.testing.assert_allclose(sharded[..., adr : adr + 3], single[..., adr : adr + 3], atol=1e-3)
+    touch = model.sensor("touch_left").adr[0]
+    np.testing.assert_allclose(sharded[..., touch], single[..., touch], rtol=0.05, atol=0.1)
