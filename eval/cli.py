@@ -71,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
     config = _run_config(args)
     config.grasp_config(0.115)  # refuse bad planner parameters before any work
     out = Path(config.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
-    rows, timer = run_trials(config)
+    rows, timer = run_trials(config, out=out)
     summary = write_run(out, rows, config, timer.seconds)
     print(markdown(summary).split("\n## Per ")[0])
     print(

@@ -36,6 +36,10 @@ class RunConfig:
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
     out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))
     workers: int = field(default=0, metadata=_help("simulation threads (0: every core)"))
+    ray: str | None = field(
+        default=None,
+        metadata=_help("run shards on Ray: 'local' (a cluster here), 'auto' or an address"),
+    )
     gripper: Literal["ezgripper", "parallel"] = field(
         default="ezgripper", metadata=_help("gripper model")
     )

@@ -9,6 +9,7 @@ from collections import defaultdict
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -79,8 +80,13 @@ def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject
     return prepared
 
 
-def run_trials(config: RunConfig, protocol: ProtocolConfig | None = None) -> tuple[list, Timer]:
-    """Runs every trial of ``config``; returns the rows (dicts) and the time per stage."""
+def run_trials(
+    config: RunConfig, protocol: ProtocolConfig | None = None, out: Path | None = None
+) -> tuple[list, Timer]:
+    """Runs every trial of ``config``; returns the rows (dicts) and the time per stage.
+
+    With ``config.ray`` the trials run as shards on a Ray cluster, kept in ``out/shards``.
+    """
     protocol = protocol or ProtocolConfig()
     timer = Timer()
     prepared = prepare_objects(config, timer)
@@ -94,16 +100,25 @@ def run_trials(config: RunConfig, protocol: ProtocolConfig | None = None) -> tup
         config.mass_jitter,
         config.friction_jitter,
     )
-    backend = make_backend(config)
+    if config.ray:
+        from eval.distributed import run_on_ray
+
+        with timer.stage("ray"):
+            rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)
+        return _ordered(rows, config), timer
     rows: list[dict] = []
+    backend = make_backend(config)  # one for all objects: MJX keeps its compilations
     with tqdm(total=len(trials) * len(config.methods), desc="trials", unit="trial") as bar:
         for name, item in prepared.items():
             mine = [t for t in trials if t.object == name]
             pending = prepare_trials(item, mine, config, protocol, timer, rows, bar)
             if pending:
-                _simulate(item, pending, backend, protocol, timer, rows, bar)
-    rows.sort(key=lambda r: (r["trial"], config.methods.index(r["method"])))
-    return rows, timer
+                simulate(item, pending, config, protocol, timer, rows, bar, backend)
+    return _ordered(rows, config), timer
+
+
+def _ordered(rows: list[dict], config: RunConfig) -> list[dict]:
+    return sorted(rows, key=lambda r: (r["trial"], config.methods.index(r["method"])))
 
 
 @dataclass
@@ -189,7 +204,18 @@ def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray) -> bool:
     return all(ik.solve(p, grasp.rotation, q).converged for p in (grasp.pregrasp, grasp.position))
 
 
-def _simulate(item, pending, backend, protocol, timer, rows, bar) -> None:
+def simulate(
+    item: PreparedObject,
+    pending: list[Pending],
+    config: RunConfig,
+    protocol: ProtocolConfig,
+    timer: Timer,
+    rows: list[dict],
+    bar: tqdm | None = None,
+    backend=None,
+) -> None:
+    """Runs the pending trials of one object on ``backend`` (default: the configured one)."""
+    backend = backend or make_backend(config)
     built = item.built
     model = built.model
     batch = Batch(
@@ -205,7 +231,8 @@ def _simulate(item, pending, backend, protocol, timer, rows, bar) -> None:
         outcome = classify(points, built.cell.table_top, protocol)
         moved = points[CHECKPOINTS.index("moved")]
         rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
-        bar.update()
+        if bar is not None:
+            bar.update()
 
 
 def _row(trial: TrialSpec, method: str) -> dict:

@@ -32,7 +32,7 @@ def parse_grid(items: list[str]) -> dict[str, list]:
         name = name.strip().replace("-", "_")
         if not sep or not values.strip():
             raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
-        if name not in hints or name in ("out", "backend", "workers"):
+        if name not in hints or name in ("out", "backend", "workers", "ray"):
             raise RunConfigError(f"--grid {name!r}: not a sweepable run field")
         if name in grid:
             raise RunConfigError(f"--grid {name!r} given twice")
@@ -55,8 +55,8 @@ def points(base: RunConfig, grid: dict[str, list]) -> list[RunConfig]:
 
 def _describe(base: RunConfig, grid: dict[str, list]) -> dict:
     config = dataclasses.asdict(base)
-    config.pop("out")
-    config.pop("workers")
+    for machine_only in ("out", "workers", "ray"):
+        config.pop(machine_only)
     return {"config": config, "grid": {k: list(v) for k, v in grid.items()}}
 
 

@@ -1,0 +1,76 @@
+"""Trial shards on a Ray cluster (optional extra ``distributed``).
+
+The driver samples every trial, cuts each object's trials into shards, and sends each shard to
+a Ray task that builds the object's scene on its node and runs render, plan, IK and physics
+there. Every trial's row depends only on its own spec, so the gathered rows equal a
+single-process run's. Each shard's rows are written atomically to ``OUT/shards/`` as they come
+back; a re-run with the same folder only sends the shards that are missing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pandas as pd
+from tqdm import tqdm
+
+from eval.config import RunConfig, RunConfigError
+from eval.protocol import ProtocolConfig
+from eval.results import trials_frame, write_atomic
+from eval.sampling import TrialSpec
+
+SHARD_SIZE = 8
+
+
+def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
+    """Rows of one shard (all trials of one object), computed wherever it is called."""
+    from eval.runner import Timer, prepare_objects, prepare_trials, simulate
+
+    timer = Timer()
+    config = dataclasses.replace(config, objects=(trials[0].object,), ray=None)
+    item = prepare_objects(config, timer)[trials[0].object]
+    rows: list[dict] = []
+    pending = prepare_trials(item, trials, config, protocol, timer, rows)
+    if pending:
+        simulate(item, pending, config, protocol, timer, rows)
+    return rows
+
+
+def _connect(address: str):
+    try:
+        import ray
+    except ImportError as exc:
+        raise RunConfigError("--ray needs Ray: pip install 'graspeval[distributed]'") from exc
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address, log_to_driver=False)
+    return ray
+
+
+def run_on_ray(
+    config: RunConfig, trials: list[TrialSpec], out: Path, protocol: ProtocolConfig
+) -> list[dict]:
+    """Runs the trials as Ray tasks, resuming from the shards already in ``out/shards``."""
+    ray = _connect(config.ray)
+    shards = [
+        group[i : i + SHARD_SIZE]
+        for name in config.objects
+        for group in [[t for t in trials if t.object == name]]
+        for i in range(0, len(group), SHARD_SIZE)
+    ]
+    folder = out / "shards"
+    task = ray.remote(run_shard)
+    futures = {}
+    for number, shard in enumerate(shards):
+        if not (folder / f"{number:04d}.parquet").exists():
+            futures[task.remote(config, shard, protocol)] = number
+    with tqdm(total=len(futures), desc="shards", unit="shard") as bar:
+        remaining = list(futures)
+        while remaining:
+            ready, remaining = ray.wait(remaining, num_returns=1)
+            frame = trials_frame(ray.get(ready[0]))
+            path = folder / f"{futures[ready[0]]:04d}.parquet"
+            write_atomic(path, lambda p, f=frame: f.to_parquet(p, index=False))
+            bar.update()
+    frames = [pd.read_parquet(folder / f"{n:04d}.parquet") for n in range(len(shards))]
+    return pd.concat(frames, ignore_index=True).to_dict("records")

@@ -1,0 +1,34 @@
+"""Ray shards on a local two-worker cluster give the single-process rows, and resume."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pandas.testing
+import pytest
+
+from eval.cli import main
+
+ray = pytest.importorskip("ray")
+RUN = ["run", "--objects", "tube,duct_tape", "--poses", "1", "--reps", "5", "--seed", "5"]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    ray.init(num_cpus=2, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def test_ray_shards_match_the_single_process_rows_and_resume(cluster, tmp_path):
+    single, sharded = tmp_path / "single", tmp_path / "ray"
+    assert main([*RUN, "--out", str(single)]) == 0
+    assert main([*RUN, "--ray", "local", "--out", str(sharded)]) == 0
+    expected = pd.read_parquet(single / "trials.parquet")
+    pandas.testing.assert_frame_equal(expected, pd.read_parquet(sharded / "trials.parquet"))
+    shards = sorted((sharded / "shards").glob("*.parquet"))
+    assert len(shards) == 2  # 5 trials of each object: one shard each
+    kept = shards[0].stat().st_mtime_ns
+    shards[1].unlink()  # as if the run had died before this shard came back
+    assert main([*RUN, "--ray", "local", "--out", str(sharded)]) == 0
+    assert shards[0].stat().st_mtime_ns == kept  # the finished shard was not run again
+    pandas.testing.assert_frame_equal(expected, pd.read_parquet(sharded / "trials.parquet"))
