@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from eval.backends import Batch
+from eval.config import RunConfigError
 
 _PARTS = (
     mujoco.mjtState.mjSTATE_TIME,
@@ -26,7 +27,7 @@ _PARTS = (
 )
 
 
-class MjxUnavailableError(RuntimeError):
+class MjxUnavailableError(RunConfigError):
     """JAX or MJX is missing, or the batch cannot run on MJX; the message says what to do."""
 
 

@@ -67,6 +67,7 @@ def test_same_seed_gives_identical_trials(tiny_run, tmp_path):
         (["--reps", "0"], "reps must be at least 1"),
         (["--crop-z-min", "1", "--crop-z-max", "0"], "exceeds max"),
         (["--backend", "gpu"], "invalid choice|must be one of"),
+        (["--backend", "mjx", "--mass-jitter", "0.1"], "cpu backend only"),
     ],
 )
 def test_bad_run_flags_are_refused_in_one_line(tmp_path, capsys, args, message):
