@@ -12,6 +12,11 @@ from mjcf.library import BUILTINS, check_name
 _WORKSPACE = CellConfig().workspace
 
 
+# Fields that say where and how a run executes, not what it measures: a sweep's identity leaves
+# them out, and neither a sweep nor a study varies them (nor the backend).
+MACHINE_FIELDS = ("out", "workers", "ray")
+
+
 class RunConfigError(ValueError):
     """A run parameter is out of range; the message names it."""
 

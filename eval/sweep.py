@@ -18,7 +18,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from eval import configargs
-from eval.config import RunConfig, RunConfigError
+from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.protocol import ProtocolConfig
 from eval.results import trials_frame, write_atomic
 
@@ -32,7 +32,7 @@ def parse_grid(items: list[str]) -> dict[str, list]:
         name = name.strip().replace("-", "_")
         if not sep or not values.strip():
             raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
-        if name not in hints or name in ("out", "backend", "workers", "ray"):
+        if name not in hints or name in (*MACHINE_FIELDS, "backend"):
             raise RunConfigError(f"--grid {name!r}: not a sweepable run field")
         if name in grid:
             raise RunConfigError(f"--grid {name!r} given twice")
@@ -55,7 +55,7 @@ def points(base: RunConfig, grid: dict[str, list]) -> list[RunConfig]:
 
 def _describe(base: RunConfig, grid: dict[str, list]) -> dict:
     config = dataclasses.asdict(base)
-    for machine_only in ("out", "workers", "ray"):
+    for machine_only in MACHINE_FIELDS:
         config.pop(machine_only)
     return {"config": config, "grid": {k: list(v) for k, v in grid.items()}}
 

@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 from eval import configargs
-from eval.config import RunConfig, RunConfigError
+from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.protocol import ProtocolConfig
 
 
@@ -35,7 +35,7 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
         name = name.strip().replace("-", "_")
         if not sep or not spec.strip():
             raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
-        if name not in hints or name in ("out", "backend", "workers", "ray", "seed", "objects"):
+        if name not in hints or name in (*MACHINE_FIELDS, "backend", "seed", "objects"):
             raise RunConfigError(f"--param {name!r}: not a tunable run field")
         if ":" in spec:
             low, high = (configargs.parse_value(v, float, name) for v in spec.split(":", 1))
