@@ -155,36 +155,49 @@ def _move_time(start: np.ndarray, end: np.ndarray, speed: float, minimum: float 
 
 
 class _Sequence:
-    """Joint and gripper targets at every physics step, built phase by phase."""
+    """Joint and gripper targets at every physics step, built phase by phase as array blocks."""
 
     def __init__(self, timestep: float) -> None:
         self.timestep = timestep
-        self.arm = [np.asarray(HOME, dtype=float)]
-        self.grip = [0.0]
+        self.arm_blocks = [np.asarray(HOME, dtype=float)[None]]
+        self.grip_blocks = [np.zeros(1)]
+        self.length = 1
+
+    @property
+    def arm_end(self) -> np.ndarray:
+        return self.arm_blocks[-1][-1]
 
     def _steps(self, seconds: float) -> np.ndarray:
         n = max(1, round(seconds / self.timestep))
         s = np.arange(1, n + 1) / n
         return s * s * (3.0 - 2.0 * s)  # smoothstep: starts and stops at rest
 
+    def append(self, arm: np.ndarray, grip: np.ndarray) -> None:
+        self.arm_blocks.append(arm)
+        self.grip_blocks.append(grip)
+        self.length += len(arm)
+
     def path(self, points: list[np.ndarray], seconds: float, gripper: float | None = None):
         """Along a polyline of joint targets, evenly in its index, with one smooth profile."""
-        nodes = np.array([self.arm[-1], *points])
-        start_grip = self.grip[-1]
-        for s in self._steps(seconds):
-            u = s * (len(nodes) - 1)
-            k = min(int(u), len(nodes) - 2)
-            self.arm.append(nodes[k] + (u - k) * (nodes[k + 1] - nodes[k]))
-            self.grip.append(
-                start_grip if gripper is None else start_grip + s * (gripper - start_grip)
-            )
+        nodes = np.array([self.arm_end, *points])
+        start_grip = self.grip_blocks[-1][-1]
+        s = self._steps(seconds)
+        u = s * (len(nodes) - 1)
+        k = np.minimum(u.astype(int), len(nodes) - 2)
+        arm = nodes[k] + (u - k)[:, None] * (nodes[k + 1] - nodes[k])
+        grip = (
+            np.full(len(s), start_grip)
+            if gripper is None
+            else start_grip + s * (gripper - start_grip)
+        )
+        self.append(arm, grip)
 
     def hold(self, seconds: float, gripper: float | None = None) -> None:
-        self.path([self.arm[-1]], seconds, gripper)
+        self.path([self.arm_end], seconds, gripper)
 
     @property
     def last(self) -> int:
-        return len(self.arm) - 1
+        return self.length - 1
 
 
 def build_plan(
@@ -195,31 +208,28 @@ def build_plan(
     seq = _Sequence(timestep)
     marks = {"start": 0}
     for target in (*waypoints.via, waypoints.approach[0]):
-        seq.path([target], _move_time(seq.arm[-1], target, speed))
+        seq.path([target], _move_time(seq.arm_end, target, speed))
     seq.path(list(waypoints.approach[1:]), waypoints.approach_length / config.approach_speed * 1.5)
     seq.hold(config.close_time, gripper=1.0)
     seq.hold(config.settle_time)
     marks["closed"] = seq.last
     for target in (waypoints.lift, waypoints.transport):
-        seq.path([target], _move_time(seq.arm[-1], target, speed))
+        seq.path([target], _move_time(seq.arm_end, target, speed))
     seq.hold(config.settle_time)
     marks["moved"] = seq.last
-    seq.path([waypoints.raised], _move_time(seq.arm[-1], waypoints.raised, speed))
+    seq.path([waypoints.raised], _move_time(seq.arm_end, waypoints.raised, speed))
     seq.hold(config.hold_time)
     marks["held"] = seq.last
-    base = seq.arm[-1].copy()
     t = np.arange(1, round(config.shake_time / timestep) + 1) * timestep
     envelope = np.sin(np.pi * t / config.shake_time) ** 2  # the shake starts and ends at rest
     wave = config.shake_amplitude * envelope * np.sin(2 * np.pi * config.shake_frequency * t)
-    weights = np.asarray(config.shake_weights)
-    for w in wave:
-        seq.arm.append(base + w * weights)
-        seq.grip.append(seq.grip[-1])
+    shake = seq.arm_end + wave[:, None] * np.asarray(config.shake_weights)
+    seq.append(shake, np.full(len(t), seq.grip_blocks[-1][-1]))
     seq.hold(config.settle_time)
     marks["shaken"] = seq.last
-    controls = np.zeros((len(seq.arm), nu))
-    controls[:, :6] = np.array(seq.arm)
-    controls[:, gripper_index] = seq.grip
+    controls = np.zeros((seq.length, nu))
+    controls[:, :6] = np.concatenate(seq.arm_blocks)
+    controls[:, gripper_index] = np.concatenate(seq.grip_blocks)
     return TrialPlan(controls=controls, checkpoints=np.array([marks[c] for c in CHECKPOINTS]))
 
 
