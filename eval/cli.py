@@ -72,7 +72,7 @@ def _run(args: argparse.Namespace) -> int:
     config.grasp_config(0.115)  # refuse bad planner parameters before any work
     out = Path(config.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
     rows, timer = run_trials(config, out=out)
-    summary = write_run(out, rows, config, timer.seconds)
+    summary = write_run(out, rows, config, timer.seconds, timer.backend)
     print(markdown(summary).split("\n## Per ")[0])
     print(
         f"\nwrote {out}/: trials.parquet, summary.json, summary.md, failure_rates.png, "

@@ -14,7 +14,7 @@ _WORKSPACE = CellConfig().workspace
 
 # Fields that say where and how a run executes, not what it measures: a sweep's identity leaves
 # them out, and neither a sweep nor a study varies them (nor the backend).
-MACHINE_FIELDS = ("out", "workers", "ray")
+MACHINE_FIELDS = ("out", "workers", "ray", "mjx_chunk", "mjx_contacts")
 
 
 class RunConfigError(ValueError):
@@ -38,9 +38,25 @@ class RunConfig:
         default=("denoun", "suzuki"), metadata=_help("planners to compare")
     )
     backend: Literal["cpu", "mjx"] = field(default="cpu", metadata=_help("physics backend"))
+    mjx_impl: Literal["auto", "jax", "warp"] = field(
+        default="auto",
+        metadata=_help(
+            "mjx implementation; auto: warp on a GPU with warp-lang installed, else jax"
+        ),
+    )
+    mjx_chunk: int = field(
+        default=4096, metadata=_help("mjx: trials stepped together (sized to device memory)")
+    )
+    mjx_contacts: int = field(
+        default=64,
+        metadata=_help("mjx warp: contacts allocated per trial (doubled when a chunk overflows)"),
+    )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
     out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))
-    workers: int = field(default=0, metadata=_help("simulation threads (0: every core)"))
+    workers: int = field(
+        default=0,
+        metadata=_help("processes for render, plan and IK; cpu simulation threads (0: every core)"),
+    )
     ray: str | None = field(
         default=None,
         metadata=_help("run shards on Ray: 'local' (a cluster here), 'auto' or an address"),
@@ -80,6 +96,8 @@ class RunConfig:
         for name in ("poses", "reps"):
             if getattr(self, name) < 1:
                 raise RunConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.mjx_chunk < 1 or self.mjx_contacts < 1:
+            raise RunConfigError("mjx_chunk and mjx_contacts must be at least 1")
         if self.workers < 0:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not (0 <= self.mass_jitter < 1 and 0 <= self.friction_jitter < 1):

@@ -233,7 +233,9 @@ def _git_commit() -> str | None:
     return done.stdout.strip() or None
 
 
-def write_run(out: Path, rows: list[dict], config, timings: dict[str, float]) -> dict:
+def write_run(
+    out: Path, rows: list[dict], config, timings: dict[str, float], backend: dict | None = None
+) -> dict:
     """Writes every output file of a run into ``out``; returns the summary."""
     frame = trials_frame(rows)
     write_atomic(out / "trials.parquet", lambda p: frame.to_parquet(p, index=False))
@@ -241,7 +243,7 @@ def write_run(out: Path, rows: list[dict], config, timings: dict[str, float]) ->
     write_atomic(out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=2)))
     write_atomic(out / "summary.md", lambda p: p.write_text(markdown(summary)))
     plot(summary, out / "failure_rates.png")
-    record = manifest(config, timings)
+    record = manifest(config, timings, {"backend": backend or {}})
     write_atomic(out / "manifest.json", lambda p: p.write_text(json.dumps(record, indent=2)))
     return summary
 

@@ -36,9 +36,10 @@ from mjcf.objects import ObjectAsset
 
 @dataclass
 class Timer:
-    """Seconds spent per stage of the pipeline."""
+    """Seconds spent per stage of the pipeline, and what the backend reported."""
 
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    backend: dict = field(default_factory=dict)
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
@@ -66,7 +67,8 @@ def make_backend(config: RunConfig):
         return CpuBackend(workers=config.workers)
     from eval.backends.mjx import MjxBackend  # optional: needs jax
 
-    return MjxBackend()
+    impl = None if config.mjx_impl == "auto" else config.mjx_impl
+    return MjxBackend(impl, config.mjx_chunk, config.mjx_contacts)
 
 
 def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject]:
@@ -106,14 +108,23 @@ def run_trials(
         with timer.stage("ray"):
             rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)
         return _ordered(rows, config), timer
+    from eval.workers import process_count, run_in_processes
+
     rows: list[dict] = []
     backend = make_backend(config)  # one for all objects: MJX keeps its compilations
+    processes = process_count(config, len(trials))
     with tqdm(total=len(trials) * len(config.methods), desc="trials", unit="trial") as bar:
-        for name, item in prepared.items():
-            mine = [t for t in trials if t.object == name]
-            pending = prepare_trials(item, mine, config, protocol, timer, rows, bar)
-            if pending:
-                simulate(item, pending, config, protocol, timer, rows, bar, backend)
+        if processes > 1:
+            rows = run_in_processes(
+                config, protocol, prepared, trials, backend, timer, bar, processes
+            )
+        else:
+            for name, item in prepared.items():
+                mine = [t for t in trials if t.object == name]
+                pending = prepare_trials(item, mine, config, protocol, timer, rows, bar)
+                if pending:
+                    simulate(item, pending, config, protocol, timer, rows, bar, backend)
+    timer.backend = backend.record()
     return _ordered(rows, config), timer
 
 
@@ -123,8 +134,10 @@ def _ordered(rows: list[dict], config: RunConfig) -> list[dict]:
 
 @dataclass
 class Pending:
+    """A trial planned and ready to simulate (small enough to pass between processes)."""
+
     row: dict
-    model: mujoco.MjModel
+    trial: TrialSpec
     state: np.ndarray
     controls: np.ndarray
     checkpoints: np.ndarray
@@ -193,10 +206,8 @@ def prepare_trials(
                     plan = build_plan(
                         waypoints, built.model.opt.timestep, built.model.nu, gripper_index, protocol
                     )
-                model = _trial_model(item, trial)
-                pending.append(
-                    Pending(row, model, initial_state(model, data), plan.controls, plan.checkpoints)
-                )
+                state = initial_state(built.model, data)
+                pending.append(Pending(row, trial, state, plan.controls, plan.checkpoints))
     return pending
 
 
@@ -219,7 +230,7 @@ def simulate(
     built = item.built
     model = built.model
     batch = Batch(
-        models=[p.model for p in pending],
+        models=[_trial_model(item, p.trial) for p in pending],
         initial_states=np.array([p.state for p in pending]),
         controls=[p.controls for p in pending],
         checkpoints=np.array([p.checkpoints for p in pending]),

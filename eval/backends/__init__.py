@@ -29,13 +29,18 @@ class Batch:
     controls: list[np.ndarray]
     checkpoints: np.ndarray
 
-    def padded_controls(self) -> np.ndarray:
-        """(n, max nstep, nu): shorter sequences hold their last control to the end."""
-        longest = max(len(c) for c in self.controls)
-        out = np.empty((len(self.controls), longest, self.models[0].nu))
-        for i, c in enumerate(self.controls):
-            out[i, : len(c)] = c
-            out[i, len(c) :] = c[-1]
+    def padded_controls(
+        self, rows: np.ndarray | None = None, length: int | None = None, dtype=np.float64
+    ) -> np.ndarray:
+        """(len(rows), length, nu) controls of ``rows`` (default: all), ``length`` steps long
+        (default: the longest of them); a trial holds its last control to the end."""
+        rows = np.arange(len(self.controls)) if rows is None else rows
+        length = length or max(len(self.controls[r]) for r in rows)
+        out = np.empty((len(rows), length, self.models[0].nu), dtype=dtype)
+        for i, row in enumerate(rows):
+            controls = self.controls[row]
+            out[i, : len(controls)] = controls
+            out[i, len(controls) :] = controls[-1]
         return out
 
 

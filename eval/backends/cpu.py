@@ -20,19 +20,23 @@ class CpuBackend:
         self.workers = workers or os.cpu_count() or 1
         self.chunk = chunk
 
+    def record(self) -> dict:
+        """The manifest's ``backend`` entry."""
+        return {"name": self.name, "threads": self.workers, "precision": "float64"}
+
     def run(self, batch: Batch) -> np.ndarray:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on."""
         model = batch.models[0]
         datas = [mujoco.MjData(model) for _ in range(self.workers)]
-        controls = batch.padded_controls()
-        out = np.empty((len(controls), batch.checkpoints.shape[1], model.nsensordata))
-        for start in range(0, len(controls), self.chunk):
-            stop = min(start + self.chunk, len(controls))
+        n = len(batch.controls)
+        out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
+        for start in range(0, n, self.chunk):
+            stop = min(start + self.chunk, n)
             states, sensors = rollout.rollout(
                 batch.models[start:stop],
                 datas,
                 batch.initial_states[start:stop],
-                controls[start:stop],
+                batch.padded_controls(np.arange(start, stop)),
                 control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
             )
             # Sensors are not recomputed from a NaN state: blank them once the state diverged.

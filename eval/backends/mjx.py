@@ -9,8 +9,9 @@ shape compiles once. ``impl="warp"`` (MuJoCo Warp) is used on a GPU when install
 
 from __future__ import annotations
 
+import copy
 import os
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -31,14 +32,37 @@ class MjxUnavailableError(RunConfigError):
     """JAX or MJX is missing, or the batch cannot run on MJX; the message says what to do."""
 
 
+# MuJoCo Warp's capacity bits (OverflowType): a world that sets one lost contacts or constraints.
+# Its solver-iteration bits (1 << 9, 1 << 10) are not capacity and leave the result valid.
+CAPACITY_OVERFLOW = (1 << 9) - 1
+CAPACITY_RETRIES = 3  # doublings of the warp buffers before an overflowing trial is given up
+BLOCK_STEPS = 256  # physics steps per jitted call; trials are padded to a multiple of it
+
+
 @dataclass
 class MjxStats:
-    """What the backend did: compilations per batch shape and the implementation used."""
+    """What the backend did: compilations per batch shape, the implementation and its buffers."""
 
     impl: str = ""
     device: str = ""
     compiles: int = 0
     shapes: list[tuple[int, int]] = field(default_factory=list)
+    precision: str = "float32"
+    deterministic: bool = True
+    contacts_per_world: int = 0
+    constraints_per_world: int = 0
+    overflow_retries: int = 0
+    overflowed_trials: int = 0
+
+    def record(self) -> dict:
+        """The manifest's ``backend`` entry."""
+        record = asdict(self)
+        if self.impl == "warp":
+            record["note"] = (
+                "MuJoCo Warp on a GPU sums contact forces with atomics: reruns may differ in the "
+                "last bits, so outcomes near a threshold can flip between runs"
+            )
+        return record
 
 
 def _state_slices(model: mujoco.MjModel) -> dict[str, slice]:
@@ -63,18 +87,28 @@ def enable_compilation_cache() -> Path:
     return path
 
 
+def warp_installed() -> bool:
+    """MJX ships MuJoCo Warp; it runs once ``warp-lang`` is installed."""
+    try:
+        import warp  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def default_impl() -> str:
-    """``warp`` on a GPU with MuJoCo Warp installed, else ``jax``."""
+    """``warp`` on a GPU with ``warp-lang`` installed, else ``jax``."""
     import jax
 
-    if jax.default_backend() == "gpu":
-        try:
-            import mujoco_warp  # noqa: F401
-            import warp  # noqa: F401
-        except ImportError:
-            return "jax"
-        return "warp"
-    return "jax"
+    return "warp" if jax.default_backend() == "gpu" and warp_installed() else "jax"
+
+
+def _warp_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy MuJoCo Warp accepts: it has no autoreset to disable (it never resets a NaN state,
+    which is what disabling it means here)."""
+    model = copy.copy(model)
+    model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    return model
 
 
 def _placement(devices: list):
@@ -100,11 +134,18 @@ def _placement(devices: list):
 
 
 class MjxBackend:
-    """Runs batches on every local JAX device, the trials split evenly between them."""
+    """Runs batches on every local JAX device, the trials split evenly between them.
+
+    A chunk of trials is stepped in blocks of ``BLOCK_STEPS`` (a jitted scan), the state staying
+    on the device between blocks, so one compilation serves every trial length and object of one
+    model structure; the host prepares the next block's controls while the device steps.
+    """
 
     name = "mjx"
 
-    def __init__(self, impl: str | None = None, chunk: int = 4096) -> None:
+    def __init__(
+        self, impl: str | None = None, chunk: int = 4096, contacts_per_world: int = 64
+    ) -> None:
         try:
             import jax  # noqa: F401
             from mujoco import mjx  # noqa: F401
@@ -112,14 +153,23 @@ class MjxBackend:
             raise MjxUnavailableError(
                 f"the mjx backend needs jax and mujoco-mjx ({exc}); pip install graspeval"
             ) from exc
+        if impl == "warp" and not warp_installed():
+            raise MjxUnavailableError(
+                "mjx impl warp needs MuJoCo Warp: pip install 'graspeval[warp]', or use impl jax"
+            )
         enable_compilation_cache()
         self.impl = impl or default_impl()
         self.chunk = chunk
-        self.stats = MjxStats(impl=self.impl)
-        self._compiled: dict[tuple, object] = {}
+        self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
+        self._functions: dict[str, object] = {}
+
+    def record(self) -> dict:
+        """The manifest's ``backend`` entry."""
+        return {"name": self.name, **self.stats.record()}
 
     def run(self, batch: Batch) -> np.ndarray:
-        """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on."""
+        """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on,
+        and for a trial whose contacts outgrew the warp buffers after every retry."""
         import jax
         from mujoco import mjx
 
@@ -128,73 +178,116 @@ class MjxBackend:
             raise MjxUnavailableError(
                 "the mjx backend runs one model per batch: mass/friction jitter is cpu-only"
             )
-        self.stats.device = str(jax.devices()[0])
-        mx = mjx.put_model(model, impl=self.impl)
-        template = mjx.put_data(model, mujoco.MjData(model), impl=self.impl)
-        slices = _state_slices(model)
-        controls = batch.padded_controls().astype(np.float32)
-        n, steps, _ = controls.shape
+        if self.impl == "warp":
+            model = _warp_model(model)
         devices = jax.devices()
-        size = min(self.chunk, n)
+        self.stats.device = str(devices[0])
+        self.stats.deterministic = not (self.impl == "warp" and devices[0].platform == "gpu")
+        n = len(batch.controls)
+        size = min(self.chunk, 1 << (n - 1).bit_length())  # few shapes: powers of two
         size += -size % len(devices)  # every device gets the same share of a chunk
         shard, replicate = _placement(devices)
-        mx, template = replicate(mx), replicate(template)
-        rollout = self._rollout(mx, template, size, steps, batch.checkpoints.shape[1])
+        mx = replicate(mjx.put_model(model, impl=self.impl))
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
+        longest = max(len(c) for c in batch.controls)
         for start in range(0, n, size):
-            stop = min(start + size, n)
-            pad = size - (stop - start)
-            states = np.pad(batch.initial_states[start:stop], ((0, pad), (0, 0)), mode="edge")
-            ctrl = np.pad(controls[start:stop], ((0, pad), (0, 0), (0, 0)), mode="edge")
-            marks = np.pad(batch.checkpoints[start:stop], ((0, pad), (0, 0)), mode="edge")
-            result = rollout(
-                mx,
-                template,
-                shard(states[:, slices["qpos"]]),
-                shard(states[:, slices["qvel"]]),
-                shard(states[:, slices["act"]]),
-                shard(ctrl.transpose(1, 0, 2), axis=1),
-                shard(marks),
-            )
-            out[start:stop] = np.asarray(result)[: stop - start]
+            rows = np.arange(start, start + size).clip(max=n - 1)  # the last chunk repeats a row
+            for retry in range(CAPACITY_RETRIES + 1):
+                template = replicate(self._template(model, size // len(devices)))
+                sensors, overflow = self._chunk(mx, template, batch, rows, longest, shard)
+                lost = (overflow & CAPACITY_OVERFLOW) != 0
+                if not lost.any() or retry == CAPACITY_RETRIES:
+                    break
+                self.stats.overflow_retries += 1
+                self.stats.contacts_per_world *= 2
+            sensors[lost] = np.nan
+            self.stats.overflowed_trials += int(lost[: n - start].sum())
+            out[start : start + size] = sensors[: n - start]
         return out
 
-    def _rollout(self, mx, template, size: int, steps: int, marks: int):
-        """The jitted batch rollout for one batch shape (compiled on first use)."""
+    def _template(self, model: mujoco.MjModel, worlds: int):
+        """The data every trial starts from; warp's contact buffer is shared by the worlds of
+        one device, its constraint rows are per world."""
+        from mujoco import mjx
+
+        if self.impl != "warp":
+            return mjx.put_data(model, mujoco.MjData(model), impl=self.impl)
+        contacts = self.stats.contacts_per_world
+        # elliptic cones: up to 6 rows a contact (condim 6), plus joint and tendon limits
+        self.stats.constraints_per_world = 6 * contacts + model.njnt + model.ntendon
+        return mjx.put_data(
+            model,
+            mujoco.MjData(model),
+            impl="warp",
+            naconmax=worlds * contacts,
+            njmax=self.stats.constraints_per_world,
+        )
+
+    def _chunk(self, mx, template, batch: Batch, rows: np.ndarray, longest: int, shard):
+        """Sensors (size, k, nsensordata) and warp's overflow bits (size,) of one chunk."""
+        import jax.numpy as jnp
+
+        init, block = self._compiled()
+        states = batch.initial_states[rows]
+        slices = _state_slices(batch.models[0])
+        data = init(
+            mx,
+            template,
+            shard(states[:, slices["qpos"]]),
+            shard(states[:, slices["qvel"]]),
+            shard(states[:, slices["act"]]),
+        )
+        checkpoints = shard(batch.checkpoints[rows])
+        buffer = shard(np.zeros((len(rows), batch.checkpoints.shape[1], data.sensordata.shape[1])))
+        diverged = shard(np.zeros(len(rows), dtype=bool))
+        controls = batch.padded_controls(rows, longest + -longest % BLOCK_STEPS, np.float32)
+        for t0 in range(0, controls.shape[1], BLOCK_STEPS):
+            step_controls = np.ascontiguousarray(controls[:, t0 : t0 + BLOCK_STEPS].swapaxes(0, 1))
+            data, buffer, diverged = block(
+                mx, data, buffer, diverged, shard(step_controls, axis=1), jnp.int32(t0), checkpoints
+            )
+        overflow = getattr(data._impl, "overflow", None) if self.impl == "warp" else None
+        overflow = np.zeros(len(rows), int) if overflow is None else np.asarray(overflow)
+        return np.asarray(buffer, dtype=float), overflow.astype(int)
+
+    def _compiled(self):
+        """The jitted (init, block) pair; each trace of the block counts as a compilation."""
+        if self._functions:
+            return self._functions["init"], self._functions["block"]
         import jax
         import jax.numpy as jnp
         from mujoco import mjx
 
-        key = (size, steps, marks)
-        if key in self._compiled:
-            return self._compiled[key]
+        warp = self.impl == "warp"
 
-        def one(mx, template, qpos, qvel, act, checkpoints, controls):
-            data = template.replace(qpos=qpos, qvel=qvel, act=act)
-            data = mjx.forward(mx, data)
-            buffer = jnp.zeros((checkpoints.shape[0], data.sensordata.shape[0]))
+        def init(mx, template, qpos, qvel, act):
+            def one(qpos, qvel, act):
+                return mjx.forward(mx, template.replace(qpos=qpos, qvel=qvel, act=act))
+
+            return jax.vmap(one)(qpos, qvel, act)
+
+        def step_all(mx, data):
+            # MuJoCo Warp steps a batch natively; vmapping it would copy its shared buffers
+            return mjx.step(mx, data) if warp else jax.vmap(mjx.step, in_axes=(None, 0))(mx, data)
+
+        def block(mx, data, buffer, diverged, controls, t0, checkpoints):
+            self.stats.compiles += 1
+            self.stats.shapes.append((controls.shape[1], controls.shape[0]))
 
             def step(carry, inputs):
                 data, buffer, diverged = carry
                 t, ctrl = inputs
-                data = mjx.step(mx, data.replace(ctrl=ctrl))
-                diverged = diverged | ~jnp.all(jnp.isfinite(data.qpos))
-                reading = jnp.where(diverged, jnp.nan, data.sensordata)
-                buffer = jnp.where((checkpoints == t)[:, None], reading[None], buffer)
-                return (data, buffer, diverged), None
+                data = step_all(mx, data.replace(ctrl=ctrl))
+                diverged = diverged | ~jnp.all(jnp.isfinite(data.qpos), axis=1)
+                reading = jnp.where(diverged[:, None], jnp.nan, data.sensordata)
+                hit = (checkpoints == t)[:, :, None]
+                return (data, jnp.where(hit, reading[:, None, :], buffer), diverged), None
 
-            (_, buffer, _), _ = jax.lax.scan(
-                step, (data, buffer, jnp.array(False)), (jnp.arange(controls.shape[0]), controls)
+            times = t0 + jnp.arange(controls.shape[0], dtype=jnp.int32)
+            (data, buffer, diverged), _ = jax.lax.scan(
+                step, (data, buffer, diverged), (times, controls)
             )
-            return buffer
+            return data, buffer, diverged
 
-        batched = jax.vmap(one, in_axes=(None, None, 0, 0, 0, 0, 1))
-        compiled = jax.jit(
-            lambda mx, template, qpos, qvel, act, controls, checkpoints: batched(
-                mx, template, qpos, qvel, act, checkpoints, controls
-            )
-        )
-        self._compiled[key] = compiled
-        self.stats.compiles += 1
-        self.stats.shapes.append((size, steps))
-        return compiled
+        self._functions = {"init": jax.jit(init), "block": jax.jit(block, donate_argnums=(1, 2))}
+        return self._functions["init"], self._functions["block"]

@@ -59,6 +59,20 @@ def test_same_seed_gives_identical_trials(tiny_run, tmp_path):
     )
 
 
+def test_worker_processes_give_the_rows_of_one_process(tmp_path):
+    # 10 trials: two tasks of eight and two, planned in two spawned workers while the main
+    # process simulates; the rows must not depend on where or in which order they were made.
+    args = ["run", "--objects", "tube", "--poses", "2", "--reps", "5", "--seed", "5"]
+    assert main([*args, "--out", str(tmp_path / "one"), "--workers", "1"]) == 0
+    assert main([*args, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
+    one = pd.read_parquet(tmp_path / "one" / "trials.parquet")
+    two = pd.read_parquet(tmp_path / "two" / "trials.parquet")
+    assert len(one) == 2 * 5 * 2
+    pandas.testing.assert_frame_equal(one, two)
+    manifest = json.loads((tmp_path / "two" / "manifest.json").read_text())
+    assert manifest["seconds"]["host_wall"] > 0 and manifest["backend"]["name"] == "cpu"
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -1,0 +1,152 @@
+"""Render, plan and IK in worker processes while the backend simulates the trials already planned.
+
+The main process keeps the one backend (its compilations, the GPU); each worker builds the scenes
+it needs once (objects come from the decomposition cache) and returns the rows that ended before
+simulation, the trials ready to simulate and its seconds per stage. A simulation thread takes
+batches of one object as they fill, so physics overlaps the host work of the next trials.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing
+import os
+import queue
+import threading
+import time
+from collections import Counter, defaultdict
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+
+from tqdm import tqdm
+
+from eval.config import RunConfig
+from eval.protocol import ProtocolConfig
+from eval.runner import Pending, PreparedObject, Timer, prepare_objects, prepare_trials, simulate
+from eval.sampling import TrialSpec
+
+TASK_TRIALS = 8  # trials per task: small enough to spread, large enough to amortise a camera
+_SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+_worker: dict = {}
+
+
+def process_count(config: RunConfig, trials: int) -> int:
+    """Worker processes for ``trials``: ``config.workers`` (0: every core), at most one a task."""
+    wanted = config.workers or os.cpu_count() or 1
+    return max(1, min(wanted, math.ceil(trials / TASK_TRIALS)))
+
+
+def _start_worker(config: RunConfig, protocol: ProtocolConfig) -> None:
+    _worker.update(config=config, protocol=protocol, objects={})
+
+
+def _prepare_task(name: str, trials: list[TrialSpec]) -> tuple[list[dict], list[Pending], dict]:
+    config, protocol, objects = _worker["config"], _worker["protocol"], _worker["objects"]
+    timer = Timer()
+    if name not in objects:
+        objects[name] = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
+    rows: list[dict] = []
+    pending = prepare_trials(objects[name], trials, config, protocol, timer, rows)
+    return rows, pending, dict(timer.seconds)
+
+
+@contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Workers inherit one BLAS thread each: N processes, not N times the cores in threads."""
+    saved = {name: os.environ.get(name) for name in _SINGLE_THREADED}
+    os.environ.update(dict.fromkeys(_SINGLE_THREADED, "1"))
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+class _Simulator:
+    """A thread that simulates queued batches on the backend, in order."""
+
+    def __init__(self, run) -> None:
+        self.jobs: queue.Queue = queue.Queue()
+        self.error: BaseException | None = None
+        self._run = run
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self) -> None:
+        while (job := self.jobs.get()) is not None:
+            if self.error is None:
+                try:
+                    self._run(*job)
+                except BaseException as exc:  # re-raised in the main thread by close()
+                    self.error = exc
+
+    def close(self) -> None:
+        self.jobs.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+
+
+def run_in_processes(
+    config: RunConfig,
+    protocol: ProtocolConfig,
+    prepared: dict[str, PreparedObject],
+    trials: list[TrialSpec],
+    backend,
+    timer: Timer,
+    bar: tqdm,
+    processes: int,
+) -> list[dict]:
+    """Every trial's row: host stages in ``processes`` workers, physics on ``backend`` here.
+
+    ``timer`` gets the workers' summed seconds per stage (process time, not wall time), the
+    wall time until the last trial was planned (``host_wall``) and the physics wall time.
+    """
+    rows: list[dict] = []
+    tasks = [
+        (name, group[i : i + TASK_TRIALS])
+        for name in prepared
+        for group in [[t for t in trials if t.object == name]]
+        for i in range(0, len(group), TASK_TRIALS)
+    ]
+    tasks_left = Counter(name for name, _ in tasks)
+    ready: dict[str, list[Pending]] = defaultdict(list)
+    batch_size = getattr(backend, "chunk", 256)
+    simulator = _Simulator(
+        lambda name, pending: simulate(
+            prepared[name], pending, config, protocol, timer, rows, bar, backend
+        )
+    )
+    start = time.perf_counter()
+    try:
+        with (
+            _single_threaded_children(),
+            ProcessPoolExecutor(
+                processes,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_start_worker,
+                initargs=(config, protocol),
+            ) as pool,
+        ):
+            futures = {pool.submit(_prepare_task, name, shard): name for name, shard in tasks}
+            for future in as_completed(futures):
+                name = futures[future]
+                done, pending, seconds = future.result()
+                rows.extend(done)
+                bar.update(len(done))
+                for stage, value in seconds.items():
+                    timer.seconds[stage] += value
+                ready[name].extend(pending)
+                tasks_left[name] -= 1
+                if ready[name] and (len(ready[name]) >= batch_size or not tasks_left[name]):
+                    simulator.jobs.put((name, ready.pop(name)))
+        timer.seconds["host_wall"] += time.perf_counter() - start
+    finally:
+        simulator.close()
+    return rows
