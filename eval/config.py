@@ -48,7 +48,7 @@ class RunConfig:
         default=4096, metadata=_help("mjx: trials stepped together (sized to device memory)")
     )
     mjx_contacts: int = field(
-        default=64,
+        default=32,
         metadata=_help("mjx warp: contacts allocated per trial (doubled when a chunk overflows)"),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))

@@ -79,7 +79,15 @@ def _timed(fn) -> float:
     return time.perf_counter() - start
 
 
-def run(folder: Path, sizes: list[int], steps: int, impls: list[str], cpu_trials: int) -> dict:
+def run(
+    folder: Path,
+    sizes: list[int],
+    steps: int,
+    impls: list[str],
+    cpu_trials: int,
+    graph_mode: str | None = None,
+    raw: bool = True,
+) -> dict:
     import jax
 
     from eval.backends.cpu import CpuBackend
@@ -91,7 +99,7 @@ def run(folder: Path, sizes: list[int], steps: int, impls: list[str], cpu_trials
     for impl in impls:
         for n in sizes:
             batch = _tile(stored, n, steps, model)
-            backend = MjxBackend(impl=impl, chunk=n)
+            backend = MjxBackend(impl=impl, chunk=n, graph_mode=graph_mode)
             first = _timed(lambda b=batch, k=backend: k.run(b))
             second = _timed(lambda b=batch, k=backend: k.run(b))
             stats = jax.devices()[0].memory_stats() or {}
@@ -102,6 +110,8 @@ def run(folder: Path, sizes: list[int], steps: int, impls: list[str], cpu_trials
                 "peak_device_bytes": stats.get("peak_bytes_in_use"),
             }
             print(json.dumps({f"{impl}/{n}": report["mjx"][f"{impl}/{n}"]}), flush=True)
+        if not raw:
+            continue
         report["raw_mjx_step"][impl] = _raw_step(model, stored, max(sizes), steps, impl)
         print(json.dumps({"raw": report["raw_mjx_step"][impl]}), flush=True)
     cpu_batch = _tile(stored, cpu_trials, steps, model)
@@ -116,26 +126,30 @@ def run(folder: Path, sizes: list[int], steps: int, impls: list[str], cpu_trials
 
 
 def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
-    """vmap(mjx.step) under a scan with no checkpoint bookkeeping: the ceiling for the backend."""
+    """mjx.step over the batch under one scan, no checkpoints or blocks: the backend's ceiling."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
 
-    mx = mjx.put_model(model, impl=impl)
-    data = mjx.put_data(model, mujoco.MjData(model), impl=impl)
+    from eval.backends.mjx import MjxBackend, _warp_model
+
+    if impl == "warp":
+        model = _warp_model(model)
+    backend = MjxBackend(impl=impl)
+    mx = backend._put_model(model)
+    data = backend._template(model, n)
     index = np.arange(n) % len(stored["states"])
     nq, nv = model.nq, model.nv
     qpos = jnp.asarray(stored["states"][index, 1 : 1 + nq])
     qvel = jnp.asarray(stored["states"][index, 1 + nq : 1 + nq + nv])
     ctrl = jnp.asarray(stored["controls"][index, :steps].transpose(1, 0, 2))
+    step = mjx.step if impl == "warp" else jax.vmap(mjx.step, in_axes=(None, 0))
 
-    def one(qpos, qvel, ctrl):
-        def step(d, c):
-            return mjx.step(mx, d.replace(ctrl=c)), None
+    def rollout(qpos, qvel, ctrl):
+        start = jax.vmap(lambda q, v: mjx.forward(mx, data.replace(qpos=q, qvel=v)))(qpos, qvel)
+        return jax.lax.scan(lambda d, c: (step(mx, d.replace(ctrl=c)), None), start, ctrl)[0].qpos
 
-        return jax.lax.scan(step, data.replace(qpos=qpos, qvel=qvel), ctrl)[0].qpos
-
-    rollout = jax.jit(jax.vmap(one, in_axes=(0, 0, 1)))
+    rollout = jax.jit(rollout)
     jax.block_until_ready(rollout(qpos, qvel, ctrl))
     seconds = _timed(lambda: jax.block_until_ready(rollout(qpos, qvel, ctrl)))
     return {"worlds": n, "steps_per_s": round(n * steps / seconds)}
@@ -148,14 +162,26 @@ def main() -> None:
     parser.add_argument("--run", type=Path, help="folder of prepared trials to time")
     parser.add_argument("--sizes", default="1024,4096", help="batch sizes (comma-separated)")
     parser.add_argument("--steps", type=int, default=1000, help="physics steps timed per batch")
-    parser.add_argument("--impls", default="jax", help="mjx implementations (jax,warp)")
+    parser.add_argument(
+        "--impls", default="jax", help="mjx implementations (jax,warp; none: the cpu backend only)"
+    )
     parser.add_argument("--cpu-trials", type=int, default=256, help="trials for the cpu backend")
+    parser.add_argument("--graph-mode", help="warp CUDA graph mode (WARP, WARP_STAGED, ...)")
+    parser.add_argument("--no-raw", action="store_true", help="skip the raw mjx.step ceiling")
     args = parser.parse_args()
     if args.prepare:
         prepare(args.prepare, args.trials)
     if args.run:
         sizes = [int(s) for s in args.sizes.split(",")]
-        report = run(args.run, sizes, args.steps, args.impls.split(","), args.cpu_trials)
+        report = run(
+            args.run,
+            sizes,
+            args.steps,
+            [impl for impl in args.impls.split(",") if impl != "none"],
+            args.cpu_trials,
+            args.graph_mode,
+            not args.no_raw,
+        )
         print(json.dumps(report, indent=2))
 
 

@@ -20,6 +20,10 @@ import numpy as np
 from eval.backends import Batch
 from eval.config import RunConfigError
 
+# MuJoCo Warp allocates its own device memory beside JAX's: JAX must not take 75 % up front.
+# (Read when JAX starts its backend, so this module is imported before anything runs on JAX.)
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
 _PARTS = (
     mujoco.mjtState.mjSTATE_TIME,
     mujoco.mjtState.mjSTATE_QPOS,
@@ -144,7 +148,11 @@ class MjxBackend:
     name = "mjx"
 
     def __init__(
-        self, impl: str | None = None, chunk: int = 4096, contacts_per_world: int = 64
+        self,
+        impl: str | None = None,
+        chunk: int = 4096,
+        contacts_per_world: int = 32,
+        graph_mode: str | None = None,
     ) -> None:
         try:
             import jax  # noqa: F401
@@ -160,6 +168,7 @@ class MjxBackend:
         enable_compilation_cache()
         self.impl = impl or default_impl()
         self.chunk = chunk
+        self.graph_mode = graph_mode
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
         self._functions: dict[str, object] = {}
 
@@ -171,7 +180,6 @@ class MjxBackend:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on,
         and for a trial whose contacts outgrew the warp buffers after every retry."""
         import jax
-        from mujoco import mjx
 
         model = batch.models[0]
         if any(m is not model for m in batch.models):
@@ -187,7 +195,7 @@ class MjxBackend:
         size = min(self.chunk, 1 << (n - 1).bit_length())  # few shapes: powers of two
         size += -size % len(devices)  # every device gets the same share of a chunk
         shard, replicate = _placement(devices)
-        mx = replicate(mjx.put_model(model, impl=self.impl))
+        mx = replicate(self._put_model(model))
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
         longest = max(len(c) for c in batch.controls)
         for start in range(0, n, size):
@@ -204,6 +212,20 @@ class MjxBackend:
             self.stats.overflowed_trials += int(lost[: n - start].sum())
             out[start : start + size] = sensors[: n - start]
         return out
+
+    def _put_model(self, model: mujoco.MjModel):
+        """The model on the device; under warp with the chosen CUDA graph capture mode, and
+        without Warp's per-step overflow printing (this backend reads the bits and reports)."""
+        from mujoco import mjx
+
+        if self.impl != "warp":
+            return mjx.put_model(model, impl=self.impl)
+        import warp
+
+        mode = self.graph_mode and getattr(warp.JaxCallableGraphMode, self.graph_mode)
+        mx = mjx.put_model(model, impl="warp", graph_mode=mode)
+        quiet = mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0))
+        return mx.replace(opt=quiet)
 
     def _template(self, model: mujoco.MjModel, worlds: int):
         """The data every trial starts from; warp's contact buffer is shared by the worlds of

@@ -1,0 +1,83 @@
+"""The mjx backend's MuJoCo Warp implementation (on the CPU here) against C MuJoCo, and its
+contact buffers: an overflow is detected, the chunk re-run with larger buffers, and a trial that
+still overflows is reported as lost (NaN, hence sim_error), never silently kept."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from eval.backends.cpu import CpuBackend
+from eval.config import RunConfig
+from eval.protocol import ProtocolConfig
+from eval.runner import run_trials
+from tests.eval.test_mjx_parity import close_and_lift_batch
+
+pytest.importorskip("warp")
+mjx_backend = pytest.importorskip("eval.backends.mjx")
+
+
+@pytest.fixture(scope="module")
+def batch():
+    return close_and_lift_batch()
+
+
+def _first_steps(batch, steps: int):
+    """The trials cut to their first ``steps`` steps: the bar resting on the table, 4 contacts."""
+    return dataclasses.replace(
+        batch,
+        controls=[c[:steps] for c in batch.controls],
+        checkpoints=np.minimum(batch.checkpoints, steps - 1),
+    )
+
+
+def test_warp_follows_c_mujoco_through_close_and_lift(batch):
+    model, trials = batch
+    backend = mjx_backend.MjxBackend(impl="warp")
+    ours = backend.run(trials)
+    reference = CpuBackend(workers=1).run(trials)
+    adr = model.sensor("object_pos").adr[0]
+    ref_pos, our_pos = reference[..., adr : adr + 3], ours[..., adr : adr + 3]
+    np.testing.assert_allclose(our_pos[:, :4], ref_pos[:, :4], atol=5e-3)
+    assert np.all(our_pos[:, -1, 2] > 0.07)  # both lift the bar
+    assert backend.stats.overflow_retries == 0 and backend.stats.compiles == 1
+
+
+def test_contact_overflow_is_retried_with_larger_buffers(batch):
+    _, trials = batch
+    short = _first_steps(trials, 20)
+    ample = mjx_backend.MjxBackend(impl="warp").run(short)
+    cramped = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1)
+    retried = cramped.run(short)
+    assert cramped.stats.overflow_retries >= 2  # 1 -> 2 -> 4 contacts a world at least
+    assert cramped.stats.contacts_per_world >= 4 and cramped.stats.overflowed_trials == 0
+    np.testing.assert_allclose(retried, ample, atol=1e-6)
+
+
+def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
+    _, trials = batch
+    monkeypatch.setattr(mjx_backend, "CAPACITY_RETRIES", 0)
+    backend = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1)
+    out = backend.run(_first_steps(trials, 20))
+    assert np.isnan(out).all() and backend.stats.overflowed_trials == 2
+
+
+def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
+    # The whole pipeline (render, plan, IK, protocol, backend, classify) on both backends, with
+    # the phases shortened so MuJoCo Warp on a CPU gets through them in about a minute.
+    config = RunConfig(objects=("duct_tape",), poses=1, reps=2, methods=("denoun",), seed=2)
+    protocol = ProtocolConfig(
+        close_time=0.8, settle_time=0.2, hold_time=0.4, shake_time=1.0, shake_amplitude=0.2
+    )
+    reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
+    ours, timer = run_trials(dataclasses.replace(config, backend="mjx", mjx_impl="warp"), protocol)
+    assert [r["outcome"] for r in ours] == [r["outcome"] for r in reference]
+    assert "success" in {r["outcome"] for r in reference}
+    np.testing.assert_allclose(
+        [r["object_z_moved"] for r in ours], [r["object_z_moved"] for r in reference], atol=0.01
+    )
+    # one compilation, and one more for each retry with larger contact buffers
+    assert timer.backend["compiles"] == 1 + timer.backend["overflow_retries"]
+    assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
