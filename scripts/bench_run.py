@@ -43,7 +43,7 @@ def main() -> None:
 
     pending = prepare_trials(item, trials, config, ProtocolConfig(), timer, rows)
     batch = Batch(
-        models=[p.model for p in pending],
+        models=[item.built.model] * len(pending),
         initial_states=np.array([p.state for p in pending]),
         controls=[p.controls for p in pending],
         checkpoints=np.array([p.checkpoints for p in pending]),

@@ -72,7 +72,9 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
         close_time=0.8, settle_time=0.2, hold_time=0.4, shake_time=1.0, shake_amplitude=0.2
     )
     reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
-    ours, timer = run_trials(dataclasses.replace(config, backend="mjx", mjx_impl="warp"), protocol)
+    # duct tape's eight hulls on the table need more than the default 32 contacts a trial
+    warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp", mjx_contacts=64)
+    ours, timer = run_trials(warp, protocol)
     assert [r["outcome"] for r in ours] == [r["outcome"] for r in reference]
     assert "success" in {r["outcome"] for r in reference}
     np.testing.assert_allclose(
