@@ -167,6 +167,11 @@ class MjxBackend:
             )
         enable_compilation_cache()
         self.impl = impl or default_impl()
+        if self.impl == "warp":
+            import warp
+
+            warp.config.quiet = True  # no banner
+            warp.config.log_level = warp.LOG_WARNING  # no line per kernel module loaded
         self.chunk = chunk
         self.graph_mode = graph_mode
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
