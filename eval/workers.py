@@ -117,7 +117,7 @@ def run_in_processes(
     ]
     tasks_left = Counter(name for name, _ in tasks)
     ready: dict[str, list[Pending]] = defaultdict(list)
-    batch_size = getattr(backend, "chunk", 256)
+    batch_size = backend.chunk
     simulator = _Simulator(
         lambda name, pending: simulate(
             prepared[name], pending, config, protocol, timer, rows, bar, backend

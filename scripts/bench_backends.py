@@ -129,29 +129,29 @@ def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
     """mjx.step over the batch under one scan, no checkpoints or blocks: the backend's ceiling."""
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
 
-    from eval.backends.mjx import MjxBackend, _warp_model
+    from eval.backends.mjx import MjxBackend, _state_slices, _warp_model, batched_step
 
     if impl == "warp":
         model = _warp_model(model)
     backend = MjxBackend(impl=impl)
     mx = backend._put_model(model)
-    data = backend._template(model, n)
+    template = backend._template(model, n)
+    init, _ = backend._compiled()
+    step = batched_step(impl)
     index = np.arange(n) % len(stored["states"])
-    nq, nv = model.nq, model.nv
-    qpos = jnp.asarray(stored["states"][index, 1 : 1 + nq])
-    qvel = jnp.asarray(stored["states"][index, 1 + nq : 1 + nq + nv])
-    ctrl = jnp.asarray(stored["controls"][index, :steps].transpose(1, 0, 2))
-    step = mjx.step if impl == "warp" else jax.vmap(mjx.step, in_axes=(None, 0))
+    parts = {k: jnp.asarray(stored["states"][index, s]) for k, s in _state_slices(model).items()}
+    ctrl = jnp.asarray(stored["controls"][index, :steps].swapaxes(0, 1))  # time-major for scan
 
-    def rollout(qpos, qvel, ctrl):
-        start = jax.vmap(lambda q, v: mjx.forward(mx, data.replace(qpos=q, qvel=v)))(qpos, qvel)
-        return jax.lax.scan(lambda d, c: (step(mx, d.replace(ctrl=c)), None), start, ctrl)[0].qpos
+    def rollout(qpos, qvel, act, ctrl):
+        start = init(mx, template, qpos, qvel, act)
+        scan = jax.lax.scan(lambda d, c: (step(mx, d.replace(ctrl=c)), None), start, ctrl)
+        return scan[0].qpos
 
     rollout = jax.jit(rollout)
-    jax.block_until_ready(rollout(qpos, qvel, ctrl))
-    seconds = _timed(lambda: jax.block_until_ready(rollout(qpos, qvel, ctrl)))
+    args = (parts["qpos"], parts["qvel"], parts["act"], ctrl)
+    jax.block_until_ready(rollout(*args))
+    seconds = _timed(lambda: jax.block_until_ready(rollout(*args)))
     return {"worlds": n, "steps_per_s": round(n * steps / seconds)}
 
 

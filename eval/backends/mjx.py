@@ -107,6 +107,15 @@ def default_impl() -> str:
     return "warp" if jax.default_backend() == "gpu" and warp_installed() else "jax"
 
 
+def batched_step(impl: str):
+    """``mjx.step`` over a batch of worlds (leading axis). MuJoCo Warp steps a batch natively;
+    vmapping it would copy its contact buffer, which the worlds share, into every world."""
+    import jax
+    from mujoco import mjx
+
+    return mjx.step if impl == "warp" else jax.vmap(mjx.step, in_axes=(None, 0))
+
+
 def _warp_model(model: mujoco.MjModel) -> mujoco.MjModel:
     """A copy MuJoCo Warp accepts: it has no autoreset to disable (it never resets a NaN state,
     which is what disabling it means here)."""
@@ -175,7 +184,7 @@ class MjxBackend:
         self.chunk = chunk
         self.graph_mode = graph_mode
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
-        self._functions: dict[str, object] = {}
+        self._functions: tuple | None = None
 
     def record(self) -> dict:
         """The manifest's ``backend`` entry."""
@@ -203,16 +212,18 @@ class MjxBackend:
         mx = replicate(self._put_model(model))
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
         longest = max(len(c) for c in batch.controls)
+        worlds = size // len(devices)
+        template = replicate(self._template(model, worlds))
         for start in range(0, n, size):
             rows = np.arange(start, start + size).clip(max=n - 1)  # the last chunk repeats a row
             for retry in range(CAPACITY_RETRIES + 1):
-                template = replicate(self._template(model, size // len(devices)))
                 sensors, overflow = self._chunk(mx, template, batch, rows, longest, shard)
                 lost = (overflow & CAPACITY_OVERFLOW) != 0
                 if not lost.any() or retry == CAPACITY_RETRIES:
                     break
                 self.stats.overflow_retries += 1
                 self.stats.contacts_per_world *= 2
+                template = replicate(self._template(model, worlds))
             sensors[lost] = np.nan
             self.stats.overflowed_trials += int(lost[: n - start].sum())
             out[start : start + size] = sensors[: n - start]
@@ -273,29 +284,27 @@ class MjxBackend:
             data, buffer, diverged = block(
                 mx, data, buffer, diverged, shard(step_controls, axis=1), jnp.int32(t0), checkpoints
             )
-        overflow = getattr(data._impl, "overflow", None) if self.impl == "warp" else None
-        overflow = np.zeros(len(rows), int) if overflow is None else np.asarray(overflow)
-        return np.asarray(buffer, dtype=float), overflow.astype(int)
+        if self.impl == "warp":
+            overflow = np.asarray(data._impl.overflow).astype(int)
+        else:
+            overflow = np.zeros(len(rows), int)
+        return np.asarray(buffer, dtype=float), overflow
 
     def _compiled(self):
         """The jitted (init, block) pair; each trace of the block counts as a compilation."""
         if self._functions:
-            return self._functions["init"], self._functions["block"]
+            return self._functions
         import jax
         import jax.numpy as jnp
         from mujoco import mjx
 
-        warp = self.impl == "warp"
+        step_all = batched_step(self.impl)
 
         def init(mx, template, qpos, qvel, act):
             def one(qpos, qvel, act):
                 return mjx.forward(mx, template.replace(qpos=qpos, qvel=qvel, act=act))
 
             return jax.vmap(one)(qpos, qvel, act)
-
-        def step_all(mx, data):
-            # MuJoCo Warp steps a batch natively; vmapping it would copy its shared buffers
-            return mjx.step(mx, data) if warp else jax.vmap(mjx.step, in_axes=(None, 0))(mx, data)
 
         def block(mx, data, buffer, diverged, controls, t0, checkpoints):
             self.stats.compiles += 1
@@ -316,5 +325,5 @@ class MjxBackend:
             )
             return data, buffer, diverged
 
-        self._functions = {"init": jax.jit(init), "block": jax.jit(block, donate_argnums=(1, 2))}
-        return self._functions["init"], self._functions["block"]
+        self._functions = jax.jit(init), jax.jit(block, donate_argnums=(1, 2))
+        return self._functions
