@@ -25,6 +25,9 @@ class IKConfig:
         default=1.0, metadata={"help": "converged within (degrees)"}
     )
     max_iterations: int = field(default=300, metadata={"help": "IK steps before giving up"})
+    stall_iterations: int = field(
+        default=40, metadata={"help": "steps without 1 percent less error before a seed gives up"}
+    )
     step: float = field(default=0.02, metadata={"help": "integration step of each IK update (s)"})
     posture_cost: float = field(default=1e-3, metadata={"help": "pull towards the home posture"})
     table_clearance: float = field(
@@ -128,6 +131,7 @@ class ArmIK:
         self._configuration.update(np.asarray(q_start, dtype=float).copy())
         cfg = self.config
         pos_err, rot_err, iterations = np.inf, np.inf, 0
+        best, last_progress = (np.inf, np.inf), 0
         while iterations < cfg.max_iterations:
             iterations += 1
             velocity = mink.solve_ik(
@@ -144,6 +148,12 @@ class ArmIK:
             pos_err = float(np.linalg.norm(error[:3]))
             rot_err = float(np.degrees(np.linalg.norm(error[3:])))
             if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg:
+                break
+            # Converging descents here take under 80 steps; a stuck one (against the table or a
+            # joint limit) would otherwise spend all max_iterations on every seed.
+            if pos_err < 0.99 * best[0] or rot_err < 0.99 * best[1]:
+                best, last_progress = (min(pos_err, best[0]), min(rot_err, best[1])), iterations
+            elif iterations - last_progress >= cfg.stall_iterations:
                 break
         converged = (
             pos_err <= cfg.position_tolerance

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from eval.ik import ArmIK
+from eval.ik import ArmIK, IKConfig
 from eval.sampling import reachable_position
 from graspgen.grasp import gripper_frame
 from mjcf import library, scene
@@ -63,3 +63,16 @@ def test_unreachable_targets_are_reported(arm):
     # The palm 5 cm into the table: the arm can get there, but not without striking the table.
     into_table = ik.solve(np.array([0.55, 0.0, -0.05]), down, start)
     assert not into_table.converged
+
+
+def test_a_stuck_descent_stops_at_the_stall_limit_not_the_iteration_cap(arm):
+    built, _ = arm
+    ik = ArmIK(built.model, config=IKConfig(stall_iterations=25, max_iterations=300))
+    start = built.home_data().qpos.copy()
+    down = gripper_frame(np.array([0, 0, -1.0]), np.array([1.0, 0, 0]))
+    # 1.4 m out is beyond the UR5's 0.85 m reach: the error stops falling once the arm is
+    # stretched, and each seed then gives up 25 steps after its last 1 percent gain.
+    far = ik._descend(np.array([1.4, 0.0, 0.3]), down, start)
+    assert not far.converged
+    assert far.iterations < 300
+    assert far.position_error > 0.5
