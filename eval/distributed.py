@@ -25,15 +25,23 @@ SHARD_SIZE = 8
 
 def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
     """Rows of one shard (all trials of one object), computed wherever it is called."""
-    from eval.runner import Timer, prepare_objects, prepare_trials, simulate
+    from eval.runner import (
+        Timer,
+        make_backend,
+        padded_scene,
+        prepare_objects,
+        prepare_trials,
+        simulate,
+    )
 
     timer = Timer()
     config = dataclasses.replace(config, objects=(trials[0].object,), ray=None)
-    item = prepare_objects(config, timer)[trials[0].object]
+    prepared = prepare_objects(config, timer)
     rows: list[dict] = []
-    pending = prepare_trials(item, trials, config, protocol, timer, rows)
-    if pending:
-        simulate(item, pending, config, protocol, timer, rows)
+    pending = prepare_trials(prepared[trials[0].object], trials, config, protocol, timer, rows)
+    backend = make_backend(config)
+    padded = padded_scene(prepared, config, backend)
+    simulate(prepared, pending, config, protocol, timer, rows, backend=backend, padded=padded)
     return rows
 
 

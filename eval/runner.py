@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 import graspgen
-from eval.backends import Batch, initial_state
+from eval.backends import Batch, SharedModel, initial_state
 from eval.config import RunConfig
 from eval.ik import ArmIK
 from eval.protocol import (
@@ -32,6 +32,7 @@ from eval.render import DepthCamera, DepthNoise
 from eval.sampling import TrialSpec, sample_trials
 from mjcf import library, poses, scene
 from mjcf.objects import ObjectAsset
+from mjcf.padded import PaddedScene, pad_scenes
 
 
 @dataclass
@@ -112,18 +113,19 @@ def run_trials(
 
     rows: list[dict] = []
     backend = make_backend(config)  # one for all objects: MJX keeps its compilations
+    padded = padded_scene(prepared, config, backend)
     processes = process_count(config, len(trials))
     with tqdm(total=len(trials) * len(config.methods), desc="trials", unit="trial") as bar:
         if processes > 1:
             rows = run_in_processes(
-                config, protocol, prepared, trials, backend, timer, bar, processes
+                config, protocol, prepared, trials, backend, timer, bar, processes, padded
             )
         else:
+            pending = []
             for name, item in prepared.items():
                 mine = [t for t in trials if t.object == name]
-                pending = prepare_trials(item, mine, config, protocol, timer, rows, bar)
-                if pending:
-                    simulate(item, pending, config, protocol, timer, rows, bar, backend)
+                pending += prepare_trials(item, mine, config, protocol, timer, rows, bar)
+            simulate(prepared, pending, config, protocol, timer, rows, bar, backend, padded)
     timer.backend = backend.record()
     return _ordered(rows, config), timer
 
@@ -215,8 +217,17 @@ def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray) -> bool:
     return all(ik.solve(p, grasp.rotation, q).converged for p in (grasp.pregrasp, grasp.position))
 
 
+def padded_scene(
+    prepared: dict[str, PreparedObject], config: RunConfig, backend
+) -> PaddedScene | None:
+    """The objects padded to one model structure, for a backend that batches them together."""
+    if not getattr(backend, "pads_objects", False):
+        return None
+    return pad_scenes([item.asset for item in prepared.values()], config.gripper)
+
+
 def simulate(
-    item: PreparedObject,
+    prepared: dict[str, PreparedObject],
     pending: list[Pending],
     config: RunConfig,
     protocol: ProtocolConfig,
@@ -224,26 +235,43 @@ def simulate(
     rows: list[dict],
     bar: tqdm | None = None,
     backend=None,
+    padded: PaddedScene | None = None,
 ) -> None:
-    """Runs the pending trials of one object on ``backend`` (default: the configured one)."""
+    """Runs the pending trials on ``backend`` (default: the configured one): one batch of all
+    objects on the ``padded`` scene, else a batch per object."""
     backend = backend or make_backend(config)
-    built = item.built
-    model = built.model
-    batch = Batch(
-        models=[_trial_model(item, p.trial) for p in pending],
-        initial_states=np.array([p.state for p in pending]),
-        controls=[p.controls for p in pending],
-        checkpoints=np.array([p.checkpoints for p in pending]),
-    )
-    with timer.stage("physics"):
-        traces = backend.run(batch)
-    for p, trace in zip(pending, traces, strict=True):
-        points = read_checkpoints(model, built.gripper.touch_sensors, trace)
-        outcome = classify(points, built.cell.table_top, protocol)
-        moved = points[CHECKPOINTS.index("moved")]
-        rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
-        if bar is not None:
-            bar.update()
+    if padded is None:
+        groups = [[p for p in pending if p.trial.object == name] for name in prepared]
+    else:
+        groups = [pending]
+    for group in filter(None, groups):
+        models = [_trial_model(prepared[p.trial.object], p.trial) for p in group]
+        batch = Batch(
+            models=models,
+            initial_states=np.array([p.state for p in group]),
+            controls=[p.controls for p in group],
+            checkpoints=np.array([p.checkpoints for p in group]),
+            shared=padded and _shared(padded, group, models),
+        )
+        with timer.stage("physics"):
+            traces = backend.run(batch)
+        for p, trace in zip(group, traces, strict=True):
+            built = prepared[p.trial.object].built
+            points = read_checkpoints(built.model, built.gripper.touch_sensors, trace)
+            outcome = classify(points, built.cell.table_top, protocol)
+            moved = points[CHECKPOINTS.index("moved")]
+            rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
+            if bar is not None:
+                bar.update()
+
+
+def _shared(padded: PaddedScene, pending: list[Pending], models: list) -> SharedModel:
+    """The padded model and each trial's values (computed once per distinct model)."""
+    values: dict[int, dict] = {}
+    for p, model in zip(pending, models, strict=True):
+        if id(model) not in values:
+            values[id(model)] = padded.values(p.trial.object, model)
+    return SharedModel(padded.model, [values[id(model)] for model in models])
 
 
 def _row(trial: TrialSpec, method: str) -> dict:

@@ -3,7 +3,8 @@
 The main process keeps the one backend (its compilations, the GPU); each worker builds the scenes
 it needs once (objects come from the decomposition cache) and returns the rows that ended before
 simulation, the trials ready to simulate and its seconds per stage. A simulation thread takes
-batches of one object as they fill, so physics overlaps the host work of the next trials.
+batches as they fill (one object's, or any objects' on a padded scene), so physics overlaps the
+host work of the next trials.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from eval.config import RunConfig
 from eval.protocol import ProtocolConfig
 from eval.runner import Pending, PreparedObject, Timer, prepare_objects, prepare_trials, simulate
 from eval.sampling import TrialSpec
+from mjcf.padded import PaddedScene
 
 TASK_TRIALS = 8  # trials per task: small enough to spread, large enough to amortise a camera
 _SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -102,11 +104,13 @@ def run_in_processes(
     timer: Timer,
     bar: tqdm,
     processes: int,
+    padded: PaddedScene | None = None,
 ) -> list[dict]:
     """Every trial's row: host stages in ``processes`` workers, physics on ``backend`` here.
 
-    ``timer`` gets the workers' summed seconds per stage (process time, not wall time), the
-    wall time until the last trial was planned (``host_wall``) and the physics wall time.
+    Batches hold one object's trials, or any objects' on the ``padded`` scene. ``timer`` gets
+    the workers' summed seconds per stage (process time, not wall time), the wall time until
+    the last trial was planned (``host_wall``) and the physics wall time.
     """
     rows: list[dict] = []
     tasks = [
@@ -115,12 +119,16 @@ def run_in_processes(
         for group in [[t for t in trials if t.object == name]]
         for i in range(0, len(group), TASK_TRIALS)
     ]
-    tasks_left = Counter(name for name, _ in tasks)
-    ready: dict[str, list[Pending]] = defaultdict(list)
+
+    def group(name: str) -> str | None:  # the batch a trial of ``name`` joins
+        return None if padded else name
+
+    tasks_left = Counter(group(name) for name, _ in tasks)
+    ready: dict[str | None, list[Pending]] = defaultdict(list)
     batch_size = backend.chunk
     simulator = _Simulator(
-        lambda name, pending: simulate(
-            prepared[name], pending, config, protocol, timer, rows, bar, backend
+        lambda pending: simulate(
+            prepared, pending, config, protocol, timer, rows, bar, backend, padded
         )
     )
     start = time.perf_counter()
@@ -136,16 +144,16 @@ def run_in_processes(
         ):
             futures = {pool.submit(_prepare_task, name, shard): name for name, shard in tasks}
             for future in as_completed(futures):
-                name = futures[future]
+                key = group(futures[future])
                 done, pending, seconds = future.result()
                 rows.extend(done)
                 bar.update(len(done))
                 for stage, value in seconds.items():
                     timer.seconds[stage] += value
-                ready[name].extend(pending)
-                tasks_left[name] -= 1
-                if ready[name] and (len(ready[name]) >= batch_size or not tasks_left[name]):
-                    simulator.jobs.put((name, ready.pop(name)))
+                ready[key].extend(pending)
+                tasks_left[key] -= 1
+                if ready[key] and (len(ready[key]) >= batch_size or not tasks_left[key]):
+                    simulator.jobs.put((ready.pop(key),))
         timer.seconds["host_wall"] += time.perf_counter() - start
     finally:
         simulator.close()

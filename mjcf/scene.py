@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -49,9 +50,16 @@ class Scene:
 
 
 def build_scene(
-    asset: ObjectAsset, gripper: str = "ezgripper", cell: CellConfig | None = None
+    asset: ObjectAsset,
+    gripper: str = "ezgripper",
+    cell: CellConfig | None = None,
+    padded_with: Sequence[ObjectAsset] = (),
 ) -> Scene:
     """Compiles the cell with the UR5, the named gripper and ``asset`` on the table.
+
+    With ``padded_with``, the scene is a shape for all those objects at once (see
+    ``mjcf.padded``): the object body carries every object's hulls, and placeholder mass
+    properties that each object's values replace.
 
     Raises:
         ObjectError: unknown gripper name.
@@ -73,7 +81,7 @@ def build_scene(
     add_cell(spec, cell)
     flange = add_ur5(spec, (0.0, 0.0, cell.table_top))
     info = GRIPPERS[gripper](spec, flange)
-    _add_object(spec, asset, cell)
+    _add_object(spec, (asset, *padded_with), cell)
     _add_sensors(spec, info)
     try:
         model = spec.compile()
@@ -82,26 +90,33 @@ def build_scene(
     return Scene(model=model, gripper=info, cell=cell, object_name=asset.name)
 
 
-def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, cell: CellConfig) -> None:
+def _add_object(spec: mujoco.MjSpec, assets: Sequence[ObjectAsset], cell: CellConfig) -> None:
+    """The object body with the hulls of ``assets[0]``; with more assets, padded for all."""
+    asset = assets[0]
     body = spec.worldbody.add_body(name=OBJECT, pos=[*cell.table_centre, cell.table_top + 0.3])
-    inertia = asset.inertia
     body.explicitinertial = True
     body.mass = asset.mass
     body.ipos = [0.0, 0.0, 0.0]
+    inertia = asset.inertia
+    if len(assets) > 1:
+        # Off-diagonal, so the compiler treats the body as general: an object's inertia put in
+        # its place then needs no other structure (a diagonal one would drop terms from M).
+        inertia = np.diag(inertia) * np.eye(3) + 0.1 * min(np.diag(inertia)) * (1 - np.eye(3))
     body.fullinertia = [*np.diag(inertia), inertia[0, 1], inertia[0, 2], inertia[1, 2]]
     body.add_freejoint(name=OBJECT_JOINT)
-    for i, hull in enumerate(asset.hulls):
-        spec.add_mesh(name=f"object_hull_{i}", uservert=np.asarray(hull, dtype=float).ravel())
-        body.add_geom(
-            name=f"object_hull_{i}",
-            type=mujoco.mjtGeom.mjGEOM_MESH,
-            meshname=f"object_hull_{i}",
-            friction=[asset.friction, 0.005, 0.0001],
-            rgba=[0.9, 0.5, 0.2, 0.35],
-            contype=1,
-            conaffinity=3,
-            group=3,
-        )
+    for j, other in enumerate(assets):
+        for i, hull in enumerate(other.hulls):
+            spec.add_mesh(name=hull_mesh(i, j), uservert=np.asarray(hull, dtype=float).ravel())
+            body.add_geom(
+                name=hull_mesh(i, j),
+                type=mujoco.mjtGeom.mjGEOM_MESH,
+                meshname=hull_mesh(i, j),
+                friction=[other.friction, 0.005, 0.0001],
+                rgba=[0.9, 0.5, 0.2, 0.35],
+                contype=1,
+                conaffinity=3,
+                group=3,
+            )
     visual = spec.add_mesh(
         name="object_visual", uservert=asset.vertices.ravel(), userface=asset.faces.ravel()
     )
@@ -116,6 +131,11 @@ def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, cell: CellConfig) -> No
         group=2,
     )
     body.add_site(name="object_com", pos=[0, 0, 0], size=[0.005, 0, 0])
+
+
+def hull_mesh(hull: int, owner: int = 0) -> str:
+    """The mesh (and geom) name of hull ``hull`` of object ``owner`` (0 but in a padded scene)."""
+    return f"object_hull_{hull}" if owner == 0 else f"object{owner}_hull_{hull}"
 
 
 def _add_sensors(spec: mujoco.MjSpec, info: GripperInfo) -> None:

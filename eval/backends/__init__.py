@@ -13,21 +13,38 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 @dataclass(frozen=True)
-class Batch:
-    """Trials of one scene.
+class SharedModel:
+    """One model structure for trials whose own models differ (objects, masses, frictions).
 
     Attributes:
-        models: the compiled scene of each trial; all share one size signature (they differ at
-            most in values such as the object's mass or friction).
+        model: the padded scene's model (``mjcf.padded``).
+        values: per trial, the per-world fields that make ``model`` that trial's own model.
+    """
+
+    model: mujoco.MjModel
+    values: list[dict[str, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Trials of one scene, or of several objects' scenes that share one padded structure.
+
+    Attributes:
+        models: the compiled scene of each trial (what the cpu backend simulates); without
+            ``shared``, all share one size signature (they differ at most in values such as
+            the object's mass or friction).
         initial_states: (n, nstate) full physics states (``STATE_SPEC``).
         controls: n arrays (nstep_i, nu) of actuator controls, one row per physics step.
         checkpoints: (n, k) step indices: the sensors after the control of that step acted.
+        shared: the trials' models as one structure with per-trial values, for a backend that
+            batches differing models (MuJoCo Warp); ``None`` when ``models`` suffice.
     """
 
     models: list[mujoco.MjModel]
     initial_states: np.ndarray
     controls: list[np.ndarray]
     checkpoints: np.ndarray
+    shared: SharedModel | None = None
 
     def padded_controls(
         self, rows: np.ndarray | None = None, length: int | None = None, dtype=np.float64

@@ -195,13 +195,7 @@ class MjxBackend:
         and for a trial whose contacts outgrew the warp buffers after every retry."""
         import jax
 
-        model = batch.models[0]
-        if any(m is not model for m in batch.models):
-            raise MjxUnavailableError(
-                "the mjx backend runs one model per batch: mass/friction jitter is cpu-only"
-            )
-        if self.impl == "warp":
-            model = _warp_model(model)
+        model = self._model(batch)
         devices = jax.devices()
         self.stats.device = str(devices[0])
         self.stats.deterministic = not (self.impl == "warp" and devices[0].platform == "gpu")
@@ -216,8 +210,9 @@ class MjxBackend:
         template = replicate(self._template(model, worlds))
         for start in range(0, n, size):
             rows = np.arange(start, start + size).clip(max=n - 1)  # the last chunk repeats a row
+            chunk_model = self._per_world(mx, batch.shared, rows, shard)
             for retry in range(CAPACITY_RETRIES + 1):
-                sensors, overflow = self._chunk(mx, template, batch, rows, longest, shard)
+                sensors, overflow = self._chunk(chunk_model, template, batch, rows, longest, shard)
                 lost = (overflow & CAPACITY_OVERFLOW) != 0
                 if not lost.any() or retry == CAPACITY_RETRIES:
                     break
@@ -228,6 +223,41 @@ class MjxBackend:
             self.stats.overflowed_trials += int(lost[: n - start].sum())
             out[start : start + size] = sensors[: n - start]
         return out
+
+    @property
+    def pads_objects(self) -> bool:
+        """Whether trials of different objects (see ``mjcf.padded``) can share a batch."""
+        return self.impl == "warp"
+
+    def _model(self, batch: Batch) -> mujoco.MjModel:
+        """The one model the batch's trials are simulated on (per-world values aside)."""
+        if batch.shared is not None:
+            if not self.pads_objects:
+                raise MjxUnavailableError(
+                    "trials of several objects, or with mass/friction jitter, share a batch "
+                    "only under MuJoCo Warp: --mjx-impl warp, or the cpu backend"
+                )
+            return _warp_model(batch.shared.model)
+        model = batch.models[0]
+        if any(m is not model for m in batch.models):
+            raise MjxUnavailableError(
+                "the mjx backend runs one model per batch unless its trials come padded to one "
+                "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
+            )
+        return _warp_model(model) if self.impl == "warp" else model
+
+    @staticmethod
+    def _per_world(mx, shared, rows: np.ndarray, shard):
+        """The device model with the chunk's per-world fields (MuJoCo Warp indexes a model
+        array with a leading world axis by world; its layouts may differ from MuJoCo's)."""
+        if shared is None:
+            return mx
+        arrays = {}
+        for name in shared.values[0]:
+            like = getattr(mx, name)
+            stacked = np.stack([shared.values[r][name] for r in rows])
+            arrays[name] = shard(stacked.reshape(len(rows), *like.shape).astype(like.dtype))
+        return mx.replace(**arrays)
 
     def _put_model(self, model: mujoco.MjModel):
         """The model on the device; under warp with the chosen CUDA graph capture mode, and

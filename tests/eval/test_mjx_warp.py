@@ -66,8 +66,11 @@ def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
 
 def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
     # The whole pipeline (render, plan, IK, protocol, backend, classify) on both backends, with
-    # the phases shortened so MuJoCo Warp on a CPU gets through them in about a minute.
-    config = RunConfig(objects=("duct_tape",), poses=1, reps=2, methods=("denoun",), seed=2)
+    # the phases shortened so MuJoCo Warp on a CPU gets through them in about a minute. The two
+    # objects share one batch of their padded scene on warp; each has its own model on the cpu.
+    config = RunConfig(
+        objects=("duct_tape", "gloves"), poses=1, reps=1, methods=("denoun",), seed=2
+    )
     protocol = ProtocolConfig(
         close_time=0.8, settle_time=0.2, hold_time=0.4, shake_time=1.0, shake_amplitude=0.2
     )
@@ -80,6 +83,43 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
     np.testing.assert_allclose(
         [r["object_z_moved"] for r in ours], [r["object_z_moved"] for r in reference], atol=0.01
     )
-    # one compilation, and one more for each retry with larger contact buffers
+    # one compilation for both objects, and one more for each retry with larger contact buffers
     assert timer.backend["compiles"] == 1 + timer.backend["overflow_retries"]
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
+
+
+def test_objects_padded_into_one_batch_move_as_in_their_own_models():
+    # Two objects (8 and 2 hulls) tumbling onto the table in one batch of the padded
+    # scene, against each one alone in its own scene: the same trajectory to float32 rounding.
+    import mujoco
+
+    from eval.backends import Batch, SharedModel, initial_state
+    from mjcf import library, scene
+    from mjcf.padded import pad_scenes
+
+    assets = [library.resolve(name) for name in ("tube", "gloves")]
+    scenes = [scene.build_scene(a) for a in assets]
+    padded = pad_scenes(assets)
+    states, controls = [], []
+    for k, built in enumerate(scenes):
+        data = built.home_data()
+        data.joint(scene.OBJECT_JOINT).qpos = [0.55 + 0.05 * k, 0.1, 0.25, 0.9, 0.3, 0.2, 0.1]
+        data.joint(scene.OBJECT_JOINT).qvel = [0, 0, 0, 2, 1, 0]
+        mujoco.mj_forward(built.model, data)
+        states.append(initial_state(built.model, data))
+        controls.append(np.tile(data.ctrl, (300, 1)))
+    checkpoints = np.array([[50, 150, 299]] * 2)
+    models = [s.model for s in scenes]
+    values = [padded.values(a.name, m) for a, m in zip(assets, models, strict=True)]
+    together = Batch(
+        models, np.array(states), controls, checkpoints, SharedModel(padded.model, values)
+    )
+    backend = mjx_backend.MjxBackend(impl="warp")
+    ours = backend.run(together)
+    assert backend.stats.compiles == 1
+    pos = scenes[0].model.sensor("object_pos").adr[0] + np.arange(3)
+    for k, model in enumerate(models):
+        alone = Batch([model], np.array(states[k : k + 1]), controls[k : k + 1], checkpoints[:1])
+        reference = mjx_backend.MjxBackend(impl="warp").run(alone)[0]
+        np.testing.assert_allclose(ours[k][:, pos], reference[:, pos], atol=1e-5)
+        assert ours[k][-1, pos[2]] < 0.1  # it fell onto the table, not through it

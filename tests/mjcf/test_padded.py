@@ -1,0 +1,54 @@
+"""Padding several objects to one model structure: each object's values reproduce its own scene."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mjcf import library, scene
+from mjcf.padded import MASS_FIELDS, PaddingError, pad_scenes
+
+
+@pytest.fixture(scope="module")
+def objects():
+    assets = [library.resolve(name) for name in ("tube", "gloves", "screwdriver")]
+    return assets, {a.name: scene.build_scene(a).model for a in assets}, pad_scenes(assets)
+
+
+def test_the_padded_body_carries_every_objects_hulls(objects):
+    assets, own, padded = objects
+    assert padded.hulls == tuple(len(a.hulls) for a in assets)
+    geoms = np.concatenate([padded.hull_geoms(a.name) for a in assets])
+    assert len(set(geoms)) == sum(padded.hulls)
+    # everything but the object is the same scene: robot, cell, sensors, actuators
+    tube = own["tube"]
+    for size in ("nbody", "njnt", "nv", "nu", "nsensordata", "nsite"):
+        assert getattr(padded.model, size) == getattr(tube, size)
+    assert padded.model.ngeom == tube.ngeom - len(assets[0].hulls) + sum(padded.hulls)
+    # a general (non-diagonal) placeholder inertia: any object's inertia fits its structure
+    assert padded.model.body_simple[-1] == 0
+
+
+def test_an_objects_values_are_its_own_mass_properties_and_only_its_hulls(objects):
+    assets, own, padded = objects
+    for asset in assets:
+        values = padded.values(asset.name, own[asset.name])
+        for field in MASS_FIELDS:
+            np.testing.assert_array_equal(values[field], getattr(own[asset.name], field))
+        mine = padded.hull_geoms(asset.name)
+        present = set(np.flatnonzero(~np.isnan(values["geom_rbound"])))
+        hulls = set(np.flatnonzero(padded.model.geom_bodyid == padded.model.nbody - 1))
+        hulls -= {padded.model.geom("object_visual").id}
+        assert present & hulls == set(mine)  # the other objects' hulls are absent
+        theirs = [own[asset.name].geom(f"object_hull_{i}").id for i in range(len(mine))]
+        np.testing.assert_allclose(values["geom_rbound"][mine], own[asset.name].geom_rbound[theirs])
+        # the hull geoms compile to the same frames in either scene
+        np.testing.assert_allclose(padded.model.geom_pos[mine], own[asset.name].geom_pos[theirs])
+
+
+def test_a_model_of_another_object_is_refused(objects):
+    _, own, padded = objects
+    with pytest.raises(PaddingError, match="not one of the padded objects"):
+        padded.values("duct_tape", own["tube"])
+    with pytest.raises(PaddingError, match="hulls differ"):
+        padded.values("gloves", own["tube"])
