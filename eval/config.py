@@ -102,8 +102,11 @@ class RunConfig:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not (0 <= self.mass_jitter < 1 and 0 <= self.friction_jitter < 1):
             raise RunConfigError("mass_jitter and friction_jitter must be in [0, 1)")
-        if self.backend == "mjx" and (self.mass_jitter or self.friction_jitter):
-            raise RunConfigError("mass and friction jitter run on the cpu backend only for now")
+        if self.backend == "mjx" and self.mjx_impl == "jax":
+            if self.mass_jitter or self.friction_jitter:  # per-world model values: warp only
+                raise RunConfigError(
+                    "mass and friction jitter run on the cpu backend or on --mjx-impl warp"
+                )
 
     def grasp_config(self, finger_length: float) -> graspgen.GraspConfig:
         """The planner's parameters for this run (checked by GraspConfig)."""

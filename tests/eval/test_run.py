@@ -81,7 +81,7 @@ def test_worker_processes_give_the_rows_of_one_process(tmp_path):
         (["--reps", "0"], "reps must be at least 1"),
         (["--crop-z-min", "1", "--crop-z-max", "0"], "exceeds max"),
         (["--backend", "gpu"], "invalid choice|must be one of"),
-        (["--backend", "mjx", "--mass-jitter", "0.1"], "cpu backend only"),
+        (["--backend", "mjx", "--mjx-impl", "jax", "--mass-jitter", "0.1"], "warp"),
     ],
 )
 def test_bad_run_flags_are_refused_in_one_line(tmp_path, capsys, args, message):
