@@ -14,7 +14,7 @@ _WORKSPACE = CellConfig().workspace
 
 # Fields that say where and how a run executes, not what it measures: a sweep's identity leaves
 # them out, and neither a sweep nor a study varies them (nor the backend).
-MACHINE_FIELDS = ("out", "workers", "ray", "mjx_chunk", "mjx_contacts")
+MACHINE_FIELDS = ("out", "workers", "ray", "mjx_chunk", "mjx_contacts", "mjx_graph_mode")
 
 
 class RunConfigError(ValueError):
@@ -50,6 +50,13 @@ class RunConfig:
     mjx_contacts: int = field(
         default=32,
         metadata=_help("mjx warp: contacts allocated per trial (doubled when a chunk overflows)"),
+    )
+    mjx_graph_mode: Literal["auto", "warp", "warp_staged", "warp_staged_ex", "none"] = field(
+        default="auto",
+        metadata=_help(
+            "mjx warp: CUDA graph capture of a step under JAX; auto: warp_staged on a GPU "
+            "(plain warp re-captures every step of a scan), MJX's own choice on a CPU"
+        ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
     out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))
@@ -102,11 +109,11 @@ class RunConfig:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not (0 <= self.mass_jitter < 1 and 0 <= self.friction_jitter < 1):
             raise RunConfigError("mass_jitter and friction_jitter must be in [0, 1)")
-        if self.backend == "mjx" and self.mjx_impl == "jax":
-            if self.mass_jitter or self.friction_jitter:  # per-world model values: warp only
-                raise RunConfigError(
-                    "mass and friction jitter run on the cpu backend or on --mjx-impl warp"
-                )
+        jitter = self.mass_jitter or self.friction_jitter
+        if self.backend == "mjx" and self.mjx_impl == "jax" and jitter:  # per-world: warp only
+            raise RunConfigError(
+                "mass and friction jitter run on the cpu backend or on --mjx-impl warp"
+            )
 
     def grasp_config(self, finger_length: float) -> graspgen.GraspConfig:
         """The planner's parameters for this run (checked by GraspConfig)."""

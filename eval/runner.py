@@ -69,7 +69,7 @@ def make_backend(config: RunConfig):
     from eval.backends.mjx import MjxBackend  # optional: needs jax
 
     impl = None if config.mjx_impl == "auto" else config.mjx_impl
-    return MjxBackend(impl, config.mjx_chunk, config.mjx_contacts)
+    return MjxBackend(impl, config.mjx_chunk, config.mjx_contacts, config.mjx_graph_mode)
 
 
 def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject]:

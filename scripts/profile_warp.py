@@ -2,9 +2,10 @@
 
 For each model variant and batch size: GPU time per kernel of one step (eager launches, Warp's
 activity timer); the rate of the step captured once as a CUDA graph and replayed (MuJoCo Warp with
-no JAX around it: the ceiling); and the mjx backend's rate on the same trials, with how many CUDA
-graphs Warp captured under JAX while it ran. A variant changes model options
-(``--variant fast:iterations=10,ls_iterations=8``) to see what the solver settings cost.
+no JAX around it: the ceiling); and the mjx backend's rate on the same trials in each
+``--graph-modes`` mode, with how many CUDA graphs Warp captured under JAX while it ran. A variant
+changes model options (``--variant fast:iterations=10,ls_iterations=8``) to see what the solver
+settings cost.
 Prints one JSON line per measurement.
 """
 
@@ -118,7 +119,7 @@ def graph_rate(mw, dw, controls, warmup: int, steps: int) -> dict:
     }
 
 
-def mjx_rate(model, stored: dict, n: int, steps: int, contacts: int) -> dict:
+def mjx_rate(model, stored: dict, n: int, steps: int, contacts: int, graph_mode: str) -> dict:
     """The mjx backend (impl warp) on the same trials: second-call rate and graphs captured."""
     from eval.backends import Batch
 
@@ -129,7 +130,7 @@ def mjx_rate(model, stored: dict, n: int, steps: int, contacts: int) -> dict:
         list(stored["controls"][index, :steps]),
         np.minimum(stored["checkpoints"][index], steps - 1),
     )
-    backend = MjxBackend(impl="warp", chunk=n, contacts_per_world=contacts)
+    backend = MjxBackend(impl="warp", chunk=n, contacts_per_world=contacts, graph_mode=graph_mode)
     backend.run(batch)
     CAPTURES.clear()
     start = time.perf_counter()
@@ -152,6 +153,9 @@ def main() -> None:
     parser.add_argument("--top", type=int, default=12, help="kernels listed per profile")
     parser.add_argument("--variant", action="append", help="NAME:key=value,... model options")
     parser.add_argument("--no-mjx", action="store_true", help="skip the mjx backend timing")
+    parser.add_argument(
+        "--graph-modes", default="warp_staged,warp", help="mjx backend graph modes timed"
+    )
     args = parser.parse_args()
     _count_captures()
     base = mujoco.MjModel.from_binary_path(str(args.folder / "scene.mjb"))
@@ -164,9 +168,10 @@ def main() -> None:
             row = {"variant": name, "worlds": n}
             row["profile"] = kernel_profile(mw, dw, controls, args.warmup, args.top)
             row["graph"] = graph_rate(mw, dw, controls, args.warmup, args.steps)
-            if not args.no_mjx:
-                row["mjx"] = mjx_rate(model, stored, n, args.steps, args.contacts)
             print(json.dumps(row), flush=True)
+            for mode in [] if args.no_mjx else args.graph_modes.split(","):
+                rate = mjx_rate(model, stored, n, args.steps, args.contacts, mode)
+                print(json.dumps({"variant": name, "worlds": n, mode: rate}), flush=True)
 
 
 if __name__ == "__main__":

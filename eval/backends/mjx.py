@@ -57,6 +57,7 @@ class MjxStats:
     constraints_per_world: int = 0
     overflow_retries: int = 0
     overflowed_trials: int = 0
+    graph_mode: str = ""
 
     def record(self) -> dict:
         """The manifest's ``backend`` entry."""
@@ -164,7 +165,7 @@ class MjxBackend:
         graph_mode: str | None = None,
     ) -> None:
         try:
-            import jax  # noqa: F401
+            import jax
             from mujoco import mjx  # noqa: F401
         except ImportError as exc:
             raise MjxUnavailableError(
@@ -181,6 +182,13 @@ class MjxBackend:
 
             warp.config.quiet = True  # no banner
             warp.config.log_level = warp.LOG_WARNING  # no line per kernel module loaded
+        graph_mode = graph_mode and graph_mode.lower()
+        on_cpu = jax.default_backend() != "gpu"
+        if self.impl == "warp" and on_cpu and graph_mode not in (None, "auto", "none"):
+            raise MjxUnavailableError(
+                f"mjx graph mode {graph_mode} captures CUDA graphs: it needs a GPU (here: auto "
+                "or none)"
+            )
         self.chunk = chunk
         self.graph_mode = graph_mode
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
@@ -262,13 +270,21 @@ class MjxBackend:
     def _put_model(self, model: mujoco.MjModel):
         """The model on the device; under warp with the chosen CUDA graph capture mode, and
         without Warp's per-step overflow printing (this backend reads the bits and reports)."""
+        import jax
         from mujoco import mjx
 
         if self.impl != "warp":
             return mjx.put_model(model, impl=self.impl)
         import warp
 
-        mode = self.graph_mode and getattr(warp.JaxCallableGraphMode, self.graph_mode)
+        name = self.graph_mode
+        if name in (None, "auto"):
+            # Measured on an H100: the default (WARP) mode captured a new CUDA graph at every
+            # step of the scan (its buffers move), ~20 ms each, 10x the step's own 2.2 ms;
+            # staged mode captures once and copies the buffers in. On a CPU, MJX's own choice.
+            name = "warp_staged" if jax.default_backend() == "gpu" else None
+        self.stats.graph_mode = name or "default"
+        mode = name and getattr(warp.JaxCallableGraphMode, name.upper())
         mx = mjx.put_model(model, impl="warp", graph_mode=mode)
         quiet = mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0))
         return mx.replace(opt=quiet)

@@ -123,3 +123,13 @@ def test_objects_padded_into_one_batch_move_as_in_their_own_models():
         reference = mjx_backend.MjxBackend(impl="warp").run(alone)[0]
         np.testing.assert_allclose(ours[k][:, pos], reference[:, pos], atol=1e-5)
         assert ours[k][-1, pos[2]] < 0.1  # it fell onto the table, not through it
+
+
+def test_a_cuda_graph_mode_is_refused_without_a_gpu():
+    import jax
+
+    if jax.default_backend() == "gpu":
+        pytest.skip("on a GPU every graph mode is allowed")
+    with pytest.raises(mjx_backend.MjxUnavailableError, match="needs a GPU"):
+        mjx_backend.MjxBackend(impl="warp", graph_mode="warp_staged")
+    assert mjx_backend.MjxBackend(impl="warp", graph_mode="none").graph_mode == "none"
