@@ -130,17 +130,18 @@ def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from eval.backends.mjx import MjxBackend, _state_slices, _warp_model, batched_step
+    from eval.backends.mjx import MjxBackend
+    from eval.backends.mjx_device import batched_step, state_slices, warp_model
 
     if impl == "warp":
-        model = _warp_model(model)
+        model = warp_model(model)
     backend = MjxBackend(impl=impl)
     mx = backend._put_model(model)
     template = backend._template(model, n)
     init, _ = backend._compiled()
     step = batched_step(impl)
     index = np.arange(n) % len(stored["states"])
-    parts = {k: jnp.asarray(stored["states"][index, s]) for k, s in _state_slices(model).items()}
+    parts = {k: jnp.asarray(stored["states"][index, s]) for k, s in state_slices(model).items()}
     ctrl = jnp.asarray(stored["controls"][index, :steps].swapaxes(0, 1))  # time-major for scan
 
     def rollout(qpos, qvel, act, ctrl):

@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mujoco
 import numpy as np
 
-from eval.backends.mjx import MjxBackend, _state_slices, _warp_model
+from eval.backends.mjx import MjxBackend
+from eval.backends.mjx_device import state_slices, warp_model
 
 CAPTURES = collections.Counter()
 
@@ -42,7 +43,7 @@ def _count_captures() -> None:
 
 def _variant(model: mujoco.MjModel, options: str) -> mujoco.MjModel:
     """A copy of the model with ``key=value`` options (``model.opt`` fields) changed."""
-    model = _warp_model(model)
+    model = warp_model(model)
     for item in filter(None, options.split(",")):
         key, value = item.split("=")
         setattr(model.opt, key, type(getattr(model.opt, key))(float(value)))
@@ -62,7 +63,7 @@ def _warp_world(model: mujoco.MjModel, stored: dict, n: int, contacts: int):
         naconmax=n * contacts,
         njmax=6 * contacts + model.njnt + model.ntendon,
     )
-    for name, part in _state_slices(model).items():
+    for name, part in state_slices(model).items():
         if name != "time" and part.stop > part.start:
             values = stored["states"][index, part].astype(np.float32)
             wp.copy(getattr(dw, name), wp.array(values, dtype=float))

@@ -9,27 +9,23 @@ shape compiles once. ``impl="warp"`` (MuJoCo Warp) is used on a GPU when install
 
 from __future__ import annotations
 
-import copy
-import os
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from eval.backends import Batch
-from eval.config import RunConfigError
-
-# MuJoCo Warp allocates its own device memory beside JAX's: JAX must not take 75 % up front.
-# (Read when JAX starts its backend, so this module is imported before anything runs on JAX.)
-os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
-
-_PARTS = (
-    mujoco.mjtState.mjSTATE_TIME,
-    mujoco.mjtState.mjSTATE_QPOS,
-    mujoco.mjtState.mjSTATE_QVEL,
-    mujoco.mjtState.mjSTATE_ACT,
+from eval.backends.mjx_device import (
+    batched_step,
+    collection_paused,
+    default_impl,
+    enable_compilation_cache,
+    placement,
+    state_slices,
+    warp_installed,
+    warp_model,
 )
+from eval.config import RunConfigError
 
 
 class MjxUnavailableError(RunConfigError):
@@ -68,83 +64,6 @@ class MjxStats:
                 "last bits, so outcomes near a threshold can flip between runs"
             )
         return record
-
-
-def _state_slices(model: mujoco.MjModel) -> dict[str, slice]:
-    """Where time, qpos, qvel and act lie in a STATE_SPEC vector (parts are in bit order)."""
-    slices, start = {}, 0
-    for name, part in zip(("time", "qpos", "qvel", "act"), _PARTS, strict=True):
-        size = mujoco.mj_stateSize(model, part)
-        slices[name] = slice(start, start + size)
-        start += size
-    return slices
-
-
-def enable_compilation_cache() -> Path:
-    """Points JAX's persistent compilation cache at ~/.cache/graspeval/jax (or $GRASPEVAL_CACHE)."""
-    import jax
-
-    root = Path(os.environ.get("GRASPEVAL_CACHE") or Path.home() / ".cache" / "graspeval")
-    path = root / "jax"
-    path.mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    return path
-
-
-def warp_installed() -> bool:
-    """MJX ships MuJoCo Warp; it runs once ``warp-lang`` is installed."""
-    try:
-        import warp  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def default_impl() -> str:
-    """``warp`` on a GPU with ``warp-lang`` installed, else ``jax``."""
-    import jax
-
-    return "warp" if jax.default_backend() == "gpu" and warp_installed() else "jax"
-
-
-def batched_step(impl: str):
-    """``mjx.step`` over a batch of worlds (leading axis). MuJoCo Warp steps a batch natively;
-    vmapping it would copy its contact buffer, which the worlds share, into every world."""
-    import jax
-    from mujoco import mjx
-
-    return mjx.step if impl == "warp" else jax.vmap(mjx.step, in_axes=(None, 0))
-
-
-def _warp_model(model: mujoco.MjModel) -> mujoco.MjModel:
-    """A copy MuJoCo Warp accepts: it has no autoreset to disable (it never resets a NaN state,
-    which is what disabling it means here)."""
-    model = copy.copy(model)
-    model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-    return model
-
-
-def _placement(devices: list):
-    """(shard, replicate): arrays split along their trial axis over the devices, and pytrees
-    (model, template data) copied to every device. One device: plain transfers."""
-    import jax
-    import jax.numpy as jnp
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-    if len(devices) == 1:
-        return (lambda array, axis=0: jnp.asarray(array)), (lambda tree: tree)
-    mesh = Mesh(np.array(devices), ("trials",))
-
-    def shard(array: np.ndarray, axis: int = 0):
-        spec = [None] * array.ndim
-        spec[axis] = "trials"
-        return jax.device_put(array, NamedSharding(mesh, PartitionSpec(*spec)))
-
-    def replicate(tree):
-        return jax.device_put(tree, NamedSharding(mesh, PartitionSpec()))
-
-    return shard, replicate
 
 
 class MjxBackend:
@@ -210,7 +129,7 @@ class MjxBackend:
         n = len(batch.controls)
         size = min(self.chunk, 1 << (n - 1).bit_length())  # few shapes: powers of two
         size += -size % len(devices)  # every device gets the same share of a chunk
-        shard, replicate = _placement(devices)
+        shard, replicate = placement(devices)
         mx = replicate(self._put_model(model))
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
         longest = max(len(c) for c in batch.controls)
@@ -220,7 +139,10 @@ class MjxBackend:
             rows = np.arange(start, start + size).clip(max=n - 1)  # the last chunk repeats a row
             chunk_model = self._per_world(mx, batch.shared, rows, shard)
             for retry in range(CAPACITY_RETRIES + 1):
-                sensors, overflow = self._chunk(chunk_model, template, batch, rows, longest, shard)
+                with collection_paused():
+                    sensors, overflow = self._chunk(
+                        chunk_model, template, batch, rows, longest, shard
+                    )
                 lost = (overflow & CAPACITY_OVERFLOW) != 0
                 if not lost.any() or retry == CAPACITY_RETRIES:
                     break
@@ -245,14 +167,14 @@ class MjxBackend:
                     "trials of several objects, or with mass/friction jitter, share a batch "
                     "only under MuJoCo Warp: --mjx-impl warp, or the cpu backend"
                 )
-            return _warp_model(batch.shared.model)
+            return warp_model(batch.shared.model)
         model = batch.models[0]
         if any(m is not model for m in batch.models):
             raise MjxUnavailableError(
                 "the mjx backend runs one model per batch unless its trials come padded to one "
                 "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
             )
-        return _warp_model(model) if self.impl == "warp" else model
+        return warp_model(model) if self.impl == "warp" else model
 
     @staticmethod
     def _per_world(mx, shared, rows: np.ndarray, shard):
@@ -313,7 +235,7 @@ class MjxBackend:
 
         init, block = self._compiled()
         states = batch.initial_states[rows]
-        slices = _state_slices(batch.models[0])
+        slices = state_slices(batch.models[0])
         data = init(
             mx,
             template,

@@ -1,0 +1,118 @@
+"""Where and how the mjx backend runs: JAX's compilation cache and devices, the implementation
+choice, MuJoCo Warp's model copy and batched step, and the state layout the backends exchange.
+"""
+
+from __future__ import annotations
+
+import copy
+import gc
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+# MuJoCo Warp allocates its own device memory beside JAX's: JAX must not take 75 % up front.
+# (Read when JAX starts its backend, so this module is imported before anything runs on JAX.)
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
+_PARTS = (
+    mujoco.mjtState.mjSTATE_TIME,
+    mujoco.mjtState.mjSTATE_QPOS,
+    mujoco.mjtState.mjSTATE_QVEL,
+    mujoco.mjtState.mjSTATE_ACT,
+)
+
+
+def state_slices(model: mujoco.MjModel) -> dict[str, slice]:
+    """Where time, qpos, qvel and act lie in a STATE_SPEC vector (parts are in bit order)."""
+    slices, start = {}, 0
+    for name, part in zip(("time", "qpos", "qvel", "act"), _PARTS, strict=True):
+        size = mujoco.mj_stateSize(model, part)
+        slices[name] = slice(start, start + size)
+        start += size
+    return slices
+
+
+def enable_compilation_cache() -> Path:
+    """Points JAX's persistent compilation cache at ~/.cache/graspeval/jax (or $GRASPEVAL_CACHE)."""
+    import jax
+
+    root = Path(os.environ.get("GRASPEVAL_CACHE") or Path.home() / ".cache" / "graspeval")
+    path = root / "jax"
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    return path
+
+
+def warp_installed() -> bool:
+    """MJX ships MuJoCo Warp; it runs once ``warp-lang`` is installed."""
+    try:
+        import warp  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def default_impl() -> str:
+    """``warp`` on a GPU with ``warp-lang`` installed, else ``jax``."""
+    import jax
+
+    return "warp" if jax.default_backend() == "gpu" and warp_installed() else "jax"
+
+
+def batched_step(impl: str):
+    """``mjx.step`` over a batch of worlds (leading axis). MuJoCo Warp steps a batch natively;
+    vmapping it would copy its contact buffer, which the worlds share, into every world."""
+    import jax
+    from mujoco import mjx
+
+    return mjx.step if impl == "warp" else jax.vmap(mjx.step, in_axes=(None, 0))
+
+
+def warp_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy MuJoCo Warp accepts: it has no autoreset to disable (it never resets a NaN state,
+    which is what disabling it means here)."""
+    model = copy.copy(model)
+    model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    return model
+
+
+@contextmanager
+def collection_paused() -> Iterator[None]:
+    """No garbage collection while Warp may be capturing a CUDA graph: an object freed then (an
+    old compiled step, say) frees device memory mid-capture, which breaks it (seen on an H100:
+    CUDA_ERROR_STREAM_CAPTURE_UNSUPPORTED). What is already garbage goes first."""
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def placement(devices: list):
+    """(shard, replicate): arrays split along their trial axis over the devices, and pytrees
+    (model, template data) copied to every device. One device: plain transfers."""
+    import jax
+    import jax.numpy as jnp
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    if len(devices) == 1:
+        return (lambda array, axis=0: jnp.asarray(array)), (lambda tree: tree)
+    mesh = Mesh(np.array(devices), ("trials",))
+
+    def shard(array: np.ndarray, axis: int = 0):
+        spec = [None] * array.ndim
+        spec[axis] = "trials"
+        return jax.device_put(array, NamedSharding(mesh, PartitionSpec(*spec)))
+
+    def replicate(tree):
+        return jax.device_put(tree, NamedSharding(mesh, PartitionSpec()))
+
+    return shard, replicate
