@@ -2,8 +2,9 @@
 
 The padded scene's object body carries the collision hulls of every object. One object's trial
 differs from another's only in values: the other objects' hulls are absent (a NaN bounding
-radius, which every broadphase test of MuJoCo Warp rejects, so they never reach the
-narrowphase), the hulls' friction may be jittered, and the body has that object's mass
+radius, which the plane and sphere tests of MuJoCo Warp's all-pairs broadphase reject, so they
+never reach the narrowphase; Warp picks that broadphase below 250k geom pairs, far above any
+padded scene here), the hulls' friction may be jittered, and the body has that object's mass
 properties with what MuJoCo derives from them. MuJoCo Warp takes these values as per-world
 model arrays, so trials of different objects (and with jittered masses or frictions) share one
 batch and one compilation; C MuJoCo keeps simulating each object's own scene.
