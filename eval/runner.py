@@ -251,7 +251,7 @@ def simulate(
             initial_states=np.array([p.state for p in group]),
             controls=[p.controls for p in group],
             checkpoints=np.array([p.checkpoints for p in group]),
-            shared=padded and _shared(padded, group, models),
+            shared=_shared(padded, group, models) if padded else None,
         )
         with timer.stage("physics"):
             traces = backend.run(batch)
