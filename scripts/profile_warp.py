@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mujoco
 import numpy as np
 
-from eval.backends.mjx import MjxBackend
-from eval.backends.mjx_device import state_slices, warp_model
+from eval.backends.mjx import CAPACITY_OVERFLOW, MjxBackend
+from eval.backends.mjx_device import constraint_rows, state_slices, warp_model
 
 CAPTURES = collections.Counter()
 
@@ -58,10 +58,7 @@ def _warp_world(model: mujoco.MjModel, stored: dict, n: int, contacts: int):
     index = np.arange(n) % len(stored["states"])
     mw = mjw.put_model(model)
     dw = mjw.make_data(
-        model,
-        nworld=n,
-        naconmax=n * contacts,
-        njmax=6 * contacts + model.njnt + model.ntendon,
+        model, nworld=n, naconmax=n * contacts, njmax=constraint_rows(model, contacts)
     )
     for name, part in state_slices(model).items():
         if name != "time" and part.stop > part.start:
@@ -116,7 +113,7 @@ def graph_rate(mw, dw, controls, warmup: int, steps: int) -> dict:
     return {
         "steps_per_s": round(dw.nworld * steps / seconds),
         "ms_per_step": round(1e3 * seconds / steps, 3),
-        "overflow_worlds": int((dw.overflow.numpy() & ((1 << 9) - 1) != 0).sum()),
+        "overflow_worlds": int((dw.overflow.numpy() & CAPACITY_OVERFLOW != 0).sum()),
     }
 
 

@@ -18,6 +18,7 @@ from eval.backends import Batch
 from eval.backends.mjx_device import (
     batched_step,
     collection_paused,
+    constraint_rows,
     default_impl,
     enable_compilation_cache,
     placement,
@@ -219,8 +220,7 @@ class MjxBackend:
         if self.impl != "warp":
             return mjx.put_data(model, mujoco.MjData(model), impl=self.impl)
         contacts = self.stats.contacts_per_world
-        # elliptic cones: up to 6 rows a contact (condim 6), plus joint and tendon limits
-        self.stats.constraints_per_world = 6 * contacts + model.njnt + model.ntendon
+        self.stats.constraints_per_world = constraint_rows(model, contacts)
         return mjx.put_data(
             model,
             mujoco.MjData(model),

@@ -81,6 +81,12 @@ def warp_model(model: mujoco.MjModel) -> mujoco.MjModel:
     return model
 
 
+def constraint_rows(model: mujoco.MjModel, contacts: int) -> int:
+    """MuJoCo Warp's constraint rows a world needs for ``contacts`` contacts: elliptic cones
+    take up to 6 rows a contact (condim 6), plus the joint and tendon limits."""
+    return 6 * contacts + model.njnt + model.ntendon
+
+
 @contextmanager
 def collection_paused() -> Iterator[None]:
     """No garbage collection while Warp may be capturing a CUDA graph: an object freed then (an
