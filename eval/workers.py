@@ -70,6 +70,15 @@ def _single_threaded_children() -> Iterator[None]:
                 os.environ[name] = value
 
 
+def take_full_batches(ready: list[Pending], size: int) -> list[list[Pending]]:
+    """The batches of ``size`` trials that ``ready`` holds, taken out of it; the rest waits
+    (a batch a little over the backend's chunk would cost it a second, mostly padded chunk)."""
+    full = len(ready) // size * size
+    batches = [ready[i : i + size] for i in range(0, full, size)]
+    del ready[:full]
+    return batches
+
+
 class _Simulator:
     """A thread that simulates queued batches on the backend, in order."""
 
@@ -152,7 +161,9 @@ def run_in_processes(
                     timer.seconds[stage] += value
                 ready[key].extend(pending)
                 tasks_left[key] -= 1
-                if ready[key] and (len(ready[key]) >= batch_size or not tasks_left[key]):
+                for batch in take_full_batches(ready[key], batch_size):
+                    simulator.jobs.put((batch,))
+                if ready[key] and not tasks_left[key]:
                     simulator.jobs.put((ready.pop(key),))
         timer.seconds["host_wall"] += time.perf_counter() - start
     finally:

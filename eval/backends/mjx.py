@@ -2,9 +2,10 @@
 
 Same inputs and outputs as the cpu backend. Only the sensors at each trial's checkpoints are
 kept (a (trials, checkpoints, sensors) buffer carried through the scan), so memory does not grow
-with the trial length; batches are chunked to a fixed size (the last one padded) so one batch
-shape compiles once. ``impl="warp"`` (MuJoCo Warp) is used on a GPU when installed, else
-``impl="jax"``. JAX's persistent compilation cache keeps compiled steps across runs.
+with the trial length; batches are chunked to a few sizes (``chunk``, or a power of two for the
+last chunk, padded) so a batch shape compiles once. ``impl="warp"`` (MuJoCo Warp) is used on a
+GPU when installed, else ``impl="jax"``. JAX's persistent compilation cache keeps compiled
+steps across runs.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ class MjxStats:
     device: str = ""
     compiles: int = 0
     shapes: list[tuple[int, int]] = field(default_factory=list)
+    world_steps: int = 0  # physics steps of all worlds, padding included
     precision: str = "float32"
     deterministic: bool = True
     contacts_per_world: int = 0
@@ -120,7 +122,11 @@ class MjxBackend:
 
     def run(self, batch: Batch) -> np.ndarray:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on,
-        and for a trial whose contacts outgrew the warp buffers after every retry."""
+        and for a trial whose contacts outgrew the warp buffers after every retry.
+
+        Trials are chunked in order of length, so a chunk steps only as long as its own longest
+        trial; a chunk holds ``chunk`` worlds, or the power of two that fits its trials (few batch
+        shapes to compile)."""
         import jax
 
         model = self._model(batch)
@@ -128,31 +134,34 @@ class MjxBackend:
         self.stats.device = str(devices[0])
         self.stats.deterministic = not (self.impl == "warp" and devices[0].platform == "gpu")
         n = len(batch.controls)
-        size = min(self.chunk, 1 << (n - 1).bit_length())  # few shapes: powers of two
-        size += -size % len(devices)  # every device gets the same share of a chunk
+        lengths = np.array([len(c) for c in batch.controls])
+        order = np.argsort(lengths, kind="stable")
         shard, replicate = placement(devices)
         mx = replicate(self._put_model(model))
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
-        longest = max(len(c) for c in batch.controls)
-        worlds = size // len(devices)
-        template = replicate(self._template(model, worlds))
-        for start in range(0, n, size):
-            rows = np.arange(start, start + size).clip(max=n - 1)  # the last chunk repeats a row
+        templates: dict[int, object] = {}
+        for start in range(0, n, self.chunk):
+            trials = order[start : start + self.chunk]
+            size = min(self.chunk, 1 << (len(trials) - 1).bit_length())
+            size += -size % len(devices)  # every device gets the same share of a chunk
+            rows = np.resize(trials, size)  # padded with repeated trials
             chunk_model = self._per_world(mx, batch.shared, rows, shard)
             for retry in range(CAPACITY_RETRIES + 1):
+                if size not in templates:
+                    templates[size] = replicate(self._template(model, size // len(devices)))
                 with collection_paused():
                     sensors, overflow = self._chunk(
-                        chunk_model, template, batch, rows, longest, shard
+                        chunk_model, templates[size], batch, rows, lengths[trials].max(), shard
                     )
                 lost = (overflow & CAPACITY_OVERFLOW) != 0
                 if not lost.any() or retry == CAPACITY_RETRIES:
                     break
                 self.stats.overflow_retries += 1
                 self.stats.contacts_per_world *= 2
-                template = replicate(self._template(model, worlds))
+                templates.clear()
             sensors[lost] = np.nan
-            self.stats.overflowed_trials += int(lost[: n - start].sum())
-            out[start : start + size] = sensors[: n - start]
+            self.stats.overflowed_trials += int(lost[: len(trials)].sum())
+            out[trials] = sensors[: len(trials)]
         return out
 
     @property
@@ -247,6 +256,7 @@ class MjxBackend:
         buffer = shard(np.zeros((len(rows), batch.checkpoints.shape[1], data.sensordata.shape[1])))
         diverged = shard(np.zeros(len(rows), dtype=bool))
         controls = batch.padded_controls(rows, longest + -longest % BLOCK_STEPS, np.float32)
+        self.stats.world_steps += controls.shape[0] * controls.shape[1]
         for t0 in range(0, controls.shape[1], BLOCK_STEPS):
             step_controls = np.ascontiguousarray(controls[:, t0 : t0 + BLOCK_STEPS].swapaxes(0, 1))
             data, buffer, diverged = block(

@@ -45,6 +45,26 @@ def test_warp_follows_c_mujoco_through_close_and_lift(batch):
     assert backend.stats.overflow_retries == 0 and backend.stats.compiles == 1
 
 
+def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(batch):
+    model, trials = batch
+    short = 200  # trial 1 cut short: it goes first, in a chunk of its own
+    mixed = dataclasses.replace(
+        trials,
+        controls=[trials.controls[0], trials.controls[1][:short]],
+        checkpoints=np.stack([trials.checkpoints[0], np.minimum(trials.checkpoints[1], short - 1)]),
+    )
+    backend = mjx_backend.MjxBackend(impl="warp", chunk=1)
+    ours = backend.run(mixed)
+    reference = CpuBackend(workers=1).run(mixed)
+    adr = model.sensor("object_pos").adr[0]
+    # each trial's readings come back in its own row (the lifted bar may settle differently)
+    np.testing.assert_allclose(
+        ours[:, :4, adr : adr + 3], reference[:, :4, adr : adr + 3], atol=5e-3
+    )
+    # 200 steps run as one 256-step block, 500 as two: not both to the batch's longest.
+    assert backend.stats.world_steps == 256 + 512
+
+
 def test_contact_overflow_is_retried_with_larger_buffers(batch):
     _, trials = batch
     short = _first_steps(trials, 20)
