@@ -48,8 +48,8 @@ class RunConfig:
         default=4096, metadata=_help("mjx: trials stepped together (sized to device memory)")
     )
     mjx_contacts: int = field(
-        default=32,
-        metadata=_help("mjx warp: contacts allocated per trial (doubled when a chunk overflows)"),
+        default=64,
+        metadata=_help("mjx warp: contacts allocated per trial (doubled on an overflow)"),
     )
     mjx_graph_mode: Literal["auto", "warp", "warp_staged", "warp_staged_ex", "none"] = field(
         default="auto",

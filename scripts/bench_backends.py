@@ -144,13 +144,15 @@ def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
     parts = {k: jnp.asarray(stored["states"][index, s]) for k, s in state_slices(model).items()}
     ctrl = jnp.asarray(stored["controls"][index, :steps].swapaxes(0, 1))  # time-major for scan
 
-    def rollout(qpos, qvel, act, ctrl):
+    # The model and template go in as arguments: closed over, they would be constants of the
+    # executable, which Warp's staged CUDA graph failed to update on an H100 ("invalid argument").
+    def rollout(mx, template, qpos, qvel, act, ctrl):
         start = init(mx, template, qpos, qvel, act)
         scan = jax.lax.scan(lambda d, c: (step(mx, d.replace(ctrl=c)), None), start, ctrl)
         return scan[0].qpos
 
     rollout = jax.jit(rollout)
-    args = (parts["qpos"], parts["qvel"], parts["act"], ctrl)
+    args = (mx, template, parts["qpos"], parts["qvel"], parts["act"], ctrl)
     jax.block_until_ready(rollout(*args))
     seconds = _timed(lambda: jax.block_until_ready(rollout(*args)))
     return {"worlds": n, "steps_per_s": round(n * steps / seconds)}

@@ -35,7 +35,8 @@ class MjxUnavailableError(RunConfigError):
 
 
 # MuJoCo Warp's capacity bits (OverflowType): a world that sets one lost contacts or constraints.
-# Its solver-iteration bits (1 << 9, 1 << 10) are not capacity and leave the result valid.
+# Contact overflow is set in every world (their contacts share one buffer), constraint rows per
+# world. The solver-iteration bits (1 << 9, 1 << 10) are not capacity: the result stays valid.
 CAPACITY_OVERFLOW = (1 << 9) - 1
 CAPACITY_RETRIES = 3  # doublings of the warp buffers before an overflowing trial is given up
 BLOCK_STEPS = 256  # physics steps per jitted call; trials are padded to a multiple of it
@@ -83,7 +84,7 @@ class MjxBackend:
         self,
         impl: str | None = None,
         chunk: int = 4096,
-        contacts_per_world: int = 32,
+        contacts_per_world: int = 64,
         graph_mode: str | None = None,
     ) -> None:
         try:
@@ -126,7 +127,8 @@ class MjxBackend:
 
         Trials are chunked in order of length, so a chunk steps only as long as its own longest
         trial; a chunk holds ``chunk`` worlds, or the power of two that fits its trials (few batch
-        shapes to compile)."""
+        shapes to compile). A trial whose contacts outgrew the buffers runs again (with the
+        others that did) on buffers twice as large."""
         import jax
 
         model = self._model(batch)
@@ -140,28 +142,35 @@ class MjxBackend:
         mx = replicate(self._put_model(model))
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
         templates: dict[int, object] = {}
-        for start in range(0, n, self.chunk):
-            trials = order[start : start + self.chunk]
+        chunks = [order[start : start + self.chunk] for start in range(0, n, self.chunk)]
+        while chunks:
+            trials = chunks.pop(0)
             size = min(self.chunk, 1 << (len(trials) - 1).bit_length())
             size += -size % len(devices)  # every device gets the same share of a chunk
             rows = np.resize(trials, size)  # padded with repeated trials
-            chunk_model = self._per_world(mx, batch.shared, rows, shard)
-            for retry in range(CAPACITY_RETRIES + 1):
-                if size not in templates:
-                    templates[size] = replicate(self._template(model, size // len(devices)))
-                with collection_paused():
-                    sensors, overflow = self._chunk(
-                        chunk_model, templates[size], batch, rows, lengths[trials].max(), shard
-                    )
-                lost = (overflow & CAPACITY_OVERFLOW) != 0
-                if not lost.any() or retry == CAPACITY_RETRIES:
-                    break
+            if size not in templates:
+                templates[size] = replicate(self._template(model, size // len(devices)))
+            with collection_paused():
+                sensors, overflow = self._chunk(
+                    self._per_world(mx, batch.shared, rows, shard),
+                    templates[size],
+                    batch,
+                    rows,
+                    lengths[trials].max(),
+                    shard,
+                )
+            out[trials] = sensors[: len(trials)]
+            lost = (overflow[: len(trials)] & CAPACITY_OVERFLOW) != 0
+            if not lost.any():
+                continue
+            if self.stats.overflow_retries < CAPACITY_RETRIES:  # buffers stay doubled
                 self.stats.overflow_retries += 1
                 self.stats.contacts_per_world *= 2
                 templates.clear()
-            sensors[lost] = np.nan
-            self.stats.overflowed_trials += int(lost[: len(trials)].sum())
-            out[trials] = sensors[: len(trials)]
+                chunks.insert(0, trials[lost])  # only those trials run again
+            else:
+                out[trials[lost]] = np.nan
+                self.stats.overflowed_trials += int(lost.sum())
         return out
 
     @property

@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 
 from eval.backends.cpu import CpuBackend
+from eval.backends.mjx_device import state_slices
 from eval.config import RunConfig
 from eval.protocol import ProtocolConfig
 from eval.runner import run_trials
+from mjcf import scene
 from tests.eval.test_mjx_parity import close_and_lift_batch
 
 pytest.importorskip("warp")
@@ -74,6 +76,26 @@ def test_contact_overflow_is_retried_with_larger_buffers(batch):
     assert cramped.stats.overflow_retries >= 2  # 1 -> 2 -> 4 contacts a world at least
     assert cramped.stats.contacts_per_world >= 4 and cramped.stats.overflowed_trials == 0
     np.testing.assert_allclose(retried, ample, atol=1e-6)
+
+
+def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
+    # Contact overflow is flagged in every world (the worlds share one contact pool), the
+    # constraint rows per world: rows for as many as the contact capacity overflow the bar on
+    # the table (14 rows in C MuJoCo) at 8 and fit at 16; trial 1's bar, 1.5 m up, is still
+    # falling at the end of the 256-step block, with 2 rows.
+    model, trials = batch
+    short = _first_steps(trials, 20)
+    states = short.initial_states.copy()
+    z = state_slices(model)["qpos"].start + model.joint(scene.OBJECT_JOINT).qposadr[0] + 2
+    states[1, z] += 1.5
+    mixed = dataclasses.replace(short, initial_states=states)
+    ample = mjx_backend.MjxBackend(impl="warp").run(mixed)
+    monkeypatch.setattr(mjx_backend, "constraint_rows", lambda model, contacts: contacts)
+    cramped = mjx_backend.MjxBackend(impl="warp", contacts_per_world=8)
+    retried = cramped.run(mixed)
+    np.testing.assert_allclose(retried, ample, atol=1e-6)
+    assert cramped.stats.overflow_retries == 1 and cramped.stats.contacts_per_world == 16
+    assert cramped.stats.world_steps == 256 * (2 + 1)  # trial 0 alone ran again
 
 
 def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
