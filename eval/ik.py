@@ -24,7 +24,9 @@ class IKConfig:
     orientation_tolerance_deg: float = field(
         default=1.0, metadata={"help": "converged within (degrees)"}
     )
-    max_iterations: int = field(default=300, metadata={"help": "IK steps before giving up"})
+    # Converging descents of the built-in objects' trials took at most 107 steps (1,723 solves);
+    # failing ones crawl on (half past 95 steps), so the cap is most of their cost.
+    max_iterations: int = field(default=150, metadata={"help": "IK steps before giving up"})
     stall_iterations: int = field(
         default=40, metadata={"help": "steps without 1 percent less error before a seed gives up"}
     )
@@ -149,8 +151,8 @@ class ArmIK:
             rot_err = float(np.degrees(np.linalg.norm(error[3:])))
             if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg:
                 break
-            # Converging descents here take under 80 steps; a stuck one (against the table or a
-            # joint limit) would otherwise spend all max_iterations on every seed.
+            # A stuck descent (against the table or a joint limit) would otherwise spend all
+            # max_iterations on every seed.
             if pos_err < 0.99 * best[0] or rot_err < 0.99 * best[1]:
                 best, last_progress = (min(pos_err, best[0]), min(rot_err, best[1])), iterations
             elif iterations - last_progress >= cfg.stall_iterations:
