@@ -30,6 +30,12 @@ class IKConfig:
     stall_iterations: int = field(
         default=40, metadata={"help": "steps without 1 percent less error before a seed gives up"}
     )
+    near_distance: float = field(
+        default=0.01, metadata={"help": "a seed this near the target (m) counts near_iterations"}
+    )
+    near_iterations: int = field(
+        default=20, metadata={"help": "steps near the target, not converged, before giving up"}
+    )
     step: float = field(default=0.02, metadata={"help": "integration step of each IK update (s)"})
     posture_cost: float = field(default=1e-3, metadata={"help": "pull towards the home posture"})
     table_clearance: float = field(
@@ -71,6 +77,7 @@ class ArmIK:
             model, dof_indices=[i for i in range(model.nv) if i not in arm_dofs]
         )
         self._guarded = _moving_geoms(model)
+        self._palm = [g for g in self._guarded if model.geom(g).name.startswith("palm")]
         self._table = model.geom(TABLE).id
         self._limits = [
             mink.ConfigurationLimit(model),
@@ -112,6 +119,8 @@ class ArmIK:
                 return result
             if best is None or result.position_error < best.position_error:
                 best = result
+            if result.position_error <= self.config.near_distance and self._palm_at_table():
+                break  # the palm's pose is the target's: no other seed gets it clear
         return best
 
     def _seeds(self, position: np.ndarray, q_start: np.ndarray):
@@ -132,7 +141,7 @@ class ArmIK:
         self._frame.set_target(target)
         self._configuration.update(np.asarray(q_start, dtype=float).copy())
         cfg = self.config
-        pos_err, rot_err, iterations = np.inf, np.inf, 0
+        pos_err, rot_err, iterations, near = np.inf, np.inf, 0, 0
         best, last_progress = (np.inf, np.inf), 0
         while iterations < cfg.max_iterations:
             iterations += 1
@@ -150,6 +159,12 @@ class ArmIK:
             pos_err = float(np.linalg.norm(error[:3]))
             rot_err = float(np.degrees(np.linalg.norm(error[3:])))
             if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg:
+                break
+            # Near the target, converging descents finish within 9 steps (1,678 of the built-in
+            # trials); one held off by the table (the palm at the target pose is too close to it)
+            # creeps towards the clearance bound instead, to max_iterations.
+            near += pos_err <= cfg.near_distance
+            if near >= cfg.near_iterations:
                 break
             # A stuck descent (against the table or a joint limit) would otherwise spend all
             # max_iterations on every seed.
@@ -170,14 +185,20 @@ class ArmIK:
             iterations=iterations,
         )
 
+    def _palm_at_table(self) -> bool:
+        """The palm is what holds the arm off the target: within the clearance and 1 mm."""
+        return min(self._table_distances(self._palm)) < self.config.table_clearance + 1e-3
+
+    def _table_distances(self, geoms: list[int]) -> list[float]:
+        data, fromto = self._configuration.data, np.zeros(6)
+        return [
+            mujoco.mj_geomDistance(self.model, data, g, self._table, 0.05, fromto) for g in geoms
+        ]
+
     def _clear_of_table(self) -> bool:
         """No guarded geom inside the table: the avoidance limit is a linearised velocity bound,
         which a fast descent can overshoot, so the end point is checked exactly."""
-        data, fromto = self._configuration.data, np.zeros(6)
-        return all(
-            mujoco.mj_geomDistance(self.model, data, g, self._table, 0.05, fromto) > -1e-3
-            for g in self._guarded
-        )
+        return min(self._table_distances(self._guarded)) > -1e-3
 
 
 def _moving_geoms(model: mujoco.MjModel) -> list[int]:

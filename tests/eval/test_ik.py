@@ -76,3 +76,21 @@ def test_a_stuck_descent_stops_at_the_stall_limit_not_the_iteration_cap(arm):
     assert not far.converged
     assert far.iterations < 300
     assert far.position_error > 0.5
+
+
+def test_a_target_with_the_palm_in_the_table_is_given_up_near_it_after_one_seed(arm, monkeypatch):
+    built, ik = arm
+    ik = ArmIK(built.model)
+    start = built.home_data().qpos.copy()
+    down = gripper_frame(np.array([0, 0, -1.0]), np.array([1.0, 0, 0]))
+    assert ik.solve(np.array([0.55, 0.0, 0.06]), down, start).converged
+    palm_over_site = 0.06 - min(ik._table_distances(ik._palm))  # palm bottom to site height
+    # The palm 1 cm into the table: the descent comes within 1 cm and is held there by the
+    # table; the palm's pose is the target's, so no other seed is tried.
+    descents = []
+    monkeypatch.setattr(ik, "_descend", lambda *a: descents.append(ArmIK._descend(ik, *a))
+                        or descents[-1])  # fmt: skip
+    low = ik.solve(np.array([0.55, 0.0, palm_over_site - 0.01]), down, start)
+    assert not low.converged
+    assert 1e-3 < low.position_error <= ik.config.near_distance
+    assert len(descents) == 1 and low.iterations < ik.config.max_iterations
