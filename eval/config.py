@@ -51,12 +51,15 @@ class RunConfig:
         default=64,
         metadata=_help("mjx warp: contacts allocated per trial (doubled on an overflow)"),
     )
-    mjx_graph_mode: Literal["auto", "warp", "warp_staged", "warp_staged_ex", "none"] = field(
-        default="auto",
-        metadata=_help(
-            "mjx warp: CUDA graph capture of a step under JAX; auto: warp_staged on a GPU "
-            "(plain warp re-captures every step of a scan), MJX's own choice on a CPU"
-        ),
+    mjx_graph_mode: Literal["auto", "warp", "warp_staged", "warp_staged_ex", "none", "native"] = (
+        field(
+            default="auto",
+            metadata=_help(
+                "mjx warp: CUDA graph capture of a step under JAX; auto: warp_staged on a GPU "
+                "(plain warp re-captures every step of a scan), MJX's own choice on a CPU; "
+                "native: MuJoCo Warp without JAX, a chunk's step captured once (one GPU)"
+            ),
+        )
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
     out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))

@@ -131,14 +131,15 @@ def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
     import jax.numpy as jnp
 
     from eval.backends.mjx import MjxBackend
-    from eval.backends.mjx_device import batched_step, state_slices, warp_model
+    from eval.backends.mjx_device import batched_step, constraint_rows, state_slices, warp_model
 
     if impl == "warp":
         model = warp_model(model)
     backend = MjxBackend(impl=impl)
-    mx = backend._put_model(model)
-    template = backend._template(model, n)
-    init, _ = backend._compiled()
+    mx = backend._jax.put_model(model)
+    contacts = backend.stats.contacts_per_world
+    template = backend._jax.template(model, n, contacts, constraint_rows(model, contacts))
+    init, _ = backend._jax.compiled()
     step = batched_step(impl)
     index = np.arange(n) % len(stored["states"])
     parts = {k: jnp.asarray(stored["states"][index, s]) for k, s in state_slices(model).items()}

@@ -152,7 +152,9 @@ def main() -> None:
     parser.add_argument("--variant", action="append", help="NAME:key=value,... model options")
     parser.add_argument("--no-mjx", action="store_true", help="skip the mjx backend timing")
     parser.add_argument(
-        "--graph-modes", default="warp_staged_ex,warp_staged", help="mjx backend graph modes timed"
+        "--graph-modes",
+        default="native,warp_staged_ex,warp_staged",
+        help="mjx backend graph modes timed",
     )
     args = parser.parse_args()
     _count_captures()

@@ -1,11 +1,12 @@
-"""MJX backend: ``jax.vmap`` over trials, ``jax.lax.scan`` over steps, jitted.
+"""MJX backend: the cpu backend's inputs and outputs, thousands of trials at once on MJX.
 
-Same inputs and outputs as the cpu backend. Only the sensors at each trial's checkpoints are
-kept (a (trials, checkpoints, sensors) buffer carried through the scan), so memory does not grow
-with the trial length; batches are chunked to a few sizes (``chunk``, or a power of two for the
-last chunk, padded) so a batch shape compiles once. ``impl="warp"`` (MuJoCo Warp) is used on a
-GPU when installed, else ``impl="jax"``. JAX's persistent compilation cache keeps compiled
-steps across runs.
+Only the sensors at each trial's checkpoints are kept, so memory does not grow with the trial
+length; batches are chunked by trial length to a few sizes (``chunk``, or a power of two for the
+last chunk, padded). Two ways to step a chunk: under JAX (``mjx_jax``: ``jax.vmap`` over trials,
+``jax.lax.scan`` over steps, jitted once per batch shape, JAX's persistent compilation cache
+across runs), or for MuJoCo Warp natively (``warp_native``, graph mode ``native``: the step
+captured once as a CUDA graph). ``impl="warp"`` (MuJoCo Warp) is used on a GPU when installed,
+else ``impl="jax"``.
 """
 
 from __future__ import annotations
@@ -17,16 +18,16 @@ import numpy as np
 
 from eval.backends import Batch
 from eval.backends.mjx_device import (
-    batched_step,
+    BLOCK_STEPS,
     collection_paused,
     constraint_rows,
     default_impl,
     enable_compilation_cache,
-    placement,
-    state_slices,
     warp_installed,
     warp_model,
 )
+from eval.backends.mjx_jax import JaxSteps
+from eval.backends.warp_native import NativeWarp
 from eval.config import RunConfigError
 
 
@@ -39,7 +40,6 @@ class MjxUnavailableError(RunConfigError):
 # world. The solver-iteration bits (1 << 9, 1 << 10) are not capacity: the result stays valid.
 CAPACITY_OVERFLOW = (1 << 9) - 1
 CAPACITY_RETRIES = 3  # doublings of the warp buffers before an overflowing trial is given up
-BLOCK_STEPS = 256  # physics steps per jitted call; trials are padded to a multiple of it
 
 
 @dataclass
@@ -107,7 +107,9 @@ class MjxBackend:
             warp.config.log_level = warp.LOG_WARNING  # no line per kernel module loaded
         graph_mode = graph_mode and graph_mode.lower()
         on_cpu = jax.default_backend() != "gpu"
-        if self.impl == "warp" and on_cpu and graph_mode not in (None, "auto", "none"):
+        if graph_mode == "native" and self.impl != "warp":
+            raise MjxUnavailableError("mjx graph mode native is MuJoCo Warp's: --mjx-impl warp")
+        if self.impl == "warp" and on_cpu and graph_mode not in (None, "auto", "none", "native"):
             raise MjxUnavailableError(
                 f"mjx graph mode {graph_mode} captures CUDA graphs: it needs a GPU (here: auto "
                 "or none)"
@@ -115,7 +117,7 @@ class MjxBackend:
         self.chunk = chunk
         self.graph_mode = graph_mode
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
-        self._functions: tuple | None = None
+        self._jax = JaxSteps(self.impl, graph_mode, self.stats)
 
     def record(self) -> dict:
         """The manifest's ``backend`` entry."""
@@ -138,27 +140,27 @@ class MjxBackend:
         n = len(batch.controls)
         lengths = np.array([len(c) for c in batch.controls])
         order = np.argsort(lengths, kind="stable")
-        shard, replicate = placement(devices)
-        mx = replicate(self._put_model(model))
+        if self.graph_mode == "native":
+            self.stats.graph_mode = "native"
+            simulate = NativeWarp(
+                model, batch, "cuda:0" if devices[0].platform == "gpu" else "cpu"
+            ).run
+        else:
+            simulate = self._jax.chunks(model, batch, devices)
         out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
-        templates: dict[int, object] = {}
         chunks = [order[start : start + self.chunk] for start in range(0, n, self.chunk)]
         while chunks:
             trials = chunks.pop(0)
             size = min(self.chunk, 1 << (len(trials) - 1).bit_length())
             size += -size % len(devices)  # every device gets the same share of a chunk
             rows = np.resize(trials, size)  # padded with repeated trials
-            if size not in templates:
-                templates[size] = replicate(self._template(model, size // len(devices)))
+            contacts = self.stats.contacts_per_world
+            self.stats.constraints_per_world = constraint_rows(model, contacts)
             with collection_paused():
-                sensors, overflow = self._chunk(
-                    self._per_world(mx, batch.shared, rows, shard),
-                    templates[size],
-                    batch,
-                    rows,
-                    lengths[trials].max(),
-                    shard,
+                sensors, overflow = simulate(
+                    rows, lengths[trials].max(), contacts, self.stats.constraints_per_world
                 )
+            self.stats.world_steps += size * -(-lengths[trials].max() // BLOCK_STEPS) * BLOCK_STEPS
             out[trials] = sensors[: len(trials)]
             lost = (overflow[: len(trials)] & CAPACITY_OVERFLOW) != 0
             if not lost.any():
@@ -166,7 +168,6 @@ class MjxBackend:
             if self.stats.overflow_retries < CAPACITY_RETRIES:  # buffers stay doubled
                 self.stats.overflow_retries += 1
                 self.stats.contacts_per_world *= 2
-                templates.clear()
                 chunks.insert(0, trials[lost])  # only those trials run again
             else:
                 out[trials[lost]] = np.nan
@@ -194,123 +195,3 @@ class MjxBackend:
                 "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
             )
         return warp_model(model) if self.impl == "warp" else model
-
-    @staticmethod
-    def _per_world(mx, shared, rows: np.ndarray, shard):
-        """The device model with the chunk's per-world fields (MuJoCo Warp indexes a model
-        array with a leading world axis by world; its layouts may differ from MuJoCo's)."""
-        if shared is None:
-            return mx
-        arrays = {}
-        for name in shared.values[0]:
-            like = getattr(mx, name)
-            stacked = np.stack([shared.values[r][name] for r in rows])
-            arrays[name] = shard(stacked.reshape(len(rows), *like.shape).astype(like.dtype))
-        return mx.replace(**arrays)
-
-    def _put_model(self, model: mujoco.MjModel):
-        """The model on the device; under warp with the chosen CUDA graph capture mode, and
-        without Warp's per-step overflow printing (this backend reads the bits and reports)."""
-        import jax
-        from mujoco import mjx
-
-        if self.impl != "warp":
-            return mjx.put_model(model, impl=self.impl)
-        import warp
-
-        name = self.graph_mode
-        if name in (None, "auto"):
-            # Measured on an H100: the default (WARP) mode captured a new CUDA graph at every
-            # step of the scan (its buffers move), ~20 ms each, 10x the step's own 2.2 ms;
-            # staged mode captures once and copies the buffers in. On a CPU, MJX's own choice.
-            name = "warp_staged" if jax.default_backend() == "gpu" else None
-        self.stats.graph_mode = name or "default"
-        mode = name and getattr(warp.JaxCallableGraphMode, name.upper())
-        mx = mjx.put_model(model, impl="warp", graph_mode=mode)
-        quiet = mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0))
-        return mx.replace(opt=quiet)
-
-    def _template(self, model: mujoco.MjModel, worlds: int):
-        """The data every trial starts from; warp's contact buffer is shared by the worlds of
-        one device, its constraint rows are per world."""
-        from mujoco import mjx
-
-        if self.impl != "warp":
-            return mjx.put_data(model, mujoco.MjData(model), impl=self.impl)
-        contacts = self.stats.contacts_per_world
-        self.stats.constraints_per_world = constraint_rows(model, contacts)
-        return mjx.put_data(
-            model,
-            mujoco.MjData(model),
-            impl="warp",
-            naconmax=worlds * contacts,
-            njmax=self.stats.constraints_per_world,
-        )
-
-    def _chunk(self, mx, template, batch: Batch, rows: np.ndarray, longest: int, shard):
-        """Sensors (size, k, nsensordata) and warp's overflow bits (size,) of one chunk."""
-        import jax.numpy as jnp
-
-        init, block = self._compiled()
-        states = batch.initial_states[rows]
-        slices = state_slices(batch.models[0])
-        data = init(
-            mx,
-            template,
-            shard(states[:, slices["qpos"]]),
-            shard(states[:, slices["qvel"]]),
-            shard(states[:, slices["act"]]),
-        )
-        checkpoints = shard(batch.checkpoints[rows])
-        buffer = shard(np.zeros((len(rows), batch.checkpoints.shape[1], data.sensordata.shape[1])))
-        diverged = shard(np.zeros(len(rows), dtype=bool))
-        controls = batch.padded_controls(rows, longest + -longest % BLOCK_STEPS, np.float32)
-        self.stats.world_steps += controls.shape[0] * controls.shape[1]
-        for t0 in range(0, controls.shape[1], BLOCK_STEPS):
-            step_controls = np.ascontiguousarray(controls[:, t0 : t0 + BLOCK_STEPS].swapaxes(0, 1))
-            data, buffer, diverged = block(
-                mx, data, buffer, diverged, shard(step_controls, axis=1), jnp.int32(t0), checkpoints
-            )
-        if self.impl == "warp":
-            overflow = np.asarray(data._impl.overflow).astype(int)
-        else:
-            overflow = np.zeros(len(rows), int)
-        return np.asarray(buffer, dtype=float), overflow
-
-    def _compiled(self):
-        """The jitted (init, block) pair; each trace of the block counts as a compilation."""
-        if self._functions:
-            return self._functions
-        import jax
-        import jax.numpy as jnp
-        from mujoco import mjx
-
-        step_all = batched_step(self.impl)
-
-        def init(mx, template, qpos, qvel, act):
-            def one(qpos, qvel, act):
-                return mjx.forward(mx, template.replace(qpos=qpos, qvel=qvel, act=act))
-
-            return jax.vmap(one)(qpos, qvel, act)
-
-        def block(mx, data, buffer, diverged, controls, t0, checkpoints):
-            self.stats.compiles += 1
-            self.stats.shapes.append((controls.shape[1], controls.shape[0]))
-
-            def step(carry, inputs):
-                data, buffer, diverged = carry
-                t, ctrl = inputs
-                data = step_all(mx, data.replace(ctrl=ctrl))
-                diverged = diverged | ~jnp.all(jnp.isfinite(data.qpos), axis=1)
-                reading = jnp.where(diverged[:, None], jnp.nan, data.sensordata)
-                hit = (checkpoints == t)[:, :, None]
-                return (data, jnp.where(hit, reading[:, None, :], buffer), diverged), None
-
-            times = t0 + jnp.arange(controls.shape[0], dtype=jnp.int32)
-            (data, buffer, diverged), _ = jax.lax.scan(
-                step, (data, buffer, diverged), (times, controls)
-            )
-            return data, buffer, diverged
-
-        self._functions = jax.jit(init), jax.jit(block, donate_argnums=(1, 2))
-        return self._functions

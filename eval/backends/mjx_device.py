@@ -18,6 +18,8 @@ import numpy as np
 # (Read when JAX starts its backend, so this module is imported before anything runs on JAX.)
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
+BLOCK_STEPS = 256  # physics steps per jitted call (or control upload); trials padded to it
+
 _PARTS = (
     mujoco.mjtState.mjSTATE_TIME,
     mujoco.mjtState.mjSTATE_QPOS,

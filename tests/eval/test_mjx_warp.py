@@ -35,16 +35,23 @@ def _first_steps(batch, steps: int):
     )
 
 
-def test_warp_follows_c_mujoco_through_close_and_lift(batch):
+# Both ways of driving MuJoCo Warp: under JAX (MJX's step in a jitted scan) and native (Warp's
+# own arrays and kernels, one step captured as a CUDA graph on a GPU, plain launches here).
+GRAPH_MODES = [None, "native"]
+
+
+@pytest.mark.parametrize("graph_mode", GRAPH_MODES)
+def test_warp_follows_c_mujoco_through_close_and_lift(batch, graph_mode):
     model, trials = batch
-    backend = mjx_backend.MjxBackend(impl="warp")
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode=graph_mode)
     ours = backend.run(trials)
     reference = CpuBackend(workers=1).run(trials)
     adr = model.sensor("object_pos").adr[0]
     ref_pos, our_pos = reference[..., adr : adr + 3], ours[..., adr : adr + 3]
     np.testing.assert_allclose(our_pos[:, :4], ref_pos[:, :4], atol=5e-3)
     assert np.all(our_pos[:, -1, 2] > 0.07)  # both lift the bar
-    assert backend.stats.overflow_retries == 0 and backend.stats.compiles == 1
+    assert backend.stats.overflow_retries == 0
+    assert backend.stats.compiles == (graph_mode != "native")  # native has no JAX to compile
 
 
 def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(batch):
@@ -117,8 +124,7 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
         close_time=0.8, settle_time=0.2, hold_time=0.4, shake_time=1.0, shake_amplitude=0.2
     )
     reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
-    # duct tape's eight hulls on the table need more than the default 32 contacts a trial
-    warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp", mjx_contacts=64)
+    warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp")
     ours, timer = run_trials(warp, protocol)
     assert [r["outcome"] for r in ours] == [r["outcome"] for r in reference]
     assert "success" in {r["outcome"] for r in reference}
@@ -130,9 +136,11 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
 
 
-def test_objects_padded_into_one_batch_move_as_in_their_own_models():
-    # Two objects (8 and 2 hulls) tumbling onto the table in one batch of the padded
-    # scene, against each one alone in its own scene: the same trajectory to float32 rounding.
+@pytest.mark.parametrize("graph_mode", GRAPH_MODES)
+def test_objects_padded_into_one_batch_move_as_in_their_own_models(graph_mode):
+    # Two objects (8 and 2 hulls) tumbling onto the table in one batch of the padded scene,
+    # against each one alone in its own scene under JAX: the same trajectory to float32
+    # rounding.
     import mujoco
 
     from eval.backends import Batch, SharedModel, initial_state
@@ -156,9 +164,9 @@ def test_objects_padded_into_one_batch_move_as_in_their_own_models():
     together = Batch(
         models, np.array(states), controls, checkpoints, SharedModel(padded.model, values)
     )
-    backend = mjx_backend.MjxBackend(impl="warp")
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode=graph_mode)
     ours = backend.run(together)
-    assert backend.stats.compiles == 1
+    assert backend.stats.compiles == (graph_mode != "native")
     pos = scenes[0].model.sensor("object_pos").adr[0] + np.arange(3)
     for k, model in enumerate(models):
         alone = Batch([model], np.array(states[k : k + 1]), controls[k : k + 1], checkpoints[:1])
@@ -175,3 +183,5 @@ def test_a_cuda_graph_mode_is_refused_without_a_gpu():
     with pytest.raises(mjx_backend.MjxUnavailableError, match="needs a GPU"):
         mjx_backend.MjxBackend(impl="warp", graph_mode="warp_staged")
     assert mjx_backend.MjxBackend(impl="warp", graph_mode="none").graph_mode == "none"
+    with pytest.raises(mjx_backend.MjxUnavailableError, match="impl warp"):
+        mjx_backend.MjxBackend(impl="jax", graph_mode="native")
