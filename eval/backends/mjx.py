@@ -71,11 +71,12 @@ class MjxStats:
 
 
 class MjxBackend:
-    """Runs batches on every local JAX device, the trials split evenly between them.
+    """Runs batches on every local JAX device, the trials split evenly between them (graph
+    mode ``native``: on the first GPU only).
 
-    A chunk of trials is stepped in blocks of ``BLOCK_STEPS`` (a jitted scan), the state staying
-    on the device between blocks, so one compilation serves every trial length and object of one
-    model structure; the host prepares the next block's controls while the device steps.
+    A chunk of trials is stepped in blocks of ``BLOCK_STEPS`` (a jitted scan, or a replayed
+    CUDA graph), the state staying on the device between blocks, so one compilation serves
+    every trial length and object of one model structure.
     """
 
     name = "mjx"
