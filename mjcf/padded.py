@@ -65,7 +65,12 @@ class PaddedScene:
                 hulls.
         """
         mine = self.hull_geoms(name)
-        theirs = np.array([own.geom(hull_mesh(i)).id for i in range(len(mine))])
+        try:
+            theirs = np.array([own.geom(hull_mesh(i)).id for i in range(len(mine))])
+        except KeyError as exc:
+            raise PaddingError(
+                f"{name}: its model has fewer hulls than it was padded with"
+            ) from exc
         if own.nbody != self.model.nbody or own.nv != self.model.nv:
             raise PaddingError(f"{name}: its model's bodies or dofs differ from the padded scene")
         if not np.allclose(own.geom_size[theirs], self.model.geom_size[mine]):

@@ -52,3 +52,5 @@ def test_a_model_of_another_object_is_refused(objects):
         padded.values("duct_tape", own["tube"])
     with pytest.raises(PaddingError, match="hulls differ"):
         padded.values("gloves", own["tube"])
+    with pytest.raises(PaddingError, match="fewer hulls"):
+        padded.values("tube", own["gloves"])  # 2 hulls where the tube was padded with 8
