@@ -24,7 +24,8 @@ import mujoco
 import numpy as np
 
 from eval.backends.mjx import CAPACITY_OVERFLOW, MjxBackend
-from eval.backends.mjx_device import constraint_rows, state_slices, warp_model
+from eval.backends.mjx_device import constraint_rows, warp_model
+from eval.backends.warp_native import worlds_at
 
 CAPTURES = collections.Counter()
 
@@ -57,13 +58,7 @@ def _warp_world(model: mujoco.MjModel, stored: dict, n: int, contacts: int):
 
     index = np.arange(n) % len(stored["states"])
     mw = mjw.put_model(model)
-    dw = mjw.make_data(
-        model, nworld=n, naconmax=n * contacts, njmax=constraint_rows(model, contacts)
-    )
-    for name, part in state_slices(model).items():
-        if name != "time" and part.stop > part.start:
-            values = stored["states"][index, part].astype(np.float32)
-            wp.copy(getattr(dw, name), wp.array(values, dtype=float))
+    dw = worlds_at(model, stored["states"][index], contacts, constraint_rows(model, contacts))
     controls = np.ascontiguousarray(stored["controls"][index].swapaxes(0, 1), dtype=np.float32)
     return mw, dw, wp.array(controls, dtype=float)
 

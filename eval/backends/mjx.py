@@ -18,7 +18,7 @@ import numpy as np
 
 from eval.backends import Batch
 from eval.backends.mjx_device import (
-    BLOCK_STEPS,
+    block_padded,
     collection_paused,
     constraint_rows,
     default_impl,
@@ -157,11 +157,12 @@ class MjxBackend:
             rows = np.resize(trials, size)  # padded with repeated trials
             contacts = self.stats.contacts_per_world
             self.stats.constraints_per_world = constraint_rows(model, contacts)
+            steps = lengths[trials].max()
             with collection_paused():
                 sensors, overflow = simulate(
-                    rows, lengths[trials].max(), contacts, self.stats.constraints_per_world
+                    rows, steps, contacts, self.stats.constraints_per_world
                 )
-            self.stats.world_steps += size * -(-lengths[trials].max() // BLOCK_STEPS) * BLOCK_STEPS
+            self.stats.world_steps += size * block_padded(steps)
             out[trials] = sensors[: len(trials)]
             lost = (overflow[: len(trials)] & CAPACITY_OVERFLOW) != 0
             if not lost.any():

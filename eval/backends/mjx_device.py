@@ -38,6 +38,19 @@ def state_slices(model: mujoco.MjModel) -> dict[str, slice]:
     return slices
 
 
+def block_padded(steps: int) -> int:
+    """``steps`` rounded up to whole blocks: how long a chunk really steps."""
+    return steps + -steps % BLOCK_STEPS
+
+
+def control_blocks(batch, rows: np.ndarray, steps: int) -> Iterator[tuple[int, np.ndarray]]:
+    """(first step, (BLOCK_STEPS, len(rows), nu) float32 controls, time-major) of each block of
+    the trials ``rows``, ``steps`` long (each holds its last control to the end)."""
+    controls = batch.padded_controls(rows, block_padded(steps), np.float32)
+    for t0 in range(0, controls.shape[1], BLOCK_STEPS):
+        yield t0, np.ascontiguousarray(controls[:, t0 : t0 + BLOCK_STEPS].swapaxes(0, 1))
+
+
 def enable_compilation_cache() -> Path:
     """Points JAX's persistent compilation cache at ~/.cache/graspeval/jax (or $GRASPEVAL_CACHE)."""
     import jax

@@ -10,12 +10,7 @@ import mujoco
 import numpy as np
 
 from eval.backends import Batch
-from eval.backends.mjx_device import (
-    BLOCK_STEPS,
-    batched_step,
-    placement,
-    state_slices,
-)
+from eval.backends.mjx_device import batched_step, control_blocks, placement, state_slices
 
 if TYPE_CHECKING:
     from eval.backends.mjx import MjxStats
@@ -126,9 +121,7 @@ class JaxSteps:
         checkpoints = shard(batch.checkpoints[rows])
         buffer = shard(np.zeros((len(rows), batch.checkpoints.shape[1], data.sensordata.shape[1])))
         diverged = shard(np.zeros(len(rows), dtype=bool))
-        controls = batch.padded_controls(rows, longest + -longest % BLOCK_STEPS, np.float32)
-        for t0 in range(0, controls.shape[1], BLOCK_STEPS):
-            step_controls = np.ascontiguousarray(controls[:, t0 : t0 + BLOCK_STEPS].swapaxes(0, 1))
+        for t0, step_controls in control_blocks(batch, rows, longest):
             data, buffer, diverged = block(
                 mx, data, buffer, diverged, shard(step_controls, axis=1), jnp.int32(t0), checkpoints
             )

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from eval.backends import Batch
-from eval.backends.mjx_device import BLOCK_STEPS, state_slices
+from eval.backends.mjx_device import BLOCK_STEPS, control_blocks, state_slices
 
 
 @functools.cache
@@ -53,6 +53,21 @@ def _kernels():
     return load, record, tick
 
 
+def worlds_at(model: mujoco.MjModel, states: np.ndarray, contacts: int, constraint_rows: int):
+    """MuJoCo Warp data of ``len(states)`` worlds at those full physics states (``STATE_SPEC``),
+    with buffers for ``contacts`` and ``constraint_rows`` a world, on the current device."""
+    import warp as wp
+    from mujoco.mjx.third_party import mujoco_warp as mjw
+
+    n = len(states)
+    data = mjw.make_data(model, nworld=n, naconmax=n * contacts, njmax=constraint_rows)
+    for name, part in state_slices(model).items():
+        if name != "time" and part.stop > part.start:
+            values = states[:, part].astype(np.float32)
+            wp.copy(getattr(data, name), wp.array(values, dtype=float))
+    return data
+
+
 class NativeWarp:
     """Runs chunks of one batch on MuJoCo Warp; the model goes to the device once."""
 
@@ -67,7 +82,6 @@ class NativeWarp:
         with wp.ScopedDevice(self.device):
             self._mw = mjw.put_model(model)
             self._mw.opt.warn_overflow = 0  # the backend reads the bits and reports
-        self._slices = state_slices(batch.models[0])
 
     def run(
         self, rows: np.ndarray, steps: int, contacts: int, constraint_rows: int
@@ -79,23 +93,16 @@ class NativeWarp:
         n = len(rows)
         with wp.ScopedDevice(self.device):
             self._set_world_values(rows)
-            data = mjw.make_data(self.model, nworld=n, naconmax=n * contacts, njmax=constraint_rows)
-            states = batch.initial_states[rows]
-            for name in ("qpos", "qvel", "act"):
-                if self._slices[name].stop > self._slices[name].start:
-                    values = states[:, self._slices[name]].astype(np.float32)
-                    wp.copy(getattr(data, name), wp.array(values, dtype=float))
+            data = worlds_at(self.model, batch.initial_states[rows], contacts, constraint_rows)
             mjw.forward(self._mw, data)
             step = wp.zeros(1, dtype=int)
             checkpoints = wp.array(batch.checkpoints[rows].astype(np.int32), dtype=int)
             diverged = wp.zeros(n, dtype=int)
             out = wp.zeros((n, batch.checkpoints.shape[1], self.model.nsensordata), dtype=float)
             block = wp.zeros((BLOCK_STEPS, n, self.model.nu), dtype=float)
-            controls = batch.padded_controls(rows, steps + -steps % BLOCK_STEPS, np.float32)
             replay = self._step_function(data, step, checkpoints, diverged, out, block)
-            for t0 in range(0, controls.shape[1], BLOCK_STEPS):
-                chunk = np.ascontiguousarray(controls[:, t0 : t0 + BLOCK_STEPS].swapaxes(0, 1))
-                wp.copy(block, wp.array(chunk, dtype=float))
+            for _, controls in control_blocks(batch, rows, steps):
+                wp.copy(block, wp.array(controls, dtype=float))
                 for _ in range(BLOCK_STEPS):
                     replay()
             wp.synchronize_device(self.device)
