@@ -115,5 +115,12 @@ def plan(
         GraspError: (or a subclass) for bad input: wrong shape, too few or no finite points,
             no plane, nothing above the plane, unknown method.
     """
-    candidates = plan_candidates(points, method, config, reachable)
-    return next((g for g in candidates if g.feasible), candidates[0])
+    candidates = plan_candidates(points, method, config)
+    if reachable is None:
+        return next((g for g in candidates if g.feasible), candidates[0])
+    # Reachability (an IK solve) is the costly check: asked only of candidates that could win.
+    chosen = next((g for g in candidates if g.feasible and reachable(g)), None)
+    if chosen is not None:
+        return chosen
+    preferred = candidates[0]
+    return preferred if reachable(preferred) else preferred.with_issues("unreachable by the robot")

@@ -138,6 +138,22 @@ def test_unreachable_preferred_grasp_falls_back():
     assert grasp.kind == "top" and grasp.feasible
 
 
+def test_reachability_is_asked_only_of_candidates_that_could_win():
+    points = scene_points([standing("cylinder", (0.03, 0.10), (0.45, 0.0), 0.0)])
+    candidates = graspgen.plan_candidates(points, "denoun", CONFIG)
+    assert len(candidates) >= 2 and all(g.feasible for g in candidates[:2])
+    asked = []
+    grasp = graspgen.plan(points, "denoun", CONFIG, reachable=lambda g: asked.append(g) or True)
+    assert [g.to_dict() for g in (grasp, *asked)] == [candidates[0].to_dict()] * 2
+
+    asked.clear()
+    nothing = graspgen.plan(points, "denoun", CONFIG, reachable=lambda g: asked.append(g) and False)
+    eager = graspgen.plan_candidates(points, "denoun", CONFIG, reachable=lambda g: False)
+    assert nothing.to_dict() == eager[0].to_dict()
+    assert "unreachable by the robot" in nothing.issues
+    assert len(asked) == len(candidates) + 1  # each once, then the preferred one for its issues
+
+
 def test_grasp_conventions_hold():
     points = scene_points([lying("cylinder", (0.025, 0.10), (0.45, 0.05), 0.7)])
     grasp = graspgen.plan(points, "denoun", CONFIG)
