@@ -14,7 +14,15 @@ _WORKSPACE = CellConfig().workspace
 
 # Fields that say where and how a run executes, not what it measures: a sweep's identity leaves
 # them out, and neither a sweep nor a study varies them (nor the backend).
-MACHINE_FIELDS = ("out", "workers", "ray", "mjx_chunk", "mjx_contacts", "mjx_graph_mode")
+MACHINE_FIELDS = (
+    "out",
+    "workers",
+    "ray",
+    "mjx_chunk",
+    "mjx_contacts",
+    "mjx_graph_mode",
+    "mjx_streams",
+)
 
 
 class RunConfigError(ValueError):
@@ -55,11 +63,20 @@ class RunConfig:
         field(
             default="auto",
             metadata=_help(
-                "mjx warp: CUDA graph capture of a step under JAX; auto: warp_staged on a GPU "
-                "(plain warp re-captures every step of a scan), MJX's own choice on a CPU; "
-                "native: MuJoCo Warp without JAX, a chunk's step captured once (one GPU)"
+                "mjx warp: how steps run on the GPU; native: MuJoCo Warp without JAX, a "
+                "chunk's step captured once as a CUDA graph (one GPU); warp_staged, "
+                "warp_staged_ex, warp, none: MJX's CUDA graph modes under JAX (plain warp "
+                "re-captures every step of a scan); auto: native on one GPU, warp_staged on "
+                "several, MJX's own choice on a CPU"
             ),
         )
+    )
+    mjx_streams: int = field(
+        default=4,
+        metadata=_help(
+            "mjx native: chunks stepped side by side on the GPU, each on its own CUDA stream "
+            "(a chunk starts as soon as it fills)"
+        ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
     out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))
@@ -106,8 +123,8 @@ class RunConfig:
         for name in ("poses", "reps"):
             if getattr(self, name) < 1:
                 raise RunConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if self.mjx_chunk < 1 or self.mjx_contacts < 1:
-            raise RunConfigError("mjx_chunk and mjx_contacts must be at least 1")
+        if min(self.mjx_chunk, self.mjx_contacts, self.mjx_streams) < 1:
+            raise RunConfigError("mjx_chunk, mjx_contacts and mjx_streams must be at least 1")
         if self.workers < 0:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not (0 <= self.mass_jitter < 1 and 0 <= self.friction_jitter < 1):

@@ -7,7 +7,7 @@ import copy
 import time
 from collections import defaultdict
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -69,7 +69,9 @@ def make_backend(config: RunConfig):
     from eval.backends.mjx import MjxBackend  # optional: needs jax
 
     impl = None if config.mjx_impl == "auto" else config.mjx_impl
-    return MjxBackend(impl, config.mjx_chunk, config.mjx_contacts, config.mjx_graph_mode)
+    return MjxBackend(
+        impl, config.mjx_chunk, config.mjx_contacts, config.mjx_graph_mode, config.mjx_streams
+    )
 
 
 def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject]:
@@ -166,8 +168,12 @@ def prepare_trials(
     timer: Timer,
     rows: list[dict],
     bar: tqdm | None = None,
+    camera: DepthCamera | None = None,
 ) -> list[Pending]:
     """Renders, plans and solves the IK of ``trials``; returns those left to simulate.
+
+    ``camera`` (on ``item``'s model) is kept open by a caller that comes back with more
+    trials (an OpenGL context costs tens of milliseconds); by default one is opened here.
 
     Trials that end before simulation (no_grasp, unreachable) are appended to ``rows``.
     """
@@ -177,7 +183,7 @@ def prepare_trials(
     grasp_config = config.grasp_config(built.gripper.finger_length)
     gripper_index = built.model.actuator(built.gripper.actuator).id
     pending = []
-    with DepthCamera(built.model) as camera:
+    with nullcontext(camera) if camera is not None else DepthCamera(built.model) as camera:
         for trial in trials:
             data = built.home_data()
             built.place_object(data, item.resting[trial.pose], trial.xy, trial.yaw)
@@ -240,29 +246,54 @@ def simulate(
     """Runs the pending trials on ``backend`` (default: the configured one): one batch of all
     objects on the ``padded`` scene, else a batch per object."""
     backend = backend or make_backend(config)
-    if padded is None:
-        groups = [[p for p in pending if p.trial.object == name] for name in prepared]
-    else:
-        groups = [pending]
-    for group in filter(None, groups):
-        models = [_trial_model(prepared[p.trial.object], p.trial) for p in group]
-        batch = Batch(
-            models=models,
-            initial_states=np.array([p.state for p in group]),
-            controls=[p.controls for p in group],
-            checkpoints=np.array([p.checkpoints for p in group]),
-            shared=_shared(padded, group, models) if padded else None,
-        )
+    for group in simulation_groups(prepared, pending, padded):
         with timer.stage("physics"):
-            traces = backend.run(batch)
-        for p, trace in zip(group, traces, strict=True):
-            built = prepared[p.trial.object].built
-            points = read_checkpoints(built.model, built.gripper.touch_sensors, trace)
-            outcome = classify(points, built.cell.table_top, protocol)
-            moved = points[CHECKPOINTS.index("moved")]
-            rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
-            if bar is not None:
-                bar.update()
+            traces = backend.run(make_batch(prepared, group, padded))
+        record_traces(prepared, group, traces, protocol, rows, bar)
+
+
+def simulation_groups(
+    prepared: dict[str, PreparedObject], pending: list[Pending], padded: PaddedScene | None
+) -> list[list[Pending]]:
+    """The pending trials in the batches a backend takes: all together on the ``padded``
+    scene, else one batch per object."""
+    if padded is not None:
+        return [pending] if pending else []
+    groups = [[p for p in pending if p.trial.object == name] for name in prepared]
+    return [group for group in groups if group]
+
+
+def make_batch(
+    prepared: dict[str, PreparedObject], group: list[Pending], padded: PaddedScene | None
+) -> Batch:
+    """The backend's batch of ``group``'s trials (on the ``padded`` scene if given)."""
+    models = [_trial_model(prepared[p.trial.object], p.trial) for p in group]
+    return Batch(
+        models=models,
+        initial_states=np.array([p.state for p in group]),
+        controls=[p.controls for p in group],
+        checkpoints=np.array([p.checkpoints for p in group]),
+        shared=_shared(padded, group, models) if padded else None,
+    )
+
+
+def record_traces(
+    prepared: dict[str, PreparedObject],
+    group: list[Pending],
+    traces: np.ndarray,
+    protocol: ProtocolConfig,
+    rows: list[dict],
+    bar: tqdm | None = None,
+) -> None:
+    """Classifies each simulated trial of ``group`` from its checkpoint sensors; appends rows."""
+    for p, trace in zip(group, traces, strict=True):
+        built = prepared[p.trial.object].built
+        points = read_checkpoints(built.model, built.gripper.touch_sensors, trace)
+        outcome = classify(points, built.cell.table_top, protocol)
+        moved = points[CHECKPOINTS.index("moved")]
+        rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
+        if bar is not None:
+            bar.update()
 
 
 def _shared(padded: PaddedScene, pending: list[Pending], models: list) -> SharedModel:

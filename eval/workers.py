@@ -17,7 +17,7 @@ import queue
 import threading
 import time
 from collections import Counter, defaultdict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 
@@ -25,7 +25,18 @@ from tqdm import tqdm
 
 from eval.config import RunConfig
 from eval.protocol import ProtocolConfig
-from eval.runner import Pending, PreparedObject, Timer, prepare_objects, prepare_trials, simulate
+from eval.render import DepthCamera
+from eval.runner import (
+    Pending,
+    PreparedObject,
+    Timer,
+    make_batch,
+    prepare_objects,
+    prepare_trials,
+    record_traces,
+    simulate,
+    simulation_groups,
+)
 from eval.sampling import TrialSpec
 from mjcf.padded import PaddedScene
 
@@ -49,9 +60,11 @@ def _prepare_task(name: str, trials: list[TrialSpec]) -> tuple[list[dict], list[
     config, protocol, objects = _worker["config"], _worker["protocol"], _worker["objects"]
     timer = Timer()
     if name not in objects:
-        objects[name] = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
+        item = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
+        objects[name] = item, DepthCamera(item.built.model)  # open while the worker lives
+    item, camera = objects[name]
     rows: list[dict] = []
-    pending = prepare_trials(objects[name], trials, config, protocol, timer, rows)
+    pending = prepare_trials(item, trials, config, protocol, timer, rows, camera=camera)
     return rows, pending, dict(timer.seconds)
 
 
@@ -80,22 +93,23 @@ def take_full_batches(ready: list[Pending], size: int) -> list[list[Pending]]:
 
 
 class _Simulator:
-    """A thread that simulates queued batches on the backend, in order."""
+    """A thread that simulates the queued batches on the backend: one after another, or
+    handed to a backend that takes a queue (``run_queue``) as they come."""
 
-    def __init__(self, run) -> None:
+    def __init__(self, loop: Callable[[queue.Queue], None]) -> None:
         self.jobs: queue.Queue = queue.Queue()
         self.error: BaseException | None = None
-        self._run = run
-        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self._loop = loop
+        self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 
-    def _loop(self) -> None:
-        while (job := self.jobs.get()) is not None:
-            if self.error is None:
-                try:
-                    self._run(*job)
-                except BaseException as exc:  # re-raised in the main thread by close()
-                    self.error = exc
+    def _run(self) -> None:
+        try:
+            self._loop(self.jobs)
+        except BaseException as exc:  # re-raised in the main thread by close()
+            self.error = exc
+            while self.jobs.get() is not None:  # let the producer finish
+                pass
 
     def close(self) -> None:
         self.jobs.put(None)
@@ -135,11 +149,27 @@ def run_in_processes(
     tasks_left = Counter(group(name) for name, _ in tasks)
     ready: dict[str | None, list[Pending]] = defaultdict(list)
     batch_size = backend.chunk
-    simulator = _Simulator(
-        lambda pending: simulate(
-            prepared, pending, config, protocol, timer, rows, bar, backend, padded
-        )
-    )
+    queued = hasattr(backend, "run_queue")
+
+    def one_by_one(jobs: queue.Queue) -> None:
+        while (pending := jobs.get()) is not None:
+            simulate(prepared, pending, config, protocol, timer, rows, bar, backend, padded)
+
+    def as_they_come(jobs: queue.Queue) -> None:
+        def done(group: list[Pending], traces) -> None:
+            record_traces(prepared, group, traces, protocol, rows, bar)
+
+        timer.seconds["physics"] += backend.run_queue(jobs, done)
+
+    simulator = _Simulator(as_they_come if queued else one_by_one)
+
+    def submit(pending: list[Pending]) -> None:
+        if not queued:
+            simulator.jobs.put(pending)
+            return
+        for group in simulation_groups(prepared, pending, padded):
+            simulator.jobs.put((group, make_batch(prepared, group, padded)))
+
     start = time.perf_counter()
     try:
         with (
@@ -162,9 +192,9 @@ def run_in_processes(
                 ready[key].extend(pending)
                 tasks_left[key] -= 1
                 for batch in take_full_batches(ready[key], batch_size):
-                    simulator.jobs.put((batch,))
+                    submit(batch)
                 if ready[key] and not tasks_left[key]:
-                    simulator.jobs.put((ready.pop(key),))
+                    submit(ready.pop(key))
         timer.seconds["host_wall"] += time.perf_counter() - start
     finally:
         simulator.close()

@@ -11,6 +11,10 @@ else ``impl="jax"``.
 
 from __future__ import annotations
 
+import collections
+import queue
+import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -87,6 +91,7 @@ class MjxBackend:
         chunk: int = 4096,
         contacts_per_world: int = 64,
         graph_mode: str | None = None,
+        streams: int = 4,
     ) -> None:
         try:
             import jax
@@ -108,6 +113,10 @@ class MjxBackend:
             warp.config.log_level = warp.LOG_WARNING  # no line per kernel module loaded
         graph_mode = graph_mode and graph_mode.lower()
         on_cpu = jax.default_backend() != "gpu"
+        if self.impl == "warp" and not on_cpu and graph_mode in (None, "auto"):
+            # Measured on an H100: native stepped 1.33x (4,096 worlds) and 1.23x (16,384) the
+            # rate of warp_staged, and a 10k-trial run took 100 s rather than 217 s.
+            graph_mode = "native" if len(jax.devices()) == 1 else "warp_staged"
         if graph_mode == "native" and self.impl != "warp":
             raise MjxUnavailableError("mjx graph mode native is MuJoCo Warp's: --mjx-impl warp")
         if self.impl == "warp" and on_cpu and graph_mode not in (None, "auto", "none", "native"):
@@ -117,6 +126,7 @@ class MjxBackend:
             )
         self.chunk = chunk
         self.graph_mode = graph_mode
+        self._streams = streams
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
         self._jax = JaxSteps(self.impl, graph_mode, self.stats)
 
@@ -124,57 +134,116 @@ class MjxBackend:
         """The manifest's ``backend`` entry."""
         return {"name": self.name, **self.stats.record()}
 
+    @property
+    def streams(self) -> int:
+        """Chunks stepped side by side: ``streams`` in graph mode ``native`` (each on its own
+        CUDA stream; on a CPU, in turns), else one at a time."""
+        return self._streams if self.graph_mode == "native" else 1
+
     def run(self, batch: Batch) -> np.ndarray:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on,
         and for a trial whose contacts outgrew the warp buffers after every retry.
 
         Trials are chunked in order of length, so a chunk steps only as long as its own longest
-        trial; a chunk holds ``chunk`` worlds, or the power of two that fits its trials (few batch
-        shapes to compile). A trial whose contacts outgrew the buffers runs again (with the
-        others that did) on buffers twice as large."""
+        trial; a chunk holds ``chunk`` worlds, or (under JAX) the power of two that fits its
+        trials (few batch shapes to compile). A trial whose contacts outgrew the buffers runs
+        again (with the others that did) on buffers twice as large."""
+        jobs: queue.Queue = queue.Queue()
+        jobs.put((None, batch))
+        jobs.put(None)
+        results: dict = {}
+        self.run_queue(jobs, results.__setitem__)
+        return results[None]
+
+    def run_queue(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
+        """Steps the batches put on ``jobs`` as ``(key, batch)`` until a ``None``; calls
+        ``done(key, sensors)`` (``run``'s result) as each batch completes. Returns the seconds
+        spent simulating (not waiting for batches).
+
+        Up to ``streams`` chunks step side by side, and a batch that arrives joins them at the
+        next block of steps: physics starts with the first chunk and keeps pace with the
+        batches as they come, rather than one chunk after another."""
+        active: list[tuple[_BatchRun, np.ndarray, object]] = []
+        waiting: collections.deque[tuple[_BatchRun, np.ndarray]] = collections.deque()
+        more, start, idle = True, time.perf_counter(), 0.0
+        while more or active or waiting:
+            while more and len(active) + len(waiting) < self.streams:
+                wait = not (active or waiting)
+                asked = time.perf_counter()
+                try:
+                    job = jobs.get(block=wait)
+                except queue.Empty:
+                    break
+                finally:
+                    idle += (time.perf_counter() - asked) if wait else 0.0
+                if job is None:
+                    more = False
+                else:
+                    opened = self._open(*job, done)
+                    waiting.extend((opened, trials) for trials in opened.chunks(self.chunk))
+            while waiting and len(active) < self.streams:
+                opened, trials = waiting.popleft()
+                active.append((opened, trials, self._start(opened, trials)))
+            still = []
+            for opened, trials, chunk in active:
+                if chunk.advance():
+                    still.append((opened, trials, chunk))
+                else:
+                    waiting.extendleft(self._finish(opened, trials, chunk))
+            active = still
+        return time.perf_counter() - start - idle
+
+    def _open(self, key, batch: Batch, done) -> _BatchRun:
         import jax
 
         model = self._model(batch)
         devices = jax.devices()
         self.stats.device = str(devices[0])
         self.stats.deterministic = not (self.impl == "warp" and devices[0].platform == "gpu")
-        n = len(batch.controls)
-        lengths = np.array([len(c) for c in batch.controls])
-        order = np.argsort(lengths, kind="stable")
         if self.graph_mode == "native":
             self.stats.graph_mode = "native"
-            simulate = NativeWarp(
-                model, batch, "cuda:0" if devices[0].platform == "gpu" else "cpu"
-            ).run
+            device = "cuda:0" if devices[0].platform == "gpu" else "cpu"
+            start = NativeWarp(model, batch, device).start
+            multiple, pow2 = 1, False
         else:
             simulate = self._jax.chunks(model, batch, devices)
-        out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
-        chunks = [order[start : start + self.chunk] for start in range(0, n, self.chunk)]
-        while chunks:
-            trials = chunks.pop(0)
-            size = min(self.chunk, 1 << (len(trials) - 1).bit_length())
-            size += -size % len(devices)  # every device gets the same share of a chunk
-            rows = np.resize(trials, size)  # padded with repeated trials
-            contacts = self.stats.contacts_per_world
-            self.stats.constraints_per_world = constraint_rows(model, contacts)
-            steps = lengths[trials].max()
-            with collection_paused():
-                sensors, overflow = simulate(
-                    rows, steps, contacts, self.stats.constraints_per_world
-                )
-            self.stats.world_steps += size * block_padded(steps)
-            out[trials] = sensors[: len(trials)]
-            lost = (overflow[: len(trials)] & CAPACITY_OVERFLOW) != 0
-            if not lost.any():
-                continue
-            if self.stats.overflow_retries < CAPACITY_RETRIES:  # buffers stay doubled
-                self.stats.overflow_retries += 1
-                self.stats.contacts_per_world *= 2
-                chunks.insert(0, trials[lost])  # only those trials run again
-            else:
-                out[trials[lost]] = np.nan
-                self.stats.overflowed_trials += int(lost.sum())
-        return out
+            start = lambda *args: _Finished(simulate(*args))  # noqa: E731
+            multiple, pow2 = len(devices), True  # every device gets the same share
+        return _BatchRun(key, batch, model, start, done, multiple, pow2)
+
+    def _start(self, opened: _BatchRun, trials: np.ndarray):
+        """Starts a chunk of ``trials``, padded with repeated trials to its size."""
+        size = len(trials)
+        if opened.pow2:
+            size = min(self.chunk, 1 << (size - 1).bit_length())
+        size += -size % opened.multiple
+        contacts = self.stats.contacts_per_world
+        self.stats.constraints_per_world = constraint_rows(opened.model, contacts)
+        steps = int(opened.lengths[trials].max())
+        self.stats.world_steps += size * block_padded(steps)
+        with collection_paused():
+            return opened.start(
+                np.resize(trials, size), steps, contacts, self.stats.constraints_per_world
+            )
+
+    def _finish(self, opened: _BatchRun, trials: np.ndarray, chunk) -> list:
+        """Records a chunk that has stepped to its end; the chunk to run again, if any."""
+        sensors, overflow = chunk.result()
+        opened.out[trials] = sensors[: len(trials)]
+        opened.running -= 1
+        lost = (overflow[: len(trials)] & CAPACITY_OVERFLOW) != 0
+        retry = []
+        if lost.any() and self.stats.overflow_retries < CAPACITY_RETRIES:
+            self.stats.overflow_retries += 1
+            self.stats.contacts_per_world *= 2  # the buffers stay doubled
+            opened.running += 1
+            retry = [(opened, trials[lost])]  # only those trials run again
+        elif lost.any():
+            opened.out[trials[lost]] = np.nan
+            self.stats.overflowed_trials += int(lost.sum())
+        if not opened.running:
+            opened.done(opened.key, opened.out)
+        return retry
 
     @property
     def pads_objects(self) -> bool:
@@ -197,3 +266,34 @@ class MjxBackend:
                 "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
             )
         return warp_model(model) if self.impl == "warp" else model
+
+
+class _BatchRun:
+    """A batch in flight: its chunks' starter and the sensors of those that have finished."""
+
+    def __init__(self, key, batch: Batch, model, start, done, multiple: int, pow2: bool) -> None:
+        self.key, self.batch, self.model, self.start, self.done = key, batch, model, start, done
+        self.multiple, self.pow2 = multiple, pow2
+        self.lengths = np.array([len(c) for c in batch.controls])
+        self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], model.nsensordata))
+        self.running = 0
+
+    def chunks(self, size: int) -> list[np.ndarray]:
+        """The batch's trials in order of length, ``size`` at a time."""
+        order = np.argsort(self.lengths, kind="stable")
+        chunks = [order[start : start + size] for start in range(0, len(order), size)]
+        self.running = len(chunks)
+        return chunks
+
+
+class _Finished:
+    """A chunk already stepped to its end (the JAX path runs a chunk in one call)."""
+
+    def __init__(self, result: tuple[np.ndarray, np.ndarray]) -> None:
+        self._result = result
+
+    def advance(self) -> bool:
+        return False
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._result

@@ -7,6 +7,9 @@ the step new buffers at every call, which Warp copies into the graph's own and b
 same kernels run as plain launches (for tests).
 """
 
+import collections
+import contextlib
+import copy
 import functools  # no postponed annotations here: Warp reads the kernels' at definition
 
 import mujoco
@@ -14,6 +17,8 @@ import numpy as np
 
 from eval.backends import Batch
 from eval.backends.mjx_device import BLOCK_STEPS, control_blocks, state_slices
+
+QUEUED_BLOCKS = 2  # blocks of steps a chunk may have queued on the GPU
 
 
 @functools.cache
@@ -69,19 +74,23 @@ def worlds_at(model: mujoco.MjModel, states: np.ndarray, contacts: int, constrai
 
 
 class NativeWarp:
-    """Runs chunks of one batch on MuJoCo Warp; the model goes to the device once."""
+    """MuJoCo Warp for the trials of one batch; the model goes to the device once, and each
+    chunk of trials starts as a ``ChunkRun`` of its own."""
 
     def __init__(self, model: mujoco.MjModel, batch: Batch, device: str) -> None:
         import warp as wp
         from mujoco.mjx.third_party import mujoco_warp as mjw
 
-        self._wp, self._mjw = wp, mjw
         self.device = wp.get_device(device)
         self.model = model
         self.batch = batch
         with wp.ScopedDevice(self.device):
-            self._mw = mjw.put_model(model)
-            self._mw.opt.warn_overflow = 0  # the backend reads the bits and reports
+            self.device_model = mjw.put_model(model)
+            self.device_model.opt.warn_overflow = 0  # the backend reads the bits and reports
+
+    def start(self, rows: np.ndarray, steps: int, contacts: int, constraint_rows: int):
+        """The trials ``rows``, ``steps`` long, set up to step on their own stream."""
+        return ChunkRun(self, rows, steps, contacts, constraint_rows)
 
     def run(
         self, rows: np.ndarray, steps: int, contacts: int, constraint_rows: int
@@ -89,54 +98,110 @@ class NativeWarp:
         """Sensors (len(rows), k, nsensordata) at the checkpoints of the trials ``rows`` run for
         ``steps`` steps with buffers for ``contacts`` and ``constraint_rows`` a world, and
         Warp's overflow bits."""
-        wp, mjw, batch = self._wp, self._mjw, self.batch
+        chunk = self.start(rows, steps, contacts, constraint_rows)
+        while chunk.advance():
+            pass
+        return chunk.result()
+
+
+class ChunkRun:
+    """A chunk of a batch's trials as Warp worlds on a CUDA stream of their own, so that
+    chunks started one after another step side by side; ``advance`` queues a block of steps
+    (a replayed CUDA graph each; on a CPU, plain launches)."""
+
+    def __init__(
+        self, engine: NativeWarp, rows: np.ndarray, steps: int, contacts: int, constraint_rows: int
+    ) -> None:
+        import warp as wp
+        from mujoco.mjx.third_party import mujoco_warp as mjw
+
+        self._wp, self._mjw = wp, mjw
+        self.device = engine.device
+        self.stream = wp.Stream(self.device) if self.device.is_cuda else None
+        self.rows = rows
+        batch, model = engine.batch, engine.model
         n = len(rows)
-        with wp.ScopedDevice(self.device):
-            self._set_world_values(rows)
-            data = worlds_at(self.model, batch.initial_states[rows], contacts, constraint_rows)
-            mjw.forward(self._mw, data)
-            step = wp.zeros(1, dtype=int)
-            checkpoints = wp.array(batch.checkpoints[rows].astype(np.int32), dtype=int)
-            diverged = wp.zeros(n, dtype=int)
-            out = wp.zeros((n, batch.checkpoints.shape[1], self.model.nsensordata), dtype=float)
-            block = wp.zeros((BLOCK_STEPS, n, self.model.nu), dtype=float)
-            replay = self._step_function(data, step, checkpoints, diverged, out, block)
-            for _, controls in control_blocks(batch, rows, steps):
-                wp.copy(block, wp.array(controls, dtype=float))
-                for _ in range(BLOCK_STEPS):
-                    replay()
-            wp.synchronize_device(self.device)
-            return out.numpy().astype(float), data.overflow.numpy().astype(int)
+        with self._on_stream():
+            self._model = _with_world_values(engine.device_model, batch, rows)
+            self._data = worlds_at(model, batch.initial_states[rows], contacts, constraint_rows)
+            mjw.forward(self._model, self._data)
+            self._step = wp.zeros(1, dtype=int)
+            self._checkpoints = wp.array(batch.checkpoints[rows].astype(np.int32), dtype=int)
+            self._diverged = wp.zeros(n, dtype=int)
+            self._out = wp.zeros((n, batch.checkpoints.shape[1], model.nsensordata), dtype=float)
+            self._block = wp.zeros((BLOCK_STEPS, n, model.nu), dtype=float)
+            self._replay = self._step_function()
+        self._blocks = control_blocks(batch, rows, steps)
+        self._queued: collections.deque = collections.deque()
 
-    def _set_world_values(self, rows: np.ndarray) -> None:
-        """Each world's own fields (``SharedModel.values``) as per-world model arrays."""
-        shared = self.batch.shared
-        if shared is None:
-            return
-        for name in shared.values[0]:
-            like = getattr(self._mw, name)
-            stacked = np.stack([shared.values[r][name] for r in rows]).astype(np.float32)
-            setattr(self._mw, name, self._wp.array(stacked, dtype=like.dtype))
+    def _on_stream(self):
+        """This chunk's device and stream as Warp's current ones (no wait on other streams)."""
+        wp = self._wp
+        scope = contextlib.ExitStack()
+        scope.enter_context(wp.ScopedDevice(self.device))
+        scope.enter_context(wp.ScopedStream(self.stream, sync_enter=False))
+        return scope
 
-    def _step_function(self, data, step, checkpoints, diverged, out, block):
+    def advance(self) -> bool:
+        """Queues the next block of steps; False when every block was queued already."""
+        controls = next(self._blocks, None)
+        if controls is None:
+            return False
+        with self._on_stream():
+            self._wp.copy(self._block, self._wp.array(controls[1], dtype=float))
+            for _ in range(BLOCK_STEPS):
+                self._replay()
+        if self.stream is not None:
+            # At most QUEUED_BLOCKS on the GPU: it stays busy while the caller, not held up by
+            # a long queue, tends the other chunks and starts new ones.
+            self._queued.append(self.stream.record_event())
+            if len(self._queued) > QUEUED_BLOCKS:
+                self._wp.synchronize_event(self._queued.popleft())
+        return True
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        """Waits for the chunk; its checkpoint sensors and Warp's overflow bits."""
+        with self._on_stream():
+            return self._out.numpy().astype(float), self._data.overflow.numpy().astype(int)
+
+    def _step_function(self):
         """One step of every world as a callable: a CUDA graph launch, or launches on a CPU."""
-        wp, mjw = self._wp, self._mjw
+        wp, mjw, data = self._wp, self._mjw, self._data
         load, record, tick = _kernels()
         n, nu = data.ctrl.shape
+        record_inputs = [
+            self._step,
+            self._checkpoints,
+            data.qpos,
+            data.sensordata,
+            self._diverged,
+            self._out,
+        ]
 
         def one_step() -> None:
-            wp.launch(load, dim=(n, nu), inputs=[step, block, data.ctrl])
-            mjw.step(self._mw, data)
-            wp.launch(
-                record,
-                dim=n,
-                inputs=[step, checkpoints, data.qpos, data.sensordata, diverged, out],
-            )
-            wp.launch(tick, dim=1, inputs=[step])
+            wp.launch(load, dim=(n, nu), inputs=[self._step, self._block, data.ctrl])
+            mjw.step(self._model, data)
+            wp.launch(record, dim=n, inputs=record_inputs)
+            wp.launch(tick, dim=1, inputs=[self._step])
 
         if not self.device.is_cuda:
             return one_step
-        with wp.ScopedCapture(self.device) as capture:
+        with wp.ScopedCapture(self.device, stream=self.stream) as capture:
             one_step()
-        graph = capture.graph
-        return lambda: wp.capture_launch(graph)
+        graph, stream = capture.graph, self.stream
+        return lambda: wp.capture_launch(graph, stream=stream)
+
+
+def _with_world_values(device_model, batch: Batch, rows: np.ndarray):
+    """The device model with each world's own fields (``SharedModel.values``) as per-world
+    arrays; a shallow copy, so chunks stepping side by side keep their own."""
+    if batch.shared is None:
+        return device_model
+    import warp as wp
+
+    model = copy.copy(device_model)
+    for name in batch.shared.values[0]:
+        like = getattr(device_model, name)
+        stacked = np.stack([batch.shared.values[r][name] for r in rows]).astype(np.float32)
+        setattr(model, name, wp.array(stacked, dtype=like.dtype))
+    return model

@@ -5,10 +5,13 @@ still overflows is reported as lost (NaN, hence sim_error), never silently kept.
 from __future__ import annotations
 
 import dataclasses
+import json
+import queue
 
 import numpy as np
 import pytest
 
+from eval.backends import warp_native
 from eval.backends.cpu import CpuBackend
 from eval.backends.mjx_device import state_slices
 from eval.config import RunConfig
@@ -72,6 +75,7 @@ def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(bat
     )
     # 200 steps run as one 256-step block, 500 as two: not both to the batch's longest.
     assert backend.stats.world_steps == 256 + 512
+    assert json.loads(json.dumps(backend.record()))["world_steps"] == 256 + 512  # the manifest
 
 
 def test_contact_overflow_is_retried_with_larger_buffers(batch):
@@ -111,6 +115,35 @@ def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
     backend = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1)
     out = backend.run(_first_steps(trials, 20))
     assert np.isnan(out).all() and backend.stats.overflowed_trials == 2
+
+
+def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch):
+    model, trials = batch
+    first = _first_steps(trials, 300)  # two blocks a chunk: time to take turns
+    states = first.initial_states.copy()
+    z = state_slices(model)["qpos"].start + model.joint(scene.OBJECT_JOINT).qposadr[0] + 2
+    states[:, z] += 0.05  # the bars dropped from 5 cm: another batch, other motions
+    second = dataclasses.replace(first, initial_states=states)
+    alone = [
+        mjx_backend.MjxBackend(impl="warp", graph_mode="native").run(b) for b in (first, second)
+    ]
+    turns = []
+    advance = warp_native.ChunkRun.advance
+    monkeypatch.setattr(
+        warp_native.ChunkRun, "advance", lambda self: turns.append(id(self)) or advance(self)
+    )
+    jobs = queue.Queue()
+    for item in (("first", first), ("second", second), None):
+        jobs.put(item)
+    results = {}
+    backend = mjx_backend.MjxBackend(impl="warp", chunk=1, graph_mode="native", streams=3)
+    backend.run_queue(jobs, lambda key, sensors: results.setdefault(key, sensors))
+    np.testing.assert_allclose(results["first"], alone[0], atol=1e-6)
+    np.testing.assert_allclose(results["second"], alone[1], atol=1e-6)
+    # four one-trial chunks, three at a time: each queued two blocks and saw it had no third
+    assert len(set(turns)) == 4 and len(turns) == 4 * 3
+    assert len(set(turns[:3])) == 3  # the first three took turns from the start
+    assert backend.stats.world_steps == 4 * 512
 
 
 def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import queue
 import shutil
 import subprocess
 
@@ -10,6 +11,8 @@ import pandas as pd
 import pandas.testing
 import pytest
 
+from eval import runner
+from eval.backends.cpu import CpuBackend
 from eval.cli import main
 from eval.protocol import OUTCOMES
 
@@ -71,6 +74,37 @@ def test_worker_processes_give_the_rows_of_one_process(tmp_path):
     pandas.testing.assert_frame_equal(one, two)
     manifest = json.loads((tmp_path / "two" / "manifest.json").read_text())
     assert manifest["seconds"]["host_wall"] > 0 and manifest["backend"]["name"] == "cpu"
+
+
+class _QueueTakingBackend(CpuBackend):
+    """The cpu backend behind the interface of one that takes its batches from a queue (the
+    mjx backend's), finishing them in reverse order of arrival."""
+
+    def run_queue(self, jobs: queue.Queue, done) -> float:
+        taken = list(iter(jobs.get, None))
+        for key, batch in reversed(taken):
+            done(key, self.run(batch))
+        self.batch_sizes = [len(batch.controls) for _, batch in taken]
+        return 1.0
+
+
+def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(tmp_path, monkeypatch):
+    args = ["run", "--objects", "tube", "--poses", "2", "--reps", "5", "--seed", "5"]
+    assert main([*args, "--out", str(tmp_path / "one"), "--workers", "1"]) == 0
+    backend = _QueueTakingBackend(workers=1)
+    backend.chunk = 4  # batches of 4 as the two tasks' trials come, the rest at the end
+    monkeypatch.setattr(runner, "make_backend", lambda config: backend)
+    assert main([*args, "--out", str(tmp_path / "queued"), "--workers", "2"]) == 0
+    pandas.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "one" / "trials.parquet"),
+        pd.read_parquet(tmp_path / "queued" / "trials.parquet"),
+    )
+    rows = pd.read_parquet(tmp_path / "queued" / "trials.parquet")
+    simulated = (~rows["outcome"].isin(["no_grasp", "unreachable"])).sum()
+    assert sum(backend.batch_sizes) == simulated and len(backend.batch_sizes) >= 3
+    assert max(backend.batch_sizes) == 4
+    manifest = json.loads((tmp_path / "queued" / "manifest.json").read_text())
+    assert manifest["seconds"]["physics"] == 1.0  # what the backend said it spent
 
 
 @pytest.mark.parametrize(
