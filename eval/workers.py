@@ -60,12 +60,23 @@ def _prepare_task(name: str, trials: list[TrialSpec]) -> tuple[list[dict], list[
     config, protocol, objects = _worker["config"], _worker["protocol"], _worker["objects"]
     timer = Timer()
     if name not in objects:
-        item = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
-        objects[name] = item, DepthCamera(item.built.model)  # open while the worker lives
-    item, camera = objects[name]
+        objects[name] = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
     rows: list[dict] = []
-    pending = prepare_trials(item, trials, config, protocol, timer, rows, camera=camera)
+    camera = _camera(name)
+    pending = prepare_trials(objects[name], trials, config, protocol, timer, rows, camera=camera)
     return rows, pending, dict(timer.seconds)
+
+
+def _camera(name: str) -> DepthCamera:
+    """The worker's camera on object ``name``'s scene, kept open for the next task (tasks come
+    object by object; opening an OpenGL context costs ~70 ms). One at a time: with several open,
+    rendering took 40 % longer on a CPU (Mesa)."""
+    current = _worker.get("camera")
+    if current is None or current[0] != name:
+        if current is not None:
+            current[1].close()
+        _worker["camera"] = name, DepthCamera(_worker["objects"][name].built.model)
+    return _worker["camera"][1]
 
 
 @contextmanager
