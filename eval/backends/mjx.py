@@ -1,12 +1,13 @@
 """MJX backend: the cpu backend's inputs and outputs, thousands of trials at once on MJX.
 
 Only the sensors at each trial's checkpoints are kept, so memory does not grow with the trial
-length; batches are chunked by trial length to a few sizes (``chunk``, or a power of two for the
-last chunk, padded). Two ways to step a chunk: under JAX (``mjx_jax``: ``jax.vmap`` over trials,
-``jax.lax.scan`` over steps, jitted once per batch shape, JAX's persistent compilation cache
-across runs), or for MuJoCo Warp natively (``warp_native``, graph mode ``native``: the step
-captured once as a CUDA graph). ``impl="warp"`` (MuJoCo Warp) is used on a GPU when installed,
-else ``impl="jax"``.
+length; batches are chunked by trial length (``chunk`` trials; under JAX the last chunk padded to
+a power of two, few shapes to compile). Two ways to step a chunk: under JAX (``mjx_jax``:
+``jax.vmap`` over trials, ``jax.lax.scan`` over steps, jitted once per batch shape, JAX's
+persistent compilation cache across runs), or for MuJoCo Warp natively (``warp_native``, graph
+mode ``native``: the step captured once as a CUDA graph, up to ``streams`` chunks side by side,
+batches taken from a queue as they come). ``impl="warp"`` (MuJoCo Warp) is used on a GPU when
+installed, else ``impl="jax"``.
 """
 
 from __future__ import annotations
