@@ -130,8 +130,8 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     turns = []
     advance = warp_native.ChunkRun.advance
     monkeypatch.setattr(
-        warp_native.ChunkRun, "advance", lambda self: turns.append(id(self)) or advance(self)
-    )
+        warp_native.ChunkRun, "advance", lambda self: turns.append(self) or advance(self)
+    )  # the chunks themselves, kept alive: a freed chunk's id could come back
     jobs = queue.Queue()
     for item in (("first", first), ("second", second), None):
         jobs.put(item)
@@ -141,8 +141,8 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     np.testing.assert_allclose(results["first"], alone[0], atol=1e-6)
     np.testing.assert_allclose(results["second"], alone[1], atol=1e-6)
     # four one-trial chunks, three at a time: each queued two blocks and saw it had no third
-    assert len(set(turns)) == 4 and len(turns) == 4 * 3
-    assert len(set(turns[:3])) == 3  # the first three took turns from the start
+    assert len({id(c) for c in turns}) == 4 and len(turns) == 4 * 3
+    assert len({id(c) for c in turns[:3]}) == 3  # the first three took turns from the start
     assert backend.stats.world_steps == 4 * 512
 
 
