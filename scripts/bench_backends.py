@@ -108,12 +108,17 @@ def run(
                 "steps_per_s": round(n * steps / second),
                 "compile_s_estimate": round(first - second, 1),
                 "peak_device_bytes": stats.get("peak_bytes_in_use"),
+                "graph_mode": backend.stats.graph_mode,
             }
+            if backend.stats.graph_mode == "native" and jax.default_backend() == "gpu":
+                import warp  # the native mode's memory is Warp's own pool, not JAX's
+
+                peak = warp.get_mempool_used_mem_high("cuda:0")
+                report["mjx"][f"{impl}/{n}"]["peak_device_bytes"] = peak
             print(json.dumps({f"{impl}/{n}": report["mjx"][f"{impl}/{n}"]}), flush=True)
-        if not raw:
-            continue
-        report["raw_mjx_step"][impl] = _raw_step(model, stored, max(sizes), steps, impl)
-        print(json.dumps({"raw": report["raw_mjx_step"][impl]}), flush=True)
+            if raw:  # the ratio the backend is held to, at each size
+                report["raw_mjx_step"][f"{impl}/{n}"] = _raw_step(model, stored, n, steps, impl)
+                print(json.dumps({"raw": report["raw_mjx_step"][f"{impl}/{n}"]}), flush=True)
     cpu_batch = _tile(stored, cpu_trials, steps, model)
     seconds = _timed(lambda: CpuBackend().run(cpu_batch))
     report["cpu_backend"] = {

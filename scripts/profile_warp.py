@@ -58,6 +58,9 @@ def _warp_world(model: mujoco.MjModel, stored: dict, n: int, contacts: int):
 
     index = np.arange(n) % len(stored["states"])
     mw = mjw.put_model(model)
+    # As the backend: no printing from the kernels (overflow is counted below), and the same
+    # kernels, so none are built for the profile alone (~60 s on an H100).
+    mw.opt.warn_overflow = 0
     dw = worlds_at(model, stored["states"][index], contacts, constraint_rows(model, contacts))
     controls = np.ascontiguousarray(stored["controls"][index].swapaxes(0, 1), dtype=np.float32)
     return mw, dw, wp.array(controls, dtype=float)
