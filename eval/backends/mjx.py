@@ -181,7 +181,10 @@ class MjxBackend:
                     more = False
                 else:
                     opened = self._open(*job, done)
-                    waiting.extend((opened, trials) for trials in opened.chunks(self.chunk))
+                    chunks = opened.chunks(self.chunk)
+                    waiting.extend((opened, trials) for trials in chunks)
+                    if not chunks:  # an empty batch is done as it comes
+                        done(opened.key, opened.out)
             while waiting and len(active) < self.streams:
                 opened, trials = waiting.popleft()
                 active.append((opened, trials, self._start(opened, trials)))

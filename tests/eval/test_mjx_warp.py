@@ -146,6 +146,18 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     assert backend.stats.world_steps == 4 * 512
 
 
+def test_an_empty_batch_gives_no_rows(batch):
+    model, trials = batch
+    empty = dataclasses.replace(
+        trials,
+        initial_states=trials.initial_states[:0],
+        controls=[],
+        checkpoints=trials.checkpoints[:0],
+    )
+    out = mjx_backend.MjxBackend(impl="warp", graph_mode="native").run(empty)
+    assert out.shape == (0, trials.checkpoints.shape[1], model.nsensordata)
+
+
 def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
     # The whole pipeline (render, plan, IK, protocol, backend, classify) on both backends, with
     # the phases shortened so MuJoCo Warp on a CPU gets through them in about a minute. The two
