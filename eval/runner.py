@@ -246,21 +246,14 @@ def simulate(
     """Runs the pending trials on ``backend`` (default: the configured one): one batch of all
     objects on the ``padded`` scene, else a batch per object."""
     backend = backend or make_backend(config)
-    for group in simulation_groups(prepared, pending, padded):
+    if padded is None:
+        groups = [[p for p in pending if p.trial.object == name] for name in prepared]
+    else:
+        groups = [pending]
+    for group in filter(None, groups):
         with timer.stage("physics"):
             traces = backend.run(make_batch(prepared, group, padded))
         record_traces(prepared, group, traces, protocol, rows, bar)
-
-
-def simulation_groups(
-    prepared: dict[str, PreparedObject], pending: list[Pending], padded: PaddedScene | None
-) -> list[list[Pending]]:
-    """The pending trials in the batches a backend takes: all together on the ``padded``
-    scene, else one batch per object."""
-    if padded is not None:
-        return [pending] if pending else []
-    groups = [[p for p in pending if p.trial.object == name] for name in prepared]
-    return [group for group in groups if group]
 
 
 def make_batch(

@@ -35,7 +35,6 @@ from eval.runner import (
     prepare_trials,
     record_traces,
     simulate,
-    simulation_groups,
 )
 from eval.sampling import TrialSpec
 from mjcf.padded import PaddedScene
@@ -174,12 +173,9 @@ def run_in_processes(
 
     simulator = _Simulator(as_they_come if queued else one_by_one)
 
-    def submit(pending: list[Pending]) -> None:
-        if not queued:
-            simulator.jobs.put(pending)
-            return
-        for group in simulation_groups(prepared, pending, padded):
-            simulator.jobs.put((group, make_batch(prepared, group, padded)))
+    def submit(pending: list[Pending]) -> None:  # pending: one batch's trials (see group)
+        job = (pending, make_batch(prepared, pending, padded)) if queued else pending
+        simulator.jobs.put(job)
 
     start = time.perf_counter()
     try:

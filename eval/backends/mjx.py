@@ -276,7 +276,7 @@ class _BatchRun:
     """A batch in flight: its chunks' starter and the sensors of those that have finished."""
 
     def __init__(self, key, batch: Batch, model, start, done, multiple: int, pow2: bool) -> None:
-        self.key, self.batch, self.model, self.start, self.done = key, batch, model, start, done
+        self.key, self.model, self.start, self.done = key, model, start, done
         self.multiple, self.pow2 = multiple, pow2
         self.lengths = np.array([len(c) for c in batch.controls])
         self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], model.nsensordata))

@@ -92,17 +92,6 @@ class NativeWarp:
         """The trials ``rows``, ``steps`` long, set up to step on their own stream."""
         return ChunkRun(self, rows, steps, contacts, constraint_rows)
 
-    def run(
-        self, rows: np.ndarray, steps: int, contacts: int, constraint_rows: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Sensors (len(rows), k, nsensordata) at the checkpoints of the trials ``rows`` run for
-        ``steps`` steps with buffers for ``contacts`` and ``constraint_rows`` a world, and
-        Warp's overflow bits."""
-        chunk = self.start(rows, steps, contacts, constraint_rows)
-        while chunk.advance():
-            pass
-        return chunk.result()
-
 
 class ChunkRun:
     """A chunk of a batch's trials as Warp worlds on a CUDA stream of their own, so that
@@ -118,7 +107,6 @@ class ChunkRun:
         self._wp, self._mjw = wp, mjw
         self.device = engine.device
         self.stream = wp.Stream(self.device) if self.device.is_cuda else None
-        self.rows = rows
         batch, model = engine.batch, engine.model
         n = len(rows)
         with self._on_stream():
