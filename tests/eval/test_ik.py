@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mink
 import mujoco
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ from eval.ik import ArmIK, IKConfig
 from eval.sampling import reachable_position
 from graspgen.grasp import gripper_frame
 from mjcf import library, scene
+from mjcf.arm import HOME, JOINT_NAMES, JOINT_SPEED
+from mjcf.cell import TABLE
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +97,70 @@ def test_a_target_with_the_palm_in_the_table_is_given_up_near_it_after_one_seed(
     assert not low.converged
     assert 1e-3 < low.position_error <= ik.config.near_distance
     assert len(descents) == 1 and low.iterations < ik.config.max_iterations
+
+
+def _mink_step(ik: ArmIK, qpos: np.ndarray) -> np.ndarray:
+    """The arm's displacement from mink.solve_ik itself: the full-model QP with every DoF but
+    the arm's frozen by equality rows, the configuration and velocity limits on all joints."""
+    model, cfg = ik.model, ik.config
+    configuration = mink.Configuration(model, qpos.copy())
+    arm = [int(model.joint(n).dofadr[0]) for n in JOINT_NAMES]
+    posture_cost = np.zeros(model.nv)
+    posture_cost[arm] = cfg.posture_cost
+    posture = mink.PostureTask(model, cost=posture_cost)
+    home = qpos.copy()
+    home[:6] = HOME
+    posture.set_target(home)
+    limits = [
+        mink.ConfigurationLimit(model),
+        mink.VelocityLimit(model, dict.fromkeys(JOINT_NAMES, JOINT_SPEED)),
+        mink.CollisionAvoidanceLimit(
+            model,
+            geom_pairs=[(ik._guarded, [TABLE])],
+            minimum_distance_from_collisions=cfg.table_clearance,
+            collision_detection_distance=0.05,
+        ),
+    ]
+    frozen = mink.DofFreezingTask(model, dof_indices=[i for i in range(model.nv) if i not in arm])
+    velocity = mink.solve_ik(
+        configuration, [ik._frame, posture], cfg.step, solver="daqp", damping=1e-4,
+        limits=limits, constraints=[frozen],
+    )  # fmt: skip
+    return velocity[arm] * cfg.step
+
+
+@pytest.fixture(scope="module")
+def held_by_table(arm):
+    """Arm angles where the table holds the palm back from a target 5.5 cm below its reach."""
+    built, ik = arm
+    down = gripper_frame(np.array([0, 0, -1.0]), np.array([1.0, 0, 0]))
+    held = ik._descend(np.array([0.55, 0.0, 0.0]), down, built.home_data().qpos.copy())
+    assert not held.converged
+    return held.q
+
+
+@pytest.mark.parametrize("at_table", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_each_step_is_the_step_mink_solves_on_the_whole_model(arm, held_by_table, seed, at_table):
+    built, ik = arm
+    rng = np.random.default_rng(seed)
+    qpos = built.home_data().qpos.copy()
+    down = gripper_frame(np.array([0, 0, -1.0]), np.array([1.0, 0, 0]))
+    if at_table:  # the table's row binds: the target pulls the palm further in
+        qpos[:6] = held_by_table + rng.normal(0, 0.003, 6)
+        target = np.r_[rng.uniform(0.5, 0.6), rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.01)]
+    else:  # wrist down, well above the table: joint and velocity limits alone
+        qpos[:6] = np.array([0.0, -1.3, 1.6, -1.87, -np.pi / 2, 0.0]) + rng.normal(0, 0.25, 6)
+        target = np.r_[rng.uniform(0.4, 0.7), rng.uniform(-0.3, 0.3), rng.uniform(0.1, 0.3)]
+    ik._frame.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(down), target))
+    ik._configuration.data.qpos[:] = qpos
+    ik._forward()
+    expected = _mink_step(ik, qpos)
+    step = ik._arm_step()
+    np.testing.assert_allclose(step, expected, atol=1e-9, rtol=1e-6)
+    table = ik._table_limit.compute_qp_inequalities(ik._configuration, ik.config.step)
+    near = np.isfinite(table.h)
+    slack = table.h[near] - table.G[near][:, ik._arm_dofs] @ step
+    assert (near.any() and slack.min() < 1e-9) == at_table
+    if not at_table:  # far from the target: a joint moves at its speed limit
+        assert np.abs(step).max() == pytest.approx(JOINT_SPEED * ik.config.step)
