@@ -85,6 +85,20 @@ def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject
     return prepared
 
 
+def run_trial_specs(config: RunConfig, prepared: dict[str, PreparedObject]) -> list[TrialSpec]:
+    """The trials of a run: every object's poses, repetitions and jitter, from its seed."""
+    any_scene = next(iter(prepared.values())).built
+    return sample_trials(
+        {name: len(p.resting) for name, p in prepared.items()},
+        config.poses,
+        config.reps,
+        config.seed,
+        any_scene.cell,
+        config.mass_jitter,
+        config.friction_jitter,
+    )
+
+
 def run_trials(
     config: RunConfig, protocol: ProtocolConfig | None = None, out: Path | None = None
 ) -> tuple[list, Timer]:
@@ -95,16 +109,7 @@ def run_trials(
     protocol = protocol or ProtocolConfig()
     timer = Timer()
     prepared = prepare_objects(config, timer)
-    any_scene = next(iter(prepared.values())).built
-    trials = sample_trials(
-        {name: len(p.resting) for name, p in prepared.items()},
-        config.poses,
-        config.reps,
-        config.seed,
-        any_scene.cell,
-        config.mass_jitter,
-        config.friction_jitter,
-    )
+    trials = run_trial_specs(config, prepared)
     if config.ray:
         from eval.distributed import run_on_ray
 
@@ -195,7 +200,7 @@ def prepare_trials(
                     try:
                         grasp = graspgen.plan(
                             points, method, grasp_config.replace(seed=trial.seed),
-                            reachable=lambda g, q=data.qpos: _reachable(ik, g, q),
+                            reachable=lambda g, q=data.qpos: _reachable(ik, g, q, protocol),
                         )  # fmt: skip
                     except graspgen.GraspError as exc:
                         rows.append({**row, "outcome": "no_grasp", "detail": str(exc)})
@@ -219,8 +224,15 @@ def prepare_trials(
     return pending
 
 
-def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray) -> bool:
-    return all(ik.solve(p, grasp.rotation, q).converged for p in (grasp.pregrasp, grasp.position))
+def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray, protocol: ProtocolConfig) -> bool:
+    """Whether the arm reaches every waypoint of the trial's protocol for ``grasp`` from ``q``,
+    each seeded by the one before as the trial does (the grasp itself from the pregrasp, not
+    from home: a third of the IK steps); ``ik`` keeps the solves for the trial's own call."""
+    try:
+        plan_waypoints(ik, grasp, q, protocol)
+    except UnreachableError:
+        return False
+    return True
 
 
 def padded_scene(

@@ -1,0 +1,101 @@
+"""Host pipeline benchmark: the trials per second that rendering, planning and IK in worker
+processes hand to a backend, with physics taken out.
+
+The backend here takes each batch as it comes and answers at once (its sensors NaN, so every
+row is a ``sim_error``): what is left is the run's host side as ``graspeval run --backend mjx``
+drives it (worker processes, padded batches made in the main process), so its trials/s is the
+ceiling that no physics backend can raise. Prints JSON: wall and ``host_wall`` seconds, trials/s,
+the workers' core-seconds per stage, the main process's CPU seconds, and the machine.
+
+Run: ``python scripts/bench_host.py [--reps N] [--workers W] [--chunk C]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import queue
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+from tqdm import tqdm
+
+from eval.config import RunConfig
+from eval.protocol import ProtocolConfig
+from eval.runner import Timer, padded_scene, prepare_objects, run_trial_specs
+from eval.workers import process_count, run_in_processes
+
+
+class InstantBackend:
+    """Takes batches from a queue as the mjx backend does and returns NaN sensors at once."""
+
+    pads_objects = True
+
+    def __init__(self, chunk: int) -> None:
+        self.chunk = chunk
+        self.trials = 0
+
+    def run_queue(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
+        while (job := jobs.get()) is not None:
+            key, batch = job
+            model = batch.shared.model if batch.shared else batch.models[0]
+            shape = (len(batch.controls), batch.checkpoints.shape[1], model.nsensordata)
+            done(key, np.full(shape, np.nan))
+            self.trials += len(batch.controls)
+        return 0.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--reps", type=int, default=4, help="repetitions of each object pose")
+    parser.add_argument("--poses", type=int, default=3, help="resting poses of each object")
+    parser.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
+    parser.add_argument("--chunk", type=int, default=4096, help="trials a batch")
+    args = parser.parse_args()
+
+    config = RunConfig(poses=args.poses, reps=args.reps, workers=args.workers)
+    timer = Timer()
+    prepared = prepare_objects(config, timer)
+    trials = run_trial_specs(config, prepared)
+    backend = InstantBackend(args.chunk)
+    padded = padded_scene(prepared, config, backend)
+    processes = process_count(config, len(trials))
+    rows_expected = len(trials) * len(config.methods)
+    start, cpu_start = time.perf_counter(), time.process_time()
+    with tqdm(total=rows_expected, desc="trials", unit="trial") as bar:
+        rows = run_in_processes(
+            config, ProtocolConfig(), prepared, trials, backend, timer, bar, processes, padded
+        )
+    wall = time.perf_counter() - start
+    assert len(rows) == rows_expected, (len(rows), rows_expected)
+    print(
+        json.dumps(
+            {
+                "rows": len(rows),
+                "simulated": backend.trials,
+                "processes": processes,
+                "wall_s": round(wall, 2),
+                "host_wall_s": round(timer.seconds["host_wall"], 2),
+                "rows_per_s": round(len(rows) / wall, 1),
+                "core_s": {k: round(timer.seconds[k], 2) for k in ("render", "plan", "ik")},
+                "main_process_cpu_s": round(time.process_time() - cpu_start, 2),
+                "machine": {
+                    "cpu": platform.processor() or platform.machine(),
+                    "cores": os.cpu_count(),
+                },
+            },
+            indent=1,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
