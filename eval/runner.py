@@ -41,14 +41,21 @@ class Timer:
 
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     backend: dict = field(default_factory=dict)
+    _inner: list[float] = field(default_factory=list, repr=False)  # per open stage
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
+        """Times the block as ``name``; a stage opened inside it counts as its own, not as this
+        one (the planner's reachability IK is IK, not planning)."""
         start = time.perf_counter()
+        self._inner.append(0.0)
         try:
             yield
         finally:
-            self.seconds[name] += time.perf_counter() - start
+            elapsed = time.perf_counter() - start
+            self.seconds[name] += elapsed - self._inner.pop()
+            if self._inner:
+                self._inner[-1] += elapsed
 
 
 @dataclass(frozen=True)
@@ -200,7 +207,7 @@ def prepare_trials(
                     try:
                         grasp = graspgen.plan(
                             points, method, grasp_config.replace(seed=trial.seed),
-                            reachable=lambda g, q=data.qpos: _reachable(ik, g, q, protocol),
+                            reachable=lambda g, q=data.qpos: _reachable(ik, g, q, protocol, timer),
                         )  # fmt: skip
                     except graspgen.GraspError as exc:
                         rows.append({**row, "outcome": "no_grasp", "detail": str(exc)})
@@ -224,14 +231,17 @@ def prepare_trials(
     return pending
 
 
-def _reachable(ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray, protocol: ProtocolConfig) -> bool:
+def _reachable(
+    ik: ArmIK, grasp: graspgen.Grasp, q: np.ndarray, protocol: ProtocolConfig, timer: Timer
+) -> bool:
     """Whether the arm reaches every waypoint of the trial's protocol for ``grasp`` from ``q``,
     each seeded by the one before as the trial does (the grasp itself from the pregrasp, not
     from home: a third of the IK steps); ``ik`` keeps the solves for the trial's own call."""
-    try:
-        plan_waypoints(ik, grasp, q, protocol)
-    except UnreachableError:
-        return False
+    with timer.stage("ik"):
+        try:
+            plan_waypoints(ik, grasp, q, protocol)
+        except UnreachableError:
+            return False
     return True
 
 
