@@ -11,7 +11,7 @@ import queue
 import numpy as np
 import pytest
 
-from eval.backends import warp_native
+from eval.backends import mjx_device, warp_native
 from eval.backends.cpu import CpuBackend
 from eval.backends.mjx_device import state_slices
 from eval.config import RunConfig
@@ -22,6 +22,19 @@ from tests.eval.test_mjx_parity import close_and_lift_batch
 
 pytest.importorskip("warp")
 mjx_backend = pytest.importorskip("eval.backends.mjx")
+
+
+# Trials step in whole blocks; MuJoCo Warp on a CPU takes ~0.05 s a step, so blocks here are
+# shorter than the GPU's 256 steps and a 20-step trial steps 64, not 256.
+SHORT_BLOCK = 64
+
+
+@pytest.fixture(scope="module", autouse=True)
+def short_blocks():
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mjx_device, "BLOCK_STEPS", SHORT_BLOCK)
+        patch.setattr(warp_native, "BLOCK_STEPS", SHORT_BLOCK)
+        yield
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +72,7 @@ def test_warp_follows_c_mujoco_through_close_and_lift(batch, graph_mode):
 
 def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(batch):
     model, trials = batch
-    short = 200  # trial 1 cut short: it goes first, in a chunk of its own
+    short = 50  # trial 1 cut short: it goes first, in a chunk of its own
     mixed = dataclasses.replace(
         trials,
         controls=[trials.controls[0], trials.controls[1][:short]],
@@ -73,9 +86,9 @@ def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(bat
     np.testing.assert_allclose(
         ours[:, :4, adr : adr + 3], reference[:, :4, adr : adr + 3], atol=5e-3
     )
-    # 200 steps run as one 256-step block, 500 as two: not both to the batch's longest.
-    assert backend.stats.world_steps == 256 + 512
-    assert json.loads(json.dumps(backend.record()))["world_steps"] == 256 + 512  # the manifest
+    # 50 steps run as one block, 500 as eight: not both to the batch's longest.
+    assert backend.stats.world_steps == SHORT_BLOCK + 512
+    assert json.loads(json.dumps(backend.record()))["world_steps"] == SHORT_BLOCK + 512
 
 
 def test_contact_overflow_is_retried_with_larger_buffers(batch):
@@ -93,7 +106,7 @@ def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
     # Contact overflow is flagged in every world (the worlds share one contact pool), the
     # constraint rows per world: rows for as many as the contact capacity overflow the bar on
     # the table (14 rows in C MuJoCo) at 8 and fit at 16; trial 1's bar, 1.5 m up, is still
-    # falling at the end of the 256-step block, with 2 rows.
+    # falling at the end of its block, with 2 rows.
     model, trials = batch
     short = _first_steps(trials, 20)
     states = short.initial_states.copy()
@@ -106,7 +119,7 @@ def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
     retried = cramped.run(mixed)
     np.testing.assert_allclose(retried, ample, atol=1e-6)
     assert cramped.stats.overflow_retries == 1 and cramped.stats.contacts_per_world == 16
-    assert cramped.stats.world_steps == 256 * (2 + 1)  # trial 0 alone ran again
+    assert cramped.stats.world_steps == SHORT_BLOCK * (2 + 1)  # trial 0 alone ran again
 
 
 def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
@@ -119,7 +132,7 @@ def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
 
 def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch):
     model, trials = batch
-    first = _first_steps(trials, 300)  # two blocks a chunk: time to take turns
+    first = _first_steps(trials, 2 * SHORT_BLOCK - 20)  # two blocks a chunk: to take turns
     states = first.initial_states.copy()
     z = state_slices(model)["qpos"].start + model.joint(scene.OBJECT_JOINT).qposadr[0] + 2
     states[:, z] += 0.05  # the bars dropped from 5 cm: another batch, other motions
@@ -143,7 +156,7 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     # four one-trial chunks, three at a time: each queued two blocks and saw it had no third
     assert len({id(c) for c in turns}) == 4 and len(turns) == 4 * 3
     assert len({id(c) for c in turns[:3]}) == 3  # the first three took turns from the start
-    assert backend.stats.world_steps == 4 * 512
+    assert backend.stats.world_steps == 4 * 2 * SHORT_BLOCK
 
 
 def test_an_empty_batch_gives_no_rows(batch):
@@ -160,13 +173,20 @@ def test_an_empty_batch_gives_no_rows(batch):
 
 def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
     # The whole pipeline (render, plan, IK, protocol, backend, classify) on both backends, with
-    # the phases shortened so MuJoCo Warp on a CPU gets through them in about a minute. The two
-    # objects share one batch of their padded scene on warp; each has its own model on the cpu.
+    # the phases shortened and the arm at its full speed, so MuJoCo Warp on a CPU gets through
+    # them in about a minute. The two objects share one batch of their padded scene on warp;
+    # each has its own model on the cpu.
     config = RunConfig(
         objects=("duct_tape", "gloves"), poses=1, reps=1, methods=("denoun",), seed=2
     )
     protocol = ProtocolConfig(
-        close_time=0.8, settle_time=0.2, hold_time=0.4, shake_time=1.0, shake_amplitude=0.2
+        close_time=0.5,
+        settle_time=0.1,
+        hold_time=0.2,
+        shake_time=0.5,
+        shake_amplitude=0.15,
+        speed_fraction=1.0,
+        approach_speed=0.25,
     )
     reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
     warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp")
@@ -181,15 +201,14 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
 
 
-@pytest.mark.parametrize("graph_mode", GRAPH_MODES)
-def test_objects_padded_into_one_batch_move_as_in_their_own_models(graph_mode):
-    # Two objects (8 and 2 hulls) tumbling onto the table in one batch of the padded scene,
-    # against each one alone in its own scene under JAX: the same trajectory to float32
-    # rounding.
+@pytest.fixture(scope="module")
+def tumbling():
+    """Two objects (8 and 2 hulls) tumbling onto the table: their scenes, a batch of both in
+    the padded scene, and each one's sensors alone in its own scene under JAX (the reference)."""
     import mujoco
 
     from eval.backends import Batch, SharedModel, initial_state
-    from mjcf import library, scene
+    from mjcf import library
     from mjcf.padded import pad_scenes
 
     assets = [library.resolve(name) for name in ("tube", "gloves")]
@@ -209,13 +228,23 @@ def test_objects_padded_into_one_batch_move_as_in_their_own_models(graph_mode):
     together = Batch(
         models, np.array(states), controls, checkpoints, SharedModel(padded.model, values)
     )
+    alone = [
+        mjx_backend.MjxBackend(impl="warp").run(
+            Batch([model], np.array(states[k : k + 1]), controls[k : k + 1], checkpoints[:1])
+        )[0]
+        for k, model in enumerate(models)
+    ]
+    return scenes[0].model.sensor("object_pos").adr[0] + np.arange(3), together, alone
+
+
+@pytest.mark.parametrize("graph_mode", GRAPH_MODES)
+def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, graph_mode):
+    # The same trajectory as each object alone, to float32 rounding.
+    pos, together, alone = tumbling
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode=graph_mode)
     ours = backend.run(together)
     assert backend.stats.compiles == (graph_mode != "native")
-    pos = scenes[0].model.sensor("object_pos").adr[0] + np.arange(3)
-    for k, model in enumerate(models):
-        alone = Batch([model], np.array(states[k : k + 1]), controls[k : k + 1], checkpoints[:1])
-        reference = mjx_backend.MjxBackend(impl="warp").run(alone)[0]
+    for k, reference in enumerate(alone):
         np.testing.assert_allclose(ours[k][:, pos], reference[:, pos], atol=1e-5)
         assert ours[k][-1, pos[2]] < 0.1  # it fell onto the table, not through it
 
