@@ -1,7 +1,8 @@
 """The mjx backend against the cpu backend (C MuJoCo) on the same trial inputs, on CPU JAX.
 
-MJX on a CPU steps a grasp scene in tens of milliseconds, so this runs the contact-rich core of
-a trial only: from the grasp pose, close the gripper and lift (500 steps), two trials batched.
+MJX on a CPU takes about 0.15 s a step of a grasp scene, so this runs the contact-rich core of
+a trial only: from the grasp pose, close the gripper and lift (256 steps, one block), two
+trials batched.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ from mjcf import objects, poses, scene
 mjx_backend = pytest.importorskip("eval.backends.mjx")
 
 
+STEPS = 256  # one block of the mjx backend
+
+
 def close_and_lift_batch():
     """Two close-and-lift trials of a 10 cm bar: (model, Batch)."""
     mesh = objects.prepare_mesh(trimesh.creation.box([0.1, 0.04, 0.04]), "bar")
@@ -45,12 +49,12 @@ def close_and_lift_batch():
         assert at.converged and up.converged
         data.qpos[:6] = data.ctrl[:6] = at.q
         states.append(initial_state(model, data))
-        ctrl = np.tile(data.ctrl, (500, 1))
-        ctrl[:, model.actuator("gripper").id] = np.minimum(1.0, np.arange(500) / 200)
-        lift = np.clip((np.arange(500) - 300) / 150, 0, 1)[:, None]
+        ctrl = np.tile(data.ctrl, (STEPS, 1))
+        ctrl[:, model.actuator("gripper").id] = np.minimum(1.0, np.arange(STEPS) / 100)
+        lift = np.clip((np.arange(STEPS) - 130) / 100, 0, 1)[:, None]  # 10 cm in 0.2 s
         ctrl[:, :6] = at.q + lift * (up.q - at.q)
         controls.append(ctrl)
-    checkpoints = np.array([[0, 100, 200, 300, 499]] * 2)
+    checkpoints = np.array([[0, 50, 100, 130, STEPS - 1]] * 2)  # closing, closed, lifting, up
     return model, Batch([model, model], np.array(states), controls, checkpoints)
 
 

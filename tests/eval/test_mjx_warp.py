@@ -86,9 +86,9 @@ def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(bat
     np.testing.assert_allclose(
         ours[:, :4, adr : adr + 3], reference[:, :4, adr : adr + 3], atol=5e-3
     )
-    # 50 steps run as one block, 500 as eight: not both to the batch's longest.
-    assert backend.stats.world_steps == SHORT_BLOCK + 512
-    assert json.loads(json.dumps(backend.record()))["world_steps"] == SHORT_BLOCK + 512
+    # 50 steps run as one block, 256 as four: not both to the batch's longest.
+    assert backend.stats.world_steps == SHORT_BLOCK + 256
+    assert json.loads(json.dumps(backend.record()))["world_steps"] == SHORT_BLOCK + 256
 
 
 def test_contact_overflow_is_retried_with_larger_buffers(batch):
