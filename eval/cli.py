@@ -121,9 +121,11 @@ def _show(args: argparse.Namespace) -> int:
             raise UserError("--viewer needs a display; this machine has none (drop --viewer)")
         view_live(folder, args.trial, args.method)
         return 0
-    result = replay(folder, args.trial, args.method)
+    if args.fps < 1:
+        raise UserError(f"--fps must be at least 1 (got {args.fps})")
+    result = replay(folder, args.trial, args.method, args.fps)
     stem = f"trial_{args.trial:04d}" + (f"_{args.method}" if args.method else "")
-    video = write_video(result.frames, folder / "show" / f"{stem}.{args.format}")
+    video = write_video(result.frames, folder / "show" / f"{stem}.{args.format}", args.fps)
     sheet = write_sheet(result, folder / "show" / f"{stem}.png", stem)
     print(f"{result.outcome}: wrote {video} ({len(result.frames)} frames) and {sheet}")
     return 0
@@ -226,6 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--trial", type=int, required=True, help="trial number (column 'trial')")
     show.add_argument("--method", default=None, help="which method's row (default: the first)")
     show.add_argument("--format", choices=("mp4", "gif"), default="mp4", help="video format")
+    show.add_argument(
+        "--fps", type=int, default=25, help="video frames per simulated second (fewer: smaller)"
+    )
     show.add_argument("--viewer", action="store_true", help="replay in mujoco.viewer instead")
     show.set_defaults(handler=_show)
     return parser

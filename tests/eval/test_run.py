@@ -166,13 +166,15 @@ def test_show_writes_a_video_whose_frames_differ_and_a_sheet(tiny_run):
     import numpy as np
 
     out, _ = tiny_run
-    assert main(["show", str(out), "--trial", "0", "--method", "denoun", "--format", "gif"]) == 0
+    show = ["show", str(out), "--trial", "0", "--method", "denoun", "--format", "gif"]
+    assert main([*show, "--fps", "5"]) == 0
     video = out / "show" / "trial_0000_denoun.gif"
     frames = imageio.mimread(video, memtest=False)
-    assert len(frames) > 50
+    assert len(frames) >= 6 * 5  # the static hold and the shake alone last 6 s
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0  # the arm moved
     assert (out / "show" / "trial_0000_denoun.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["show", str(out), "--trial", "99"]) == 2
+    assert main([*show, "--fps", "0"]) == 2
 
 
 def test_a_stage_inside_another_counts_as_its_own(monkeypatch):
