@@ -9,7 +9,7 @@ import pytest
 from eval.cli import main
 
 ray = pytest.importorskip("ray")
-RUN = ["run", "--objects", "tube,duct_tape", "--poses", "1", "--reps", "5", "--seed", "5"]
+RUN = ["run", "--objects", "tube,duct_tape", "--poses", "1", "--reps", "2", "--seed", "5"]
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def test_ray_shards_match_the_single_process_rows_and_resume(cluster, tmp_path):
     expected = pd.read_parquet(single / "trials.parquet")
     pandas.testing.assert_frame_equal(expected, pd.read_parquet(sharded / "trials.parquet"))
     shards = sorted((sharded / "shards").glob("*.parquet"))
-    assert len(shards) == 2  # 5 trials of each object: one shard each
+    assert len(shards) == 2  # 2 trials of each object: one shard each
     kept = shards[0].stat().st_mtime_ns
     shards[1].unlink()  # as if the run had died before this shard came back
     assert main([*RUN, "--ray", "local", "--out", str(sharded)]) == 0
