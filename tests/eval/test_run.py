@@ -62,13 +62,22 @@ def test_same_seed_gives_identical_trials(tiny_run, tmp_path):
     )
 
 
-def test_worker_processes_give_the_rows_of_one_process(tmp_path):
-    # 10 trials: two tasks of eight and two, planned in two spawned workers while the main
-    # process simulates; the rows must not depend on where or in which order they were made.
-    args = ["run", "--objects", "tube", "--poses", "2", "--reps", "5", "--seed", "5"]
-    assert main([*args, "--out", str(tmp_path / "one"), "--workers", "1"]) == 0
-    assert main([*args, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
-    one = pd.read_parquet(tmp_path / "one" / "trials.parquet")
+# 10 trials of the tube, the reference for the tests that make the same rows another way
+TEN = ["run", "--objects", "tube", "--poses", "2", "--reps", "5", "--seed", "5"]
+
+
+@pytest.fixture(scope="module")
+def one_process_rows(tmp_path_factory):
+    out = tmp_path_factory.mktemp("one")
+    assert main([*TEN, "--out", str(out), "--workers", "1"]) == 0
+    return pd.read_parquet(out / "trials.parquet")
+
+
+def test_worker_processes_give_the_rows_of_one_process(one_process_rows, tmp_path):
+    # Two tasks of eight and two trials, planned in two spawned workers while the main process
+    # simulates; the rows must not depend on where or in which order they were made.
+    assert main([*TEN, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
+    one = one_process_rows
     two = pd.read_parquet(tmp_path / "two" / "trials.parquet")
     assert len(one) == 2 * 5 * 2
     pandas.testing.assert_frame_equal(one, two)
@@ -88,16 +97,15 @@ class _QueueTakingBackend(CpuBackend):
         return 1.0
 
 
-def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(tmp_path, monkeypatch):
-    args = ["run", "--objects", "tube", "--poses", "2", "--reps", "5", "--seed", "5"]
-    assert main([*args, "--out", str(tmp_path / "one"), "--workers", "1"]) == 0
+def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
+    one_process_rows, tmp_path, monkeypatch
+):
     backend = _QueueTakingBackend(workers=1)
     backend.chunk = 4  # batches of 4 as the two tasks' trials come, the rest at the end
     monkeypatch.setattr(runner, "make_backend", lambda config: backend)
-    assert main([*args, "--out", str(tmp_path / "queued"), "--workers", "2"]) == 0
+    assert main([*TEN, "--out", str(tmp_path / "queued"), "--workers", "2"]) == 0
     pandas.testing.assert_frame_equal(
-        pd.read_parquet(tmp_path / "one" / "trials.parquet"),
-        pd.read_parquet(tmp_path / "queued" / "trials.parquet"),
+        one_process_rows, pd.read_parquet(tmp_path / "queued" / "trials.parquet")
     )
     rows = pd.read_parquet(tmp_path / "queued" / "trials.parquet")
     simulated = (~rows["outcome"].isin(["no_grasp", "unreachable"])).sum()
