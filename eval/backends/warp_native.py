@@ -15,8 +15,8 @@ import functools  # no postponed annotations here: Warp reads the kernels' at de
 import mujoco
 import numpy as np
 
-from eval.backends import Batch
-from eval.backends.mjx_device import BLOCK_STEPS, control_blocks, state_slices
+from eval.backends import Batch, mjx_device
+from eval.backends.mjx_device import control_blocks, state_slices
 
 QUEUED_BLOCKS = 2  # blocks of steps a chunk may have queued on the GPU
 
@@ -117,7 +117,7 @@ class ChunkRun:
             self._checkpoints = wp.array(batch.checkpoints[rows].astype(np.int32), dtype=int)
             self._diverged = wp.zeros(n, dtype=int)
             self._out = wp.zeros((n, batch.checkpoints.shape[1], model.nsensordata), dtype=float)
-            self._block = wp.zeros((BLOCK_STEPS, n, model.nu), dtype=float)
+            self._block = wp.zeros((mjx_device.BLOCK_STEPS, n, model.nu), dtype=float)
             self._replay = self._step_function()
         self._blocks = control_blocks(batch, rows, steps)
         self._queued: collections.deque = collections.deque()
@@ -137,7 +137,7 @@ class ChunkRun:
             return False
         with self._on_stream():
             self._wp.copy(self._block, self._wp.array(controls[1], dtype=float))
-            for _ in range(BLOCK_STEPS):
+            for _ in range(len(controls[1])):
                 self._replay()
         if self.stream is not None:
             # At most QUEUED_BLOCKS on the GPU: it stays busy while the caller, not held up by

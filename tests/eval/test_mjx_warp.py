@@ -33,7 +33,6 @@ SHORT_BLOCK = 64
 def short_blocks():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(mjx_device, "BLOCK_STEPS", SHORT_BLOCK)
-        patch.setattr(warp_native, "BLOCK_STEPS", SHORT_BLOCK)
         yield
 
 
@@ -203,8 +202,9 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
 
 @pytest.fixture(scope="module")
 def tumbling():
-    """Two objects (8 and 2 hulls) tumbling onto the table: their scenes, a batch of both in
-    the padded scene, and each one's sensors alone in its own scene under JAX (the reference)."""
+    """Two objects (8 and 2 hulls) tumbling onto the table: (object position sensor indices,
+    a batch of both in the padded scene, each one's sensors alone in its own scene: the
+    reference)."""
     import mujoco
 
     from eval.backends import Batch, SharedModel, initial_state
