@@ -104,10 +104,8 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
     backend.chunk = 4  # batches of 4 as the two tasks' trials come, the rest at the end
     monkeypatch.setattr(runner, "make_backend", lambda config: backend)
     assert main([*TEN, "--out", str(tmp_path / "queued"), "--workers", "2"]) == 0
-    pandas.testing.assert_frame_equal(
-        one_process_rows, pd.read_parquet(tmp_path / "queued" / "trials.parquet")
-    )
     rows = pd.read_parquet(tmp_path / "queued" / "trials.parquet")
+    pandas.testing.assert_frame_equal(one_process_rows, rows)
     simulated = (~rows["outcome"].isin(["no_grasp", "unreachable"])).sum()
     assert sum(backend.batch_sizes) == simulated and len(backend.batch_sizes) >= 3
     assert max(backend.batch_sizes) == 4
