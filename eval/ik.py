@@ -7,7 +7,13 @@ and on a flat object they scoop along the table as they close, as the real one d
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
+
+# qpsolvers probes its jaxopt backend at import, which imports JAX (seconds, in every worker
+# process) even where jaxopt is absent; the IK solves with daqp, so that probe is skipped.
+if "qpsolvers" not in sys.modules:
+    sys.modules.setdefault("qpsolvers.solvers.jaxopt_osqp_", None)
 
 import daqp
 import mink
