@@ -170,11 +170,12 @@ def test_an_empty_batch_gives_no_rows(batch):
     assert out.shape == (0, trials.checkpoints.shape[1], model.nsensordata)
 
 
-def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
+def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
     # The whole pipeline (render, plan, IK, protocol, backend, classify) on both backends, with
     # the phases shortened and the arm at its full speed, so MuJoCo Warp on a CPU gets through
-    # them in about a minute. The two objects share one batch of their padded scene on warp;
-    # each has its own model on the cpu.
+    # them in about a minute. Graph mode native, a GPU's default (no JAX to compile; the JAX
+    # path is the close-and-lift and padded-scene tests'). The two objects share one batch of
+    # their padded scene on warp; each has its own model on the cpu.
     config = RunConfig(
         objects=("duct_tape", "gloves"), poses=1, reps=1, methods=("denoun",), seed=2
     )
@@ -188,16 +189,23 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend():
         approach_speed=0.25,
     )
     reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
-    warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp")
+    batches = []
+    opened = mjx_backend.NativeWarp
+    monkeypatch.setattr(
+        mjx_backend,
+        "NativeWarp",
+        lambda model, batch, device: batches.append(batch) or opened(model, batch, device),
+    )
+    warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp", mjx_graph_mode="native")
     ours, timer = run_trials(warp, protocol)
     assert [r["outcome"] for r in ours] == [r["outcome"] for r in reference]
     assert "success" in {r["outcome"] for r in reference}
     np.testing.assert_allclose(
         [r["object_z_moved"] for r in ours], [r["object_z_moved"] for r in reference], atol=0.01
     )
-    # one compilation for both objects, and one more for each retry with larger contact buffers
-    assert timer.backend["compiles"] == 1 + timer.backend["overflow_retries"]
+    assert len(batches) == 1 and len(batches[0].initial_states) == 2  # one model, both objects
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
+    assert timer.backend["graph_mode"] == "native" and timer.backend["compiles"] == 0
 
 
 @pytest.fixture(scope="module")
