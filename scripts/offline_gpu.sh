@@ -1,0 +1,98 @@
+#!/bin/bash
+# The GPU benchmarks (README "Benchmarks") on a CUDA host that has Python 3.12 with JAX but no
+# package index, reached only by copies of at most 64 MiB.
+#
+#   scripts/offline_gpu.sh stage       here, with PyPI: the wheels the host lacks, at the versions
+#                                      installed here, into .gpu1/ and .gpu2/ (git-ignored, each
+#                                      under 62 MiB), and the trials bench_backends.py times
+#   scripts/offline_gpu.sh keep        there, with .gpu1/ copied over: keeps it in /tmp/gpu-parts
+#   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu2/ copied over: installs into
+#                                      /tmp/site, then a warm-up run (Warp builds its kernels), a
+#                                      10,020-row `graspeval run --backend mjx` (more with
+#                                      RUN_FLAGS="--mjx-chunk 1024 --mjx-streams 8;..."), and
+#                                      bench_backends.py; logs and manifests go to LOGS ($OUT)
+#
+# warp-lang (149 MB) travels without its CPU compiler (warp-clang.so: a GPU host compiles with
+# NVRTC) or examples, xz-compressed: 79 MB, so two copies carry everything.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+parts=/tmp/gpu-parts
+
+stage() {
+  local tmp wheels=()
+  tmp=$(mktemp -d)
+  for name in mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang mink \
+    qpsolvers daqp trimesh rtree coacd optuna alembic sqlalchemy mako colorlog glfw pyopengl \
+    websockets; do
+    wheels+=("$name==$(python3 -c "import importlib.metadata as m; print(m.version('$name'))")")
+  done
+  local platforms=()
+  for tag in manylinux{1,2014} manylinux_2_{17,24,27,28,31,34,35}; do
+    platforms+=(--platform "${tag}_x86_64")
+  done
+  python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 \
+    --implementation cp "${platforms[@]}" -d "$tmp/wheels" "${wheels[@]}"
+  mkdir -p "$tmp/warp"
+  (cd "$tmp/warp" && unzip -q "$tmp"/wheels/warp_lang-*.whl && rm -rf warp/bin/warp-clang.so \
+    warp/examples warp/tests)
+  rm "$tmp"/wheels/warp_lang-*.whl
+  tar -C "$tmp/warp" -cf - . | xz -T0 -9 >"$tmp/warp.tar.xz"
+  rm -rf .gpu1 .gpu2
+  mkdir -p .gpu1 .gpu2/deb
+  for d in .gpu1 .gpu2; do
+    grep -qx "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >>.git/info/exclude
+  done
+  split -b 62000000 -d "$tmp/warp.tar.xz" "$tmp/warp.tar.xz."
+  mv "$tmp/warp.tar.xz.00" .gpu1/
+  mv "$tmp"/warp.tar.xz.0[1-9] "$tmp"/wheels/*.whl .gpu2/
+  # EGL for MuJoCo's depth rendering: the CUDA image has the driver but not these loaders
+  local apt=(-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists="$tmp/lists")
+  mkdir -p "$tmp/lists/partial"
+  apt-get "${apt[@]}" update >/dev/null
+  (cd .gpu2/deb && apt-get "${apt[@]}" download libegl1 libglvnd0 libopengl0 libgl1 libglx0 \
+    libgles2 2>/dev/null)
+  MUJOCO_GL=egl python3 scripts/bench_backends.py --prepare .gpu2/tube
+  rm -rf "$tmp"
+  du -sh .gpu1 .gpu2
+}
+
+bench() {
+  local logs=${1:-${OUT:-gpu-logs}} start=$SECONDS
+  mkdir -p "$logs"
+  log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
+  for deb in .gpu2/deb/*.deb; do dpkg -x "$deb" /; done
+  ldconfig
+  mkdir -p /tmp/site
+  python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu2/*.whl
+  cat "$parts"/warp.tar.xz.00 .gpu2/warp.tar.xz.0[1-9] | xz -d | tar -x -C /tmp/site
+  export PYTHONPATH=/tmp/site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
+  log "installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
+  run() {
+    local name=$1 began=$SECONDS
+    shift
+    python3 -m eval.cli run --backend mjx --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" \
+      >"/tmp/$name.log" 2>&1 || log "$name failed: $(tail -c 300 "/tmp/$name.log")"
+    log "$name $* : $((SECONDS - began)) s"
+    cp "/tmp/$name/manifest.json" "$logs/$name.manifest.json" 2>/dev/null || true
+  }
+  run warmup --reps 1
+  run run10k --reps 334
+  local i=0 flags
+  IFS=';' read -ra more <<<"${RUN_FLAGS:-}"
+  for flags in "${more[@]}"; do
+    i=$((i + 1))
+    # shellcheck disable=SC2086  # the flags split into words
+    run "run10k_$i" --reps 334 $flags
+  done
+  python3 scripts/bench_backends.py --run .gpu2/tube --impls warp --sizes 4096,16384 \
+    --steps 1792 2>&1 | tee "$logs/bench_backends.txt" | grep '^{' >>"$logs/log.txt" || true
+  log "done in $((SECONDS - start)) s"
+}
+
+case ${1:-} in
+  stage) stage ;;
+  keep) mkdir -p "$parts" && cp .gpu1/* "$parts"/ ;;
+  bench) bench "${2:-}" ;;
+  *) echo "usage: scripts/offline_gpu.sh stage | keep | bench [LOGS]" >&2 && exit 2 ;;
+esac
