@@ -19,13 +19,19 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 parts=/tmp/gpu-parts
 
+installed() {
+  python3 -c "import importlib.metadata as m, sys
+try: print(m.version('$1'))
+except m.PackageNotFoundError: sys.exit('$1 is not installed here: pip install -e \".[dev]\" first')"
+}
+
 stage() {
   local tmp wheels=()
   tmp=$(mktemp -d)
   for name in mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang mink \
     qpsolvers daqp trimesh rtree coacd optuna alembic sqlalchemy mako colorlog glfw pyopengl \
     websockets; do
-    wheels+=("$name==$(python3 -c "import importlib.metadata as m; print(m.version('$name'))")")
+    wheels+=("$name==$(installed "$name")")
   done
   local platforms=()
   for tag in manylinux{1,2014} manylinux_2_{17,24,27,28,31,34,35}; do
