@@ -19,26 +19,29 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 parts=/tmp/gpu-parts
 
-installed() {
-  python3 -c "import importlib.metadata as m, sys
-try: print(m.version('$1'))
-except m.PackageNotFoundError: sys.exit('$1 is not installed here: pip install -e \".[dev]\" first')"
+pins() {  # NAME==VERSION of each package named, as installed here
+  python3 - "$@" <<'PY'
+import importlib.metadata as m, sys
+for name in sys.argv[1:]:
+    try:
+        print(f"{name}=={m.version(name)}")
+    except m.PackageNotFoundError:
+        sys.exit(f'{name} is not installed here: pip install -e ".[dev]" first')
+PY
 }
 
 stage() {
-  local tmp wheels=()
-  tmp=$(mktemp -d)
-  for name in mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang mink \
+  local tmp wheels
+  wheels=$(pins mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang mink \
     qpsolvers daqp trimesh rtree coacd optuna alembic sqlalchemy mako colorlog glfw pyopengl \
-    websockets; do
-    wheels+=("$name==$(installed "$name")")
-  done
+    websockets)
+  tmp=$(mktemp -d)
   local platforms=()
   for tag in manylinux{1,2014} manylinux_2_{17,24,27,28,31,34,35}; do
     platforms+=(--platform "${tag}_x86_64")
   done
   python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 \
-    --implementation cp "${platforms[@]}" -d "$tmp/wheels" "${wheels[@]}"
+    --implementation cp "${platforms[@]}" -d "$tmp/wheels" $wheels  # one word a pin
   mkdir -p "$tmp/warp"
   (cd "$tmp/warp" && unzip -q "$tmp"/wheels/warp_lang-*.whl && rm -rf warp/bin/warp-clang.so \
     warp/examples warp/tests)
