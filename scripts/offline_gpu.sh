@@ -10,7 +10,8 @@
 #                                      /tmp/site, then a warm-up run (Warp builds its kernels), a
 #                                      10,020-row `graspeval run --backend mjx` (more with
 #                                      RUN_FLAGS="--mjx-chunk 1024 --mjx-streams 8;..."), and
-#                                      bench_backends.py; logs and manifests go to LOGS ($OUT)
+#                                      bench_backends.py, each stopped after RUN_TIMEOUT (240) s;
+#                                      logs and manifests go to LOGS ($OUT)
 #
 # warp-lang (149 MB) travels without its CPU compiler (warp-clang.so: a GPU host compiles with
 # NVRTC) or examples, xz-compressed: 79 MB, so two copies carry everything.
@@ -80,7 +81,8 @@ bench() {
   run() {
     local name=$1 began=$SECONDS
     shift
-    python3 -m eval.cli run --backend mjx --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" \
+    # A run that hangs must not take the whole call (600 s) and the runs after it with it.
+    timeout "${RUN_TIMEOUT:-240}" python3 -m eval.cli run --backend mjx --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" \
       >"/tmp/$name.log" 2>&1 || log "$name failed: $(tail -c 300 "/tmp/$name.log")"
     log "$name $* : $((SECONDS - began)) s"
     cp "/tmp/$name/manifest.json" "$logs/$name.manifest.json" 2>/dev/null || true
@@ -94,7 +96,7 @@ bench() {
     # shellcheck disable=SC2086  # the flags split into words
     run "run10k_$i" --reps 334 $flags
   done
-  python3 scripts/bench_backends.py --run .gpu2/tube --impls warp --sizes 4096,16384 \
+  timeout "${RUN_TIMEOUT:-240}" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp --sizes 4096,16384 \
     --steps 1792 2>&1 | tee "$logs/bench_backends.txt" | grep '^{' >>"$logs/log.txt" || true
   log "done in $((SECONDS - start)) s"
 }
