@@ -50,6 +50,16 @@ def _first_steps(batch, steps: int):
     )
 
 
+def _noting(calls: list, function):
+    """``function``, each call's arguments noted in ``calls`` first."""
+
+    def noted(*args):
+        calls.append(args)
+        return function(*args)
+
+    return noted
+
+
 # Both ways of driving MuJoCo Warp: under JAX (MJX's step in a jitted scan) and native (Warp's
 # own arrays and kernels, one step captured as a CUDA graph on a GPU, plain launches here).
 GRAPH_MODES = [None, "native"]
@@ -139,11 +149,10 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     alone = [
         mjx_backend.MjxBackend(impl="warp", graph_mode="native").run(b) for b in (first, second)
     ]
-    turns = []
-    advance = warp_native.ChunkRun.advance
+    turns = []  # the chunks themselves, kept alive: a freed chunk's id could come back
     monkeypatch.setattr(
-        warp_native.ChunkRun, "advance", lambda self: turns.append(self) or advance(self)
-    )  # the chunks themselves, kept alive: a freed chunk's id could come back
+        warp_native.ChunkRun, "advance", _noting(turns, warp_native.ChunkRun.advance)
+    )
     jobs = queue.Queue()
     for item in (("first", first), ("second", second), None):
         jobs.put(item)
@@ -153,8 +162,8 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     np.testing.assert_allclose(results["first"], alone[0], atol=1e-6)
     np.testing.assert_allclose(results["second"], alone[1], atol=1e-6)
     # four one-trial chunks, three at a time: each queued two blocks and saw it had no third
-    assert len({id(c) for c in turns}) == 4 and len(turns) == 4 * 3
-    assert len({id(c) for c in turns[:3]}) == 3  # the first three took turns from the start
+    assert len({id(c) for (c,) in turns}) == 4 and len(turns) == 4 * 3
+    assert len({id(c) for (c,) in turns[:3]}) == 3  # the first three took turns from the start
     assert backend.stats.world_steps == 4 * 2 * SHORT_BLOCK
 
 
@@ -189,13 +198,8 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
         approach_speed=0.25,
     )
     reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
-    batches = []
-    opened = mjx_backend.NativeWarp
-    monkeypatch.setattr(
-        mjx_backend,
-        "NativeWarp",
-        lambda model, batch, device: batches.append(batch) or opened(model, batch, device),
-    )
+    openings = []
+    monkeypatch.setattr(mjx_backend, "NativeWarp", _noting(openings, mjx_backend.NativeWarp))
     warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp", mjx_graph_mode="native")
     ours, timer = run_trials(warp, protocol)
     assert [r["outcome"] for r in ours] == [r["outcome"] for r in reference]
@@ -203,7 +207,8 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
     np.testing.assert_allclose(
         [r["object_z_moved"] for r in ours], [r["object_z_moved"] for r in reference], atol=0.01
     )
-    assert len(batches) == 1 and len(batches[0].initial_states) == 2  # one model, both objects
+    ((_, batch, _),) = openings
+    assert len(batch.initial_states) == 2  # one model, both objects
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
     assert timer.backend["graph_mode"] == "native" and timer.backend["compiles"] == 0
 
