@@ -82,8 +82,9 @@ bench() {
     local name=$1 began=$SECONDS
     shift
     # A run that hangs must not take the whole call (600 s) and the runs after it with it.
-    timeout "${RUN_TIMEOUT:-240}" python3 -m eval.cli run --backend mjx --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" \
-      >"/tmp/$name.log" 2>&1 || log "$name failed: $(tail -c 300 "/tmp/$name.log")"
+    timeout "${RUN_TIMEOUT:-240}" python3 -m eval.cli run --backend mjx \
+      --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" >"/tmp/$name.log" 2>&1 \
+      || log "$name failed: $(tail -c 300 "/tmp/$name.log")"
     log "$name $* : $((SECONDS - began)) s"
     cp "/tmp/$name/manifest.json" "$logs/$name.manifest.json" 2>/dev/null || true
   }
@@ -96,8 +97,9 @@ bench() {
     # shellcheck disable=SC2086  # the flags split into words
     run "run10k_$i" --reps 334 $flags
   done
-  timeout "${RUN_TIMEOUT:-240}" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp --sizes 4096,16384 \
-    --steps 1792 2>&1 | tee "$logs/bench_backends.txt" | grep '^{' >>"$logs/log.txt" || true
+  timeout "${RUN_TIMEOUT:-240}" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
+    --sizes 4096,16384 --steps 1792 2>&1 | tee "$logs/bench_backends.txt" \
+    | grep '^{' >>"$logs/log.txt" || true
   log "done in $((SECONDS - start)) s"
 }
 
