@@ -69,6 +69,8 @@ stage() {
 
 bench() {
   local logs=${1:-${OUT:-gpu-logs}} start=$SECONDS
+  # A run that hangs must not take the whole call (600 s) and the runs after it with it.
+  local limit=${RUN_TIMEOUT:-240}
   mkdir -p "$logs"
   log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
   for deb in .gpu2/deb/*.deb; do dpkg -x "$deb" /; done
@@ -81,8 +83,7 @@ bench() {
   run() {
     local name=$1 began=$SECONDS
     shift
-    # A run that hangs must not take the whole call (600 s) and the runs after it with it.
-    timeout "${RUN_TIMEOUT:-240}" python3 -m eval.cli run --backend mjx \
+    timeout "$limit" python3 -m eval.cli run --backend mjx \
       --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" >"/tmp/$name.log" 2>&1 \
       || log "$name failed: $(tail -c 300 "/tmp/$name.log")"
     log "$name $* : $((SECONDS - began)) s"
@@ -97,7 +98,7 @@ bench() {
     # shellcheck disable=SC2086  # the flags split into words
     run "run10k_$i" --reps 334 $flags
   done
-  timeout "${RUN_TIMEOUT:-240}" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
+  timeout "$limit" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
     --sizes 4096,16384 --steps 1792 2>&1 | tee "$logs/bench_backends.txt" \
     | grep '^{' >>"$logs/log.txt" || true
   log "done in $((SECONDS - start)) s"
