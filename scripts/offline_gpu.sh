@@ -99,8 +99,9 @@ bench() {
     run "run10k_$i" --reps 334 $flags
   done
   timeout "$limit" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
-    --sizes 4096,16384 --steps 1792 2>&1 | tee "$logs/bench_backends.txt" \
-    | grep '^{' >>"$logs/log.txt" || true
+    --sizes 4096,16384 --steps 1792 >"$logs/bench_backends.txt" 2>&1 \
+    || log "bench_backends failed: $(tail -c 300 "$logs/bench_backends.txt")"
+  grep '^{' "$logs/bench_backends.txt" >>"$logs/log.txt" || true
   log "done in $((SECONDS - start)) s"
 }
 

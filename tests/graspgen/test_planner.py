@@ -142,12 +142,20 @@ def test_reachability_is_asked_only_of_candidates_that_could_win():
     points = scene_points([standing("cylinder", (0.03, 0.10), (0.45, 0.0), 0.0)])
     candidates = graspgen.plan_candidates(points, "denoun", CONFIG)
     assert len(candidates) >= 2 and all(g.feasible for g in candidates[:2])
-    asked = []
-    grasp = graspgen.plan(points, "denoun", CONFIG, reachable=lambda g: asked.append(g) or True)
+    asked: list[graspgen.Grasp] = []
+
+    def answering(answer: bool):
+        def reachable(grasp: graspgen.Grasp) -> bool:
+            asked.append(grasp)
+            return answer
+
+        return reachable
+
+    grasp = graspgen.plan(points, "denoun", CONFIG, reachable=answering(True))
     assert [g.to_dict() for g in (grasp, *asked)] == [candidates[0].to_dict()] * 2
 
     asked.clear()
-    nothing = graspgen.plan(points, "denoun", CONFIG, reachable=lambda g: asked.append(g) and False)
+    nothing = graspgen.plan(points, "denoun", CONFIG, reachable=answering(False))
     eager = graspgen.plan_candidates(points, "denoun", CONFIG, reachable=lambda g: False)
     assert nothing.to_dict() == eager[0].to_dict()
     assert "unreachable by the robot" in nothing.issues
