@@ -26,13 +26,13 @@ SHARD_SIZE = 8
 def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
     """Rows of one shard (all trials of one object), computed wherever it is called."""
     from eval.runner import (
-        Timer,
         make_backend,
         padded_scene,
         prepare_objects,
         prepare_trials,
         simulate,
     )
+    from eval.timer import Timer
 
     timer = Timer()
     config = dataclasses.replace(config, objects=(trials[0].object,), ray=None)

@@ -4,11 +4,8 @@ classify, one row per (trial, method)."""
 from __future__ import annotations
 
 import copy
-import time
-from collections import defaultdict
-from collections.abc import Iterator
-from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass, field
+from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -29,33 +26,12 @@ from eval.protocol import (
     read_checkpoints,
 )
 from eval.render import DepthCamera, DepthNoise
+from eval.rows import grasp_columns, ordered, trial_row
 from eval.sampling import TrialSpec, sample_trials
+from eval.timer import Timer
 from mjcf import library, poses, scene
 from mjcf.objects import ObjectAsset
 from mjcf.padded import PaddedScene, pad_scenes
-
-
-@dataclass
-class Timer:
-    """Seconds spent per stage of the pipeline, and what the backend reported."""
-
-    seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
-    backend: dict = field(default_factory=dict)
-    _inner: list[float] = field(default_factory=list, repr=False)  # per open stage
-
-    @contextmanager
-    def stage(self, name: str) -> Iterator[None]:
-        """Times the block as ``name``; a stage opened inside it counts as its own, not as this
-        one (the planner's reachability IK is IK, not planning)."""
-        start = time.perf_counter()
-        self._inner.append(0.0)
-        try:
-            yield
-        finally:
-            elapsed = time.perf_counter() - start
-            self.seconds[name] += elapsed - self._inner.pop()
-            if self._inner:
-                self._inner[-1] += elapsed
 
 
 @dataclass(frozen=True)
@@ -122,7 +98,7 @@ def run_trials(
 
         with timer.stage("ray"):
             rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)
-        return _ordered(rows, config), timer
+        return ordered(rows, config), timer
     from eval.workers import process_count, run_in_processes
 
     rows: list[dict] = []
@@ -141,11 +117,7 @@ def run_trials(
                 pending += prepare_trials(item, mine, config, protocol, timer, rows, bar)
             simulate(prepared, pending, config, protocol, timer, rows, bar, backend, padded)
     timer.backend = backend.record()
-    return _ordered(rows, config), timer
-
-
-def _ordered(rows: list[dict], config: RunConfig) -> list[dict]:
-    return sorted(rows, key=lambda r: (r["trial"], config.methods.index(r["method"])))
+    return ordered(rows, config), timer
 
 
 @dataclass
@@ -202,7 +174,7 @@ def prepare_trials(
             with timer.stage("render"):
                 points = camera.points(data, noise, seed=trial.seed)
             for method in config.methods:
-                row = _row(trial, method)
+                row = trial_row(trial, method)
                 with timer.stage("plan"):
                     try:
                         grasp = graspgen.plan(
@@ -214,7 +186,7 @@ def prepare_trials(
                         if bar is not None:
                             bar.update()
                         continue
-                row.update(_grasp_columns(grasp))
+                row.update(grasp_columns(grasp))
                 with timer.stage("ik"):
                     try:
                         waypoints = plan_waypoints(ik, grasp, data.qpos, protocol)
@@ -318,39 +290,3 @@ def _shared(padded: PaddedScene, pending: list[Pending], models: list) -> Shared
         if id(model) not in values:
             values[id(model)] = padded.values(p.trial.object, model)
     return SharedModel(padded.model, [values[id(model)] for model in models])
-
-
-def _row(trial: TrialSpec, method: str) -> dict:
-    return {
-        "trial": trial.trial,
-        "object": trial.object,
-        "pose": trial.pose,
-        "pose_slot": trial.pose_slot,
-        "rep": trial.rep,
-        "method": method,
-        "grasp_kind": None,
-        "outcome": None,
-        "seed": trial.seed,
-        "x": trial.xy[0],
-        "y": trial.xy[1],
-        "yaw": trial.yaw,
-        "mass_scale": trial.mass_scale,
-        "friction_scale": trial.friction_scale,
-        "detail": "",
-    }
-
-
-def _grasp_columns(grasp: graspgen.Grasp) -> dict:
-    euler = grasp.euler
-    return {
-        "grasp_kind": grasp.kind,
-        "upright": grasp.upright,
-        "grasp_x": float(grasp.position[0]),
-        "grasp_y": float(grasp.position[1]),
-        "grasp_z": float(grasp.position[2]),
-        "theta_x": euler[0],
-        "theta_y": euler[1],
-        "theta_z": euler[2],
-        "width": grasp.width,
-        "issues": "; ".join(grasp.issues),
-    }

@@ -19,8 +19,9 @@ from eval import configargs
 from eval.config import RunConfig
 from eval.protocol import CHECKPOINTS, ProtocolConfig
 from eval.render import DepthCamera, DepthNoise
-from eval.runner import Timer, prepare_objects, prepare_trials
+from eval.runner import prepare_objects, prepare_trials
 from eval.sampling import TrialSpec
+from eval.timer import Timer
 
 
 class ShowError(ValueError):

@@ -29,7 +29,6 @@ from eval.render import DepthCamera
 from eval.runner import (
     Pending,
     PreparedObject,
-    Timer,
     make_batch,
     prepare_objects,
     prepare_trials,
@@ -37,6 +36,7 @@ from eval.runner import (
     simulate,
 )
 from eval.sampling import TrialSpec
+from eval.timer import Timer
 from mjcf.padded import PaddedScene
 
 TASK_TRIALS = 8  # trials per task: small enough to spread, large enough to amortise a camera

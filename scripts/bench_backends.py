@@ -31,8 +31,9 @@ from eval.backends import Batch
 def prepare(folder: Path, trials: int, keep_steps: int = 2000) -> None:
     from eval.config import RunConfig
     from eval.protocol import ProtocolConfig
-    from eval.runner import Timer, prepare_objects, prepare_trials
+    from eval.runner import prepare_objects, prepare_trials
     from eval.sampling import sample_trials
+    from eval.timer import Timer
 
     config = RunConfig(objects=("tube",), poses=2, reps=trials // 2, methods=("denoun",))
     item = prepare_objects(config, Timer())["tube"]

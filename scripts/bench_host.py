@@ -30,7 +30,8 @@ from tqdm import tqdm
 
 from eval.config import RunConfig
 from eval.protocol import ProtocolConfig
-from eval.runner import Timer, padded_scene, prepare_objects, run_trial_specs
+from eval.runner import padded_scene, prepare_objects, run_trial_specs
+from eval.timer import Timer
 from eval.workers import process_count, run_in_processes
 
 

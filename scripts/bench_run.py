@@ -25,8 +25,9 @@ from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
 from eval.protocol import ProtocolConfig
-from eval.runner import Timer, prepare_objects, prepare_trials, run_trials
+from eval.runner import prepare_objects, prepare_trials, run_trials
 from eval.sampling import sample_trials
+from eval.timer import Timer
 
 
 def main() -> None:

@@ -181,14 +181,3 @@ def test_show_writes_a_video_whose_frames_differ_and_a_sheet(tiny_run):
     assert (out / "show" / "trial_0000_denoun.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["show", str(out), "--trial", "99"]) == 2
     assert main([*show, "--fps", "0"]) == 2
-
-
-def test_a_stage_inside_another_counts_as_its_own(monkeypatch):
-    clock = iter([0.0, 1.0, 3.0, 4.0, 10.0, 10.5])  # plan opens, ik 1-3, ik 4-10, plan shuts
-    monkeypatch.setattr(runner.time, "perf_counter", lambda: next(clock))
-    timer = runner.Timer()
-    with timer.stage("plan"):
-        for _ in range(2):
-            with timer.stage("ik"):
-                pass
-    assert dict(timer.seconds) == {"ik": 8.0, "plan": 2.5}

@@ -1,0 +1,32 @@
+"""Seconds per pipeline stage (render, plan, IK, physics, ...), as the run manifest reports them."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Timer:
+    """Seconds spent per stage of the pipeline, and what the backend reported."""
+
+    seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    backend: dict = field(default_factory=dict)
+    _inner: list[float] = field(default_factory=list, repr=False)  # per open stage
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Times the block as ``name``; a stage opened inside it counts as its own, not as this
+        one (the planner's reachability IK is IK, not planning)."""
+        start = time.perf_counter()
+        self._inner.append(0.0)
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - start
+            self.seconds[name] += elapsed - self._inner.pop()
+            if self._inner:
+                self._inner[-1] += elapsed
