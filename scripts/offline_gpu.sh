@@ -8,10 +8,13 @@
 #   scripts/offline_gpu.sh keep        there, with .gpu1/ copied over: keeps it in /tmp/gpu-parts
 #   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu2/ copied over: installs into
 #                                      /tmp/site, then a warm-up run (Warp builds its kernels), a
-#                                      10,020-row `graspeval run --backend mjx` (more with
-#                                      RUN_FLAGS="--mjx-chunk 1024 --mjx-streams 8;..."), and
-#                                      bench_backends.py, each stopped after RUN_TIMEOUT (240) s;
-#                                      logs and manifests go to LOGS ($OUT)
+#                                      10,020-row `graspeval run --backend mjx` for each flag set
+#                                      in RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
+#                                      runs two; default "defaults"), and bench_backends.py (not
+#                                      with BACKENDS=0), each stopped after RUN_TIMEOUT (240) s;
+#                                      logs and manifests go to LOGS ($OUT). Called again on the
+#                                      same machine, it skips the install and the warm-up, so a
+#                                      machine taken back mid-call loses one call's figures only
 #
 # warp-lang (149 MB) travels without its CPU compiler (warp-clang.so: a GPU host compiles with
 # NVRTC) or examples, xz-compressed: 79 MB, so two copies carry everything.
@@ -73,13 +76,16 @@ bench() {
   local limit=${RUN_TIMEOUT:-240}
   mkdir -p "$logs"
   log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
-  for deb in .gpu2/deb/*.deb; do dpkg -x "$deb" /; done
-  ldconfig
-  mkdir -p /tmp/site
-  python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu2/*.whl
-  cat "$parts"/warp.tar.xz.00 .gpu2/warp.tar.xz.0[1-9] | xz -d | tar -x -C /tmp/site
+  if [[ ! -e /tmp/site/.installed ]]; then
+    for deb in .gpu2/deb/*.deb; do dpkg -x "$deb" /; done
+    ldconfig
+    mkdir -p /tmp/site
+    python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu2/*.whl
+    cat "$parts"/warp.tar.xz.00 .gpu2/warp.tar.xz.0[1-9] | xz -d | tar -x -C /tmp/site
+    touch /tmp/site/.installed
+    log "installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
+  fi
   export PYTHONPATH=/tmp/site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
-  log "installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
   run() {
     local name=$1 began=$SECONDS
     shift
@@ -89,19 +95,20 @@ bench() {
     log "$name $* : $((SECONDS - began)) s"
     cp "/tmp/$name/manifest.json" "$logs/$name.manifest.json" 2>/dev/null || true
   }
-  run warmup --reps 1
-  run run10k --reps 334
-  local i=0 flags
-  IFS=';' read -ra more <<<"${RUN_FLAGS:-}"
-  for flags in "${more[@]}"; do
-    i=$((i + 1))
+  [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
+  local flags
+  IFS=';' read -ra sets <<<"${RUN_FLAGS:-defaults}"
+  for flags in "${sets[@]}"; do
+    [[ $flags == defaults ]] && flags=""
     # shellcheck disable=SC2086  # the flags split into words
-    run "run10k_$i" --reps 334 $flags
+    run "run10k${flags:+$(echo " $flags" | tr -d '-' | tr ' ' '_')}" --reps 334 $flags
   done
-  timeout "$limit" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
-    --sizes 4096,16384 --steps 1792 >"$logs/bench_backends.txt" 2>&1 \
-    || log "bench_backends failed: $(tail -c 300 "$logs/bench_backends.txt")"
-  grep '^{' "$logs/bench_backends.txt" >>"$logs/log.txt" || true
+  if [[ ${BACKENDS:-1} != 0 ]]; then
+    timeout "$limit" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
+      --sizes 4096,16384 --steps 1792 >"$logs/bench_backends.txt" 2>&1 \
+      || log "bench_backends failed: $(tail -c 300 "$logs/bench_backends.txt")"
+    grep '^{' "$logs/bench_backends.txt" >>"$logs/log.txt" || true
+  fi
   log "done in $((SECONDS - start)) s"
 }
 

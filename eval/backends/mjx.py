@@ -16,7 +16,6 @@ import collections
 import queue
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
@@ -32,6 +31,7 @@ from eval.backends.mjx_device import (
     warp_model,
 )
 from eval.backends.mjx_jax import JaxSteps
+from eval.backends.mjx_stats import MjxStats
 from eval.backends.warp_native import NativeWarp
 from eval.config import RunConfigError
 
@@ -45,34 +45,6 @@ class MjxUnavailableError(RunConfigError):
 # world. The solver-iteration bits (1 << 9, 1 << 10) are not capacity: the result stays valid.
 CAPACITY_OVERFLOW = (1 << 9) - 1
 CAPACITY_RETRIES = 3  # doublings of the warp buffers before an overflowing trial is given up
-
-
-@dataclass
-class MjxStats:
-    """What the backend did: compilations per batch shape, the implementation and its buffers."""
-
-    impl: str = ""
-    device: str = ""
-    compiles: int = 0
-    shapes: list[tuple[int, int]] = field(default_factory=list)
-    world_steps: int = 0  # physics steps of all worlds, padding included
-    precision: str = "float32"
-    deterministic: bool = True
-    contacts_per_world: int = 0
-    constraints_per_world: int = 0
-    overflow_retries: int = 0
-    overflowed_trials: int = 0
-    graph_mode: str = ""
-
-    def record(self) -> dict:
-        """The manifest's ``backend`` entry."""
-        record = asdict(self)
-        if self.impl == "warp":
-            record["note"] = (
-                "MuJoCo Warp on a GPU sums contact forces with atomics: reruns may differ in the "
-                "last bits, so outcomes near a threshold can flip between runs"
-            )
-        return record
 
 
 class MjxBackend:

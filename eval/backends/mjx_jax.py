@@ -13,7 +13,7 @@ from eval.backends import Batch
 from eval.backends.mjx_device import batched_step, control_blocks, placement, state_slices
 
 if TYPE_CHECKING:
-    from eval.backends.mjx import MjxStats
+    from eval.backends.mjx_stats import MjxStats
 
 
 class JaxSteps:

@@ -1,0 +1,34 @@
+"""What the mjx backend did in a run, for the manifest: its implementation, device, compilations,
+buffers and precision."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass
+class MjxStats:
+    """What the backend did: compilations per batch shape, the implementation and its buffers."""
+
+    impl: str = ""
+    device: str = ""
+    compiles: int = 0
+    shapes: list[tuple[int, int]] = field(default_factory=list)
+    world_steps: int = 0  # physics steps of all worlds, padding included
+    precision: str = "float32"
+    deterministic: bool = True
+    contacts_per_world: int = 0
+    constraints_per_world: int = 0
+    overflow_retries: int = 0
+    overflowed_trials: int = 0
+    graph_mode: str = ""
+
+    def record(self) -> dict:
+        """The manifest's ``backend`` entry."""
+        record = asdict(self)
+        if self.impl == "warp":
+            record["note"] = (
+                "MuJoCo Warp on a GPU sums contact forces with atomics: reruns may differ in the "
+                "last bits, so outcomes near a threshold can flip between runs"
+            )
+        return record
