@@ -22,6 +22,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 parts=/tmp/gpu-parts
+site=/tmp/site  # where bench installs the wheels and warp
 
 pins() {  # NAME==VERSION of each package named, as installed here
   python3 - "$@" <<'PY'
@@ -76,16 +77,16 @@ bench() {
   local limit=${RUN_TIMEOUT:-240}
   mkdir -p "$logs"
   log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
-  if [[ ! -e /tmp/site/.installed ]]; then
+  if [[ ! -e "$site"/.installed ]]; then
     for deb in .gpu2/deb/*.deb; do dpkg -x "$deb" /; done
     ldconfig
-    mkdir -p /tmp/site
-    python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu2/*.whl
-    cat "$parts"/warp.tar.xz.00 .gpu2/warp.tar.xz.0[1-9] | xz -d | tar -x -C /tmp/site
-    touch /tmp/site/.installed
+    mkdir -p "$site"
+    python3 -m pip install -q --no-index --no-deps --no-compile --target "$site" .gpu2/*.whl
+    cat "$parts"/warp.tar.xz.00 .gpu2/warp.tar.xz.0[1-9] | xz -d | tar -x -C "$site"
+    touch "$site"/.installed
     log "installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
   fi
-  export PYTHONPATH=/tmp/site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
+  export PYTHONPATH=$site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
   run() {
     local name=$1 began=$SECONDS
     shift
