@@ -5,24 +5,29 @@
 #   scripts/offline_gpu.sh stage       here, with PyPI: the wheels the host lacks, at the versions
 #                                      installed here, into .gpu1/ and .gpu2/ (git-ignored, each
 #                                      under 62 MiB), and the trials bench_backends.py times
-#   scripts/offline_gpu.sh keep        there, with .gpu1/ copied over: keeps it in /tmp/gpu-parts
-#   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu2/ copied over: installs into
-#                                      /tmp/site, then a warm-up run (Warp builds its kernels), a
-#                                      10,020-row `graspeval run --backend mjx` for each flag set
-#                                      in RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
+#   scripts/offline_gpu.sh host [LOGS] there, first, with .gpu2/ copied over: installs its wheels
+#                                      into /tmp/site, keeps its part of warp and its trials in
+#                                      /tmp/gpu-parts, and times what needs no GPU: bench_host.py
+#                                      (rendering, planning and IK in the host's processes) and
+#                                      the cpu backend on the host's cores (bench_backends.py)
+#   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu1/ copied over: installs warp, then
+#                                      a warm-up run (Warp builds its kernels), a 10,020-row
+#                                      `graspeval run --backend mjx` for each flag set in
+#                                      RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
 #                                      runs two; default "defaults"), and bench_backends.py (not
-#                                      with BACKENDS=0), each stopped after RUN_TIMEOUT (240) s;
-#                                      logs and manifests go to LOGS ($OUT). Called again on the
-#                                      same machine, it skips the install and the warm-up, so a
-#                                      machine taken back mid-call loses one call's figures only
+#                                      with BACKENDS=0)
+#
+# Each timed program is stopped after RUN_TIMEOUT (240) s; logs and manifests go to LOGS ($OUT).
+# Called again on the same machine, a step skips the install and the warm-up, so a machine taken
+# back mid-call loses one call's figures only, and the first call's figures need no GPU run.
 #
 # warp-lang (149 MB) travels without its CPU compiler (warp-clang.so: a GPU host compiles with
 # NVRTC) or examples, xz-compressed: 79 MB, so two copies carry everything.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
-parts=/tmp/gpu-parts
-site=/tmp/site  # where bench installs the wheels and warp
+parts=/tmp/gpu-parts  # what host keeps for bench: its part of warp, the prepared trials
+site=/tmp/site  # where host installs the wheels and bench warp
 
 pins() {  # NAME==VERSION of each package named, as installed here
   python3 - "$@" <<'PY'
@@ -71,22 +76,50 @@ stage() {
   du -sh .gpu1 .gpu2
 }
 
-bench() {
-  local logs=${1:-${OUT:-gpu-logs}} start=$SECONDS
+begin() {  # for host and bench: the logs folder, the time limit, log(), the environment
+  logs=${1:-${OUT:-gpu-logs}} start=$SECONDS
   # A run that hangs must not take the whole call (600 s) and the runs after it with it.
-  local limit=${RUN_TIMEOUT:-240}
+  limit=${RUN_TIMEOUT:-240}
   mkdir -p "$logs"
-  log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
-  if [[ ! -e "$site"/.installed ]]; then
+  export PYTHONPATH=$site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
+}
+
+log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
+
+host() {
+  begin "$@"
+  if [[ ! -e "$site"/.wheels ]]; then
     for deb in .gpu2/deb/*.deb; do dpkg -x "$deb" /; done
     ldconfig
-    mkdir -p "$site"
+    mkdir -p "$site" "$parts"
     python3 -m pip install -q --no-index --no-deps --no-compile --target "$site" .gpu2/*.whl
-    cat "$parts"/warp.tar.xz.00 .gpu2/warp.tar.xz.0[1-9] | xz -d | tar -x -C "$site"
-    touch "$site"/.installed
-    log "installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
+    cp -r .gpu2/warp.tar.xz.0[1-9] .gpu2/tube "$parts"/
+    touch "$site"/.wheels
+    log "wheels installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
   fi
-  export PYTHONPATH=$site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
+  local began=$SECONDS
+  timeout "$limit" python3 scripts/bench_host.py --reps 334 --workers "$(($(nproc) - 1))" \
+    >"$logs/bench_host.txt" 2>&1 || log "bench_host failed: $(tail -c 300 "$logs/bench_host.txt")"
+  sed -n '/^{/,$p' "$logs/bench_host.txt" >>"$logs/log.txt"
+  log "bench_host: $((SECONDS - began)) s"
+  timeout "$limit" python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
+    --steps 1792 --cpu-trials 1024 >"$logs/bench_cpu.txt" 2>&1 \
+    || log "cpu backend failed: $(tail -c 300 "$logs/bench_cpu.txt")"
+  sed -n '/^{/,$p' "$logs/bench_cpu.txt" >>"$logs/log.txt"
+  log "host done in $((SECONDS - start)) s"
+}
+
+bench() {
+  begin "$@"
+  if [[ ! -e "$site"/.wheels ]]; then
+    log "the wheels are not installed: run 'scripts/offline_gpu.sh host' first, .gpu2/ copied over"
+    exit 1
+  fi
+  if [[ ! -e "$site"/.warp ]]; then
+    cat .gpu1/warp.tar.xz.00 "$parts"/warp.tar.xz.0[1-9] | xz -d | tar -x -C "$site"
+    touch "$site"/.warp
+    log "warp installed in $((SECONDS - start)) s"
+  fi
   run() {
     local name=$1 began=$SECONDS
     shift
@@ -105,7 +138,7 @@ bench() {
     run "run10k${flags:+$(echo " $flags" | tr -d '-' | tr ' ' '_')}" --reps 334 $flags
   done
   if [[ ${BACKENDS:-1} != 0 ]]; then
-    timeout "$limit" python3 scripts/bench_backends.py --run .gpu2/tube --impls warp \
+    timeout "$limit" python3 scripts/bench_backends.py --run "$parts/tube" --impls warp \
       --sizes 4096,16384 --steps 1792 >"$logs/bench_backends.txt" 2>&1 \
       || log "bench_backends failed: $(tail -c 300 "$logs/bench_backends.txt")"
     grep '^{' "$logs/bench_backends.txt" >>"$logs/log.txt" || true
@@ -115,7 +148,7 @@ bench() {
 
 case ${1:-} in
   stage) stage ;;
-  keep) mkdir -p "$parts" && cp .gpu1/* "$parts"/ ;;
+  host) host "${2:-}" ;;
   bench) bench "${2:-}" ;;
-  *) echo "usage: scripts/offline_gpu.sh stage | keep | bench [LOGS]" >&2 && exit 2 ;;
+  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | bench [LOGS]" >&2 && exit 2 ;;
 esac
