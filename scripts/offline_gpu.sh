@@ -86,6 +86,14 @@ begin() {  # for host and bench: the logs folder, the time limit, log(), the env
 
 log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
 
+timed() {  # NAME COMMAND...: runs it within the limit, its output in LOGS/NAME.txt, JSON in log.txt
+  local name=$1 began=$SECONDS
+  shift
+  timeout "$limit" "$@" >"$logs/$name.txt" 2>&1 || log "$name failed: $(tail -c 300 "$logs/$name.txt")"
+  sed -n '/^{/,$p' "$logs/$name.txt" >>"$logs/log.txt"
+  log "$name: $((SECONDS - began)) s"
+}
+
 host() {
   begin "$@"
   if [[ ! -e "$site"/.wheels ]]; then
@@ -97,15 +105,9 @@ host() {
     touch "$site"/.wheels
     log "wheels installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
   fi
-  local began=$SECONDS
-  timeout "$limit" python3 scripts/bench_host.py --reps 334 --workers "$(($(nproc) - 1))" \
-    >"$logs/bench_host.txt" 2>&1 || log "bench_host failed: $(tail -c 300 "$logs/bench_host.txt")"
-  sed -n '/^{/,$p' "$logs/bench_host.txt" >>"$logs/log.txt"
-  log "bench_host: $((SECONDS - began)) s"
-  timeout "$limit" python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
-    --steps 1792 --cpu-trials 1024 >"$logs/bench_cpu.txt" 2>&1 \
-    || log "cpu backend failed: $(tail -c 300 "$logs/bench_cpu.txt")"
-  sed -n '/^{/,$p' "$logs/bench_cpu.txt" >>"$logs/log.txt"
+  timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$(($(nproc) - 1))"
+  timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
+    --steps 1792 --cpu-trials 1024
   log "host done in $((SECONDS - start)) s"
 }
 
@@ -120,14 +122,10 @@ bench() {
     touch "$site"/.warp
     log "warp installed in $((SECONDS - start)) s"
   fi
-  run() {
-    local name=$1 began=$SECONDS
-    shift
-    timeout "$limit" python3 -m eval.cli run --backend mjx \
-      --workers "$(($(nproc) - 1))" --out "/tmp/$name" "$@" >"/tmp/$name.log" 2>&1 \
-      || log "$name failed: $(tail -c 300 "/tmp/$name.log")"
-    log "$name $* : $((SECONDS - began)) s"
-    cp "/tmp/$name/manifest.json" "$logs/$name.manifest.json" 2>/dev/null || true
+  run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest kept
+    timed "$1" python3 -m eval.cli run --backend mjx --workers "$(($(nproc) - 1))" \
+      --out "/tmp/$1" "${@:2}"
+    cp "/tmp/$1/manifest.json" "$logs/$1.manifest.json" 2>/dev/null || true
   }
   [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
   local flags
@@ -138,10 +136,8 @@ bench() {
     run "run10k${flags:+$(echo " $flags" | tr -d '-' | tr ' ' '_')}" --reps 334 $flags
   done
   if [[ ${BACKENDS:-1} != 0 ]]; then
-    timeout "$limit" python3 scripts/bench_backends.py --run "$parts/tube" --impls warp \
-      --sizes 4096,16384 --steps 1792 >"$logs/bench_backends.txt" 2>&1 \
-      || log "bench_backends failed: $(tail -c 300 "$logs/bench_backends.txt")"
-    grep '^{' "$logs/bench_backends.txt" >>"$logs/log.txt" || true
+    timed bench_backends python3 scripts/bench_backends.py --run "$parts/tube" --impls warp \
+      --sizes 4096,16384 --steps 1792
   fi
   log "done in $((SECONDS - start)) s"
 }
