@@ -76,10 +76,11 @@ stage() {
   du -sh .gpu1 .gpu2
 }
 
-begin() {  # for host and bench: the logs folder, the time limit, log(), the environment
+begin() {  # for host and bench: the logs folder, the time limit, the workers, the environment
   logs=${1:-${OUT:-gpu-logs}} start=$SECONDS
   # A run that hangs must not take the whole call (600 s) and the runs after it with it.
   limit=${RUN_TIMEOUT:-240}
+  workers=$(($(nproc) - 1))  # a core left to the main process, which drives the backend
   mkdir -p "$logs"
   export PYTHONPATH=$site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
 }
@@ -89,7 +90,8 @@ log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
 timed() {  # NAME COMMAND...: runs it within the limit, its output in LOGS/NAME.txt, JSON in log.txt
   local name=$1 began=$SECONDS
   shift
-  timeout "$limit" "$@" >"$logs/$name.txt" 2>&1 || log "$name failed: $(tail -c 300 "$logs/$name.txt")"
+  timeout "$limit" "$@" >"$logs/$name.txt" 2>&1 \
+    || log "$name failed: $(tail -c 300 "$logs/$name.txt")"
   sed -n '/^{/,$p' "$logs/$name.txt" >>"$logs/log.txt"
   log "$name: $((SECONDS - began)) s"
 }
@@ -103,9 +105,10 @@ host() {
     python3 -m pip install -q --no-index --no-deps --no-compile --target "$site" .gpu2/*.whl
     cp -r .gpu2/warp.tar.xz.0[1-9] .gpu2/tube "$parts"/
     touch "$site"/.wheels
-    log "wheels installed in $((SECONDS - start)) s: $(nvidia-smi --query-gpu=name --format=csv,noheader)"
+    log "wheels installed in $((SECONDS - start)) s:" \
+      "$(nvidia-smi --query-gpu=name --format=csv,noheader)"
   fi
-  timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$(($(nproc) - 1))"
+  timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$workers"
   timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
     --steps 1792 --cpu-trials 1024
   log "host done in $((SECONDS - start)) s"
@@ -123,8 +126,7 @@ bench() {
     log "warp installed in $((SECONDS - start)) s"
   fi
   run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest kept
-    timed "$1" python3 -m eval.cli run --backend mjx --workers "$(($(nproc) - 1))" \
-      --out "/tmp/$1" "${@:2}"
+    timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" "${@:2}"
     cp "/tmp/$1/manifest.json" "$logs/$1.manifest.json" 2>/dev/null || true
   }
   [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
