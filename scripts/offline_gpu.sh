@@ -9,7 +9,8 @@
 #                                      into /tmp/site, keeps its part of warp and its trials in
 #                                      /tmp/gpu-parts, and times what needs no GPU: bench_host.py
 #                                      (rendering, planning and IK in the host's processes) and
-#                                      the cpu backend on the host's cores (bench_backends.py)
+#                                      the cpu backend on the host's cores (bench_backends.py;
+#                                      not with HOST_BENCH=0, on a fresh machine after a lost one)
 #   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu1/ copied over: installs warp, then
 #                                      a warm-up run (Warp builds its kernels), a 10,020-row
 #                                      `graspeval run --backend mjx` for each flag set in
@@ -108,9 +109,11 @@ host() {
     log "wheels installed in $((SECONDS - start)) s:" \
       "$(nvidia-smi --query-gpu=name --format=csv,noheader)"
   fi
-  timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$workers"
-  timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
-    --steps 1792 --cpu-trials 1024
+  if [[ ${HOST_BENCH:-1} != 0 ]]; then
+    timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$workers"
+    timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
+      --steps 1792 --cpu-trials 1024
+  fi
   log "host done in $((SECONDS - start)) s"
 }
 
