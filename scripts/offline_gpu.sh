@@ -128,9 +128,12 @@ bench() {
     touch "$site"/.warp
     log "warp installed in $((SECONDS - start)) s"
   fi
-  run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest kept
+  run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept
     timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" "${@:2}"
-    cp "/tmp/$1/manifest.json" "$logs/$1.manifest.json" 2>/dev/null || true
+    local file
+    for file in manifest.json trials.parquet; do  # the rows: to compare with a cpu run, row by row
+      cp "/tmp/$1/$file" "$logs/$1.$file" 2>/dev/null || true
+    done
   }
   [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
   local flags
