@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from eval import configargs, objects_cli
+from eval.compare import CompareError
 from eval.config import RunConfigError
 from eval.report import ReportError
 from eval.show import ShowError
@@ -109,6 +110,19 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from eval.compare import compare_runs, markdown
+
+    comparison = compare_runs(Path(args.a), Path(args.b))
+    print(markdown(comparison), end="")
+    if args.json:
+        Path(args.json).write_text(json.dumps(comparison, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     import os
     from pathlib import Path
@@ -204,6 +218,15 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("folder", help="a folder written by graspeval run or sweep")
     report.set_defaults(handler=_report)
 
+    compare = commands.add_parser(
+        "compare",
+        help="two runs of the same trials row by row: same grasp, same outcome, success rates",
+    )
+    compare.add_argument("a", help="the reference run's folder (e.g. the cpu backend's)")
+    compare.add_argument("b", help="the run compared with it (e.g. the mjx backend's)")
+    compare.add_argument("--json", default=None, help="also write the comparison to this file")
+    compare.set_defaults(handler=_compare)
+
     tune = commands.add_parser(
         "tune",
         help="Optuna study over run fields maximising a method's success rate (resumable)",
@@ -248,6 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ObjectError,
         RunConfigError,
         ReportError,
+        CompareError,
         ShowError,
         configargs.ConfigValueError,
     ) as exc:
