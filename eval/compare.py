@@ -1,6 +1,7 @@
 """Two runs of the same trials compared row by row: did the grasp (planning) or only the outcome
 (physics) change, and do the success rates differ beyond chance. For a backend against the cpu
-reference, or one machine against another (rendering differs in the last bits between GL stacks)."""
+reference, or one machine against another (depth rendering can differ in the last bits between
+GL stacks)."""
 
 from __future__ import annotations
 
