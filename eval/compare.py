@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eval.stats import fisher_p, wilson_interval
+from eval.results import percent_cell, rate_entry
+from eval.stats import fisher_p
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
 PLAN_TOLERANCE = 1e-6  # metres and radians: planners given the same view agree far closer
@@ -44,16 +45,11 @@ def _same_plan(joined: pd.DataFrame) -> np.ndarray:
     return same
 
 
-def _success(part: pd.DataFrame, suffix: str) -> dict:
-    hits, n = int((part[f"outcome_{suffix}"] == "success").sum()), len(part)
-    low, high = wilson_interval(hits, n)
-    return {"success": hits, "rate": hits / n if n else 0.0, "wilson95": [low, high]}
-
-
 def _rates(part: pd.DataFrame) -> dict:
-    a, b = _success(part, "a"), _success(part, "b")
+    """Success in A and in B over the same rows, and Fisher's p that they are equal."""
     n = len(part)
-    return {"n": n, "a": a, "b": b, "fisher_p": fisher_p(a["success"], n, b["success"], n)}
+    a, b = (rate_entry(int((part[f"outcome_{s}"] == "success").sum()), n) for s in "ab")
+    return {"n": n, "a": a, "b": b, "fisher_p": fisher_p(a["count"], n, b["count"], n)}
 
 
 def compare_runs(folder_a: Path, folder_b: Path) -> dict:
@@ -87,11 +83,6 @@ def compare_runs(folder_a: Path, folder_b: Path) -> dict:
     }
 
 
-def _pct(entry: dict) -> str:
-    low, high = entry["wilson95"]
-    return f"{entry['rate']:.1%} [{low:.0%}–{high:.0%}]"
-
-
 def markdown(comparison: dict) -> str:
     """The comparison as Markdown: a summary and one success-rate table per method and object."""
     rows = comparison["rows"]
@@ -112,7 +103,7 @@ def markdown(comparison: dict) -> str:
     ]
     for label, entry in (*comparison["per_method"].items(), *comparison["per_object"].items()):
         lines.append(
-            f"| {label} | {entry['n']} | {_pct(entry['a'])} | {_pct(entry['b'])} | "
+            f"| {label} | {entry['n']} | {percent_cell(entry['a'])} | {percent_cell(entry['b'])} | "
             f"{entry['fisher_p']:.3g} |"
         )
     lines += ["", "Success rates with Wilson 95 % intervals; Fisher's exact test of A against B."]

@@ -50,13 +50,17 @@ def _counts(frame: pd.DataFrame) -> dict[str, int]:
     return {o: int(counts.get(o, 0)) for o in OUTCOMES}
 
 
+def rate_entry(hits: int, n: int) -> dict:
+    """A proportion as the results write it: count, rate and Wilson 95 % interval."""
+    low, high = wilson_interval(hits, n)
+    return {"count": hits, "rate": hits / n if n else 0.0, "wilson95": [low, high]}
+
+
 def _rates(counts: dict[str, int], n: int) -> dict[str, dict]:
-    out = {}
-    for column, outcomes in {**PAPER_COLUMNS, "success": ("success",)}.items():
-        hits = sum(counts[o] for o in outcomes)
-        low, high = wilson_interval(hits, n)
-        out[column] = {"count": hits, "rate": hits / n if n else 0.0, "wilson95": [low, high]}
-    return out
+    return {
+        column: rate_entry(sum(counts[o] for o in outcomes), n)
+        for column, outcomes in {**PAPER_COLUMNS, "success": ("success",)}.items()
+    }
 
 
 def summarise(frame: pd.DataFrame) -> dict:
@@ -92,7 +96,8 @@ def summarise(frame: pd.DataFrame) -> dict:
     return summary
 
 
-def _pct(entry: dict) -> str:
+def percent_cell(entry: dict) -> str:
+    """A rate entry as a table cell: the percentage and its interval."""
     low, high = entry["wilson95"]
     return f"{100 * entry['rate']:.1f}% [{100 * low:.0f}–{100 * high:.0f}]"
 
@@ -107,7 +112,7 @@ def markdown(summary: dict) -> str:
     ]
     for method, entry in summary["methods"].items():
         cols = entry["paper_columns"]
-        cells = " | ".join(_pct(cols[c]) for c in (*PAPER_COLUMNS, "success"))
+        cells = " | ".join(percent_cell(cols[c]) for c in (*PAPER_COLUMNS, "success"))
         lines.append(f"| {method} | {entry['n']} | {cells} |")
     lines += [
         "",
@@ -258,6 +263,6 @@ def sweep_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
     for (_, method), part in frame.groupby(["point", "method"], sort=True):
         rates = _rates(_counts(part), len(part))
         values = [str(part[name].iloc[0]) for name in swept]
-        cells = [_pct(rates[c]) for c in columns]
+        cells = [percent_cell(rates[c]) for c in columns]
         lines.append("| " + " | ".join([*values, method, str(len(part)), *cells]) + " |")
     return "\n".join(lines) + "\n"

@@ -66,7 +66,7 @@ def test_rows_are_matched_by_trial_and_method_and_plans_told_apart(runs):
 def test_success_rates_and_fisher_p_per_method_and_object(runs):
     comparison = compare_runs(*runs)
     denoun = comparison["per_method"]["denoun"]
-    assert (denoun["n"], denoun["a"]["success"], denoun["b"]["success"]) == (4, 2, 2)
+    assert (denoun["n"], denoun["a"]["count"], denoun["b"]["count"]) == (4, 2, 2)
     assert denoun["fisher_p"] == pytest.approx(1.0)
     # 3 of 3 against 0 of 3: two-sided hypergeometric p = 2 / C(6, 3) = 0.1
     suzuki = comparison["per_object"]["tube/suzuki"]
@@ -79,7 +79,7 @@ def test_cli_prints_the_table_and_writes_json(runs, tmp_path, capsys):
     assert main(["compare", str(runs[0]), str(runs[1]), "--json", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "same grasp: 6 of 7" in printed
-    assert "| tube/suzuki | 3 | 100.0% [44%–100%] | 0.0% [0%–56%] | 0.1 |" in printed
+    assert "| tube/suzuki | 3 | 100.0% [44–100] | 0.0% [0–56] | 0.1 |" in printed
     assert out.is_file()
 
 
