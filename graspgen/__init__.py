@@ -6,6 +6,9 @@ Example:
     >>> import graspgen
     >>> grasp = graspgen.plan(points, method="denoun")  # points: (N, 3), world frame, z up
     >>> grasp.kind, grasp.position, grasp.rotation
+
+A planner of one's own is a function ``(points, config, reachable) -> Grasp`` (``Planner``;
+see ``graspgen.planners``), named ``package.module:function`` wherever a method is named.
 """
 
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics, depth_to_points
@@ -18,11 +21,21 @@ from graspgen.errors import (
     InvalidCloudError,
     NoObjectError,
     NoPlaneError,
+    UnknownPlannerError,
 )
-from graspgen.grasp import Grasp, euler_to_rotation, rotation_to_euler
+from graspgen.frames import level, pose_matrix, transform_points
+from graspgen.grasp import Grasp, euler_to_rotation, gripper_frame, rotation_to_euler
 from graspgen.io import load_cloud, save_ply
 from graspgen.plane import Plane, fit_plane
-from graspgen.planner import METHODS, Analysis, analyse, plan, plan_candidates
+from graspgen.planner import METHODS, Analysis, analyse, denoun, plan, plan_candidates, suzuki
+from graspgen.planners import (
+    PlanContext,
+    Planner,
+    Reachable,
+    ResolvedPlanner,
+    available_names,
+    resolve,
+)
 
 __all__ = [
     "KINECT_V2_DEPTH",
@@ -38,14 +51,27 @@ __all__ = [
     "InvalidCloudError",
     "NoObjectError",
     "NoPlaneError",
+    "PlanContext",
     "Plane",
+    "Planner",
+    "Reachable",
+    "ResolvedPlanner",
+    "UnknownPlannerError",
     "analyse",
+    "available_names",
+    "denoun",
     "depth_to_points",
     "euler_to_rotation",
     "fit_plane",
+    "gripper_frame",
+    "level",
     "load_cloud",
     "plan",
     "plan_candidates",
+    "pose_matrix",
+    "resolve",
     "rotation_to_euler",
     "save_ply",
+    "suzuki",
+    "transform_points",
 ]

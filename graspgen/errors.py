@@ -29,3 +29,7 @@ class ConfigError(GraspError):
 
 class CloudFileError(GraspError):
     """A point-cloud file is missing, unreadable or in an unsupported format."""
+
+
+class UnknownPlannerError(ConfigError):
+    """A planner name resolves to no function (not built in, installed or importable)."""

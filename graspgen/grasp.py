@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-GraspKind = Literal["top", "side"]
+GraspKind = Literal["top", "side", "other"]
 
 
 @dataclass(frozen=True)
@@ -20,7 +20,8 @@ class Grasp:
     the grasp, so the fingertip centre is ``position + finger_length * approach``.
 
     Attributes:
-        kind: "top" (approach against the plane normal) or "side" (approach along the plane).
+        kind: "top" (approach against the plane normal), "side" (approach along the plane) or
+            "other" (any other frame, from a plug-in planner).
         method: the planner that made it.
         position: palm position at the grasp.
         pregrasp: palm position before the straight approach.
@@ -72,6 +73,17 @@ class Grasp:
     def with_issues(self, *issues: str) -> Grasp:
         """Returns a copy with ``issues`` appended."""
         return dataclasses.replace(self, issues=self.issues + tuple(issues))
+
+    def transformed(self, transform: np.ndarray) -> Grasp:
+        """This grasp in another frame; ``transform`` (4x4) takes this frame's points there."""
+        rotation, shift = np.asarray(transform)[:3, :3], np.asarray(transform)[:3, 3]
+        return dataclasses.replace(
+            self,
+            position=rotation @ self.position + shift,
+            pregrasp=rotation @ self.pregrasp + shift,
+            centroid=rotation @ self.centroid + shift,
+            rotation=rotation @ self.rotation,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description, angles in radians and degrees."""

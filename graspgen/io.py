@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graspgen import lzf
 from graspgen.errors import CloudFileError
 
 SUFFIXES = (".ply", ".pcd", ".npy", ".xyz", ".csv", ".txt")
@@ -26,8 +27,12 @@ _PCD_TYPES = {
 def load_cloud(path: str | Path) -> np.ndarray:
     """Reads the x, y, z of every point of a cloud file as an (N, 3) float64 array.
 
+    Points with a non-finite coordinate (an organised cloud's pixels without a return) are
+    left out.
+
     Raises:
-        CloudFileError: the file is missing, unreadable, empty or of an unknown format.
+        CloudFileError: the file is missing, unreadable, empty, without a finite point, or of
+            an unknown format.
     """
     path = Path(path)
     if not path.is_file():
@@ -45,7 +50,11 @@ def load_cloud(path: str | Path) -> np.ndarray:
         raise CloudFileError(f"{path}: cannot read as {suffix} ({exc})") from exc
     if points.ndim != 2 or points.shape[1] < 3 or len(points) == 0:
         raise CloudFileError(f"{path}: expected N x 3 coordinates, found shape {points.shape}")
-    return np.ascontiguousarray(points[:, :3], dtype=np.float64)
+    points = points[:, :3]
+    finite = np.isfinite(points).all(axis=1)  # an organised cloud marks missing returns NaN
+    if not finite.any():
+        raise CloudFileError(f"{path}: none of its {len(points)} points is finite")
+    return np.ascontiguousarray(points[finite], dtype=np.float64)
 
 
 def save_ply(path: str | Path, points: np.ndarray) -> None:
@@ -141,11 +150,13 @@ def _read_pcd(path: Path) -> np.ndarray:
         text = data[offset:].decode("ascii").split("\n")[:points]
         table = np.array([line.split() for line in text if line.strip()], dtype=np.float64)
         return table[:, picks]
+    kinds = [_PCD_TYPES[(t, int(s))] for t, s in zip(fields["TYPE"], fields["SIZE"], strict=True)]
+    if encoding == "binary_compressed":
+        return _pcd_compressed_xyz(path, data[offset:], names, kinds, counts, points)
     if encoding != "binary":
         raise CloudFileError(
-            f"{path}: PCD DATA {encoding} is not supported; save as ascii or binary"
+            f"{path}: PCD DATA {encoding} is not supported; use ascii, binary or binary_compressed"
         )
-    kinds = [_PCD_TYPES[(t, int(s))] for t, s in zip(fields["TYPE"], fields["SIZE"], strict=True)]
     dtype = np.dtype(
         [
             (name, "<" + kind, (count,))
@@ -154,3 +165,25 @@ def _read_pcd(path: Path) -> np.ndarray:
     )
     table = np.frombuffer(data, dtype=dtype, count=points, offset=offset)
     return np.stack([table[axis][:, 0].astype(np.float64) for axis in "xyz"], axis=1)
+
+
+def _pcd_compressed_xyz(
+    path: Path, body: bytes, names: list[str], kinds: list[str], counts: list[int], points: int
+) -> np.ndarray:
+    """x, y, z of ``DATA binary_compressed``: two little-endian uint32 sizes (compressed,
+    uncompressed), then LZF data that expands to the fields one after another (all points'
+    x, then all y, ...), not point by point."""
+    if len(body) < 8:
+        raise CloudFileError(f"{path}: PCD binary_compressed data is truncated")
+    compressed, size = np.frombuffer(body[:8], dtype="<u4")
+    try:
+        raw = lzf.decompress(body[8 : 8 + int(compressed)], int(size))
+    except ValueError as exc:
+        raise CloudFileError(f"{path}: corrupt PCD binary_compressed data ({exc})") from exc
+    start, columns = 0, {}
+    for name, kind, count in zip(names, kinds, counts, strict=True):
+        width = np.dtype(kind).itemsize * count * points
+        block = np.frombuffer(raw, dtype="<" + kind, count=count * points, offset=start)
+        columns[name] = block.reshape(points, count)[:, 0]
+        start += width
+    return np.stack([columns[axis].astype(np.float64) for axis in "xyz"], axis=1)

@@ -1,4 +1,4 @@
-"""The two planners and the entry point ``plan``.
+"""The two built-in planners and the entry point ``plan``.
 
 ``denoun``: Denoun et al.'s method as DESIGN §2 reads it. ``suzuki``: the baseline, rebuilt from
 the way Denoun et al. characterise Suzuki & Oka (2016).
@@ -9,14 +9,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from graspgen import planners
 from graspgen.candidates import Target, side_grasp, top_grasp
 from graspgen.config import GraspConfig
 from graspgen.errors import ConfigError
 from graspgen.estimate import ObjectEstimate, estimate
 from graspgen.grasp import Grasp
+from graspgen.planners import PlanContext
 from graspgen.segment import Segmentation, segment
 
-Reachable = Callable[[Grasp], bool]
+Reachable = planners.Reachable
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,7 @@ def suzuki_candidates(analysis: Analysis, config: GraspConfig) -> list[Grasp]:
     return [top_grasp(target)]
 
 
+# The built-in planners' candidate generators, by name.
 METHODS: dict[str, Callable[[Analysis, GraspConfig], list[Grasp]]] = {
     "denoun": denoun_candidates,
     "suzuki": suzuki_candidates,
@@ -86,36 +89,25 @@ def plan_candidates(
     config: GraspConfig | None = None,
     reachable: Reachable | None = None,
 ) -> list[Grasp]:
-    """All candidates of ``method`` for a world-frame (N, 3) cloud, preferred first.
+    """All candidates of the built-in ``method`` for a world-frame (N, 3) cloud, preferred first.
 
     ``reachable`` (for example an IK check) marks the candidates the robot cannot reach.
     """
     config = config or GraspConfig()
     if method not in METHODS:
-        raise ConfigError(f"unknown method {method!r}; choose one of {sorted(METHODS)}")
+        raise ConfigError(
+            f"{method!r} has no candidate list: built-in planners are {sorted(METHODS)}"
+        )
     candidates = METHODS[method](analyse(points, config), config)
     if reachable is None:
         return candidates
     return [g if reachable(g) else g.with_issues("unreachable by the robot") for g in candidates]
 
 
-def plan(
-    points: object,
-    method: str = "denoun",
-    config: GraspConfig | None = None,
-    reachable: Reachable | None = None,
-) -> Grasp:
-    """Plans one grasp from a world-frame (N, 3) point cloud (z up, metres).
-
-    The preferred candidate is returned unless it has an issue (too wide for the gripper,
-    fingertips in the table, unreachable) and another candidate has none; when every candidate
-    has issues the preferred one is returned with its issues listed.
-
-    Raises:
-        GraspError: (or a subclass) for bad input: wrong shape, too few or no finite points,
-            no plane, nothing above the plane, unknown method.
-    """
-    candidates = plan_candidates(points, method, config)
+def choose(candidates: list[Grasp], reachable: Reachable | None = None) -> Grasp:
+    """The preferred candidate unless it has an issue (too wide for the gripper, fingertips in
+    the table, unreachable) and another has none; when every candidate has issues, the
+    preferred one with its issues listed."""
     if reachable is None:
         return next((g for g in candidates if g.feasible), candidates[0])
     # Reachability (an IK solve) is the costly check: asked only of candidates that could win.
@@ -124,3 +116,40 @@ def plan(
         return chosen
     preferred = candidates[0]
     return preferred if reachable(preferred) else preferred.with_issues("unreachable by the robot")
+
+
+def denoun(
+    points: object, config: GraspConfig | None = None, reachable: Reachable | None = None
+) -> Grasp:
+    """Denoun et al.'s planner: a top or a side grasp (see ``denoun_candidates``)."""
+    config = config or GraspConfig()
+    return choose(denoun_candidates(analyse(points, config), config), reachable)
+
+
+def suzuki(
+    points: object, config: GraspConfig | None = None, reachable: Reachable | None = None
+) -> Grasp:
+    """The baseline: a top grasp (see ``suzuki_candidates``)."""
+    config = config or GraspConfig()
+    return choose(suzuki_candidates(analyse(points, config), config), reachable)
+
+
+def plan(
+    points: object,
+    method: str | Callable[..., Grasp] = "denoun",
+    config: GraspConfig | None = None,
+    reachable: Reachable | None = None,
+    context: PlanContext | None = None,
+) -> Grasp:
+    """Plans one grasp from a world-frame (N, 3) point cloud (z up, metres).
+
+    ``method`` is a planner's name (``denoun``, ``suzuki``, an installed plug-in or
+    ``package.module:function``, see ``graspgen.planners``) or a planner function.
+
+    Raises:
+        GraspError: (or a subclass) for bad input: wrong shape, too few or no finite points,
+            no plane, nothing above the plane, a planner name that resolves to nothing.
+    """
+    config = config or GraspConfig()
+    function = method if callable(method) else planners.resolve(method).function
+    return planners.call(function, points, config, reachable, context)

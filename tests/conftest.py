@@ -10,7 +10,9 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-SHARED_OBJECTS = Path(__file__).resolve().parents[1].parent / "shared" / "objects" / "pybullet"
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SHARED_OBJECTS = SHARED / "objects" / "pybullet"
+KINECT_SCENE = SHARED / "clouds" / "milk_cartoon_all_small_clorox.pcd"
 
 
 def shared_manifest() -> list[dict]:
@@ -26,3 +28,11 @@ def shared_objects() -> Path:
     if not SHARED_OBJECTS.is_dir():
         pytest.skip("../shared/objects/pybullet is not beside this checkout")
     return SHARED_OBJECTS
+
+
+@pytest.fixture
+def kinect_scene() -> Path:
+    """PCL's real Kinect table scene (organised, camera frame, DATA binary_compressed)."""
+    if not KINECT_SCENE.is_file():
+        pytest.skip("../shared/clouds is not beside this checkout")
+    return KINECT_SCENE

@@ -87,6 +87,8 @@ def test_bad_parameters_are_refused(changes, message):
         graspgen.GraspConfig(**changes)
 
 
-def test_unknown_method_is_refused():
-    with pytest.raises(graspgen.ConfigError, match="unknown method"):
+def test_unknown_method_is_refused_with_the_names_available():
+    with pytest.raises(
+        graspgen.UnknownPlannerError, match=r"unknown planner 'magic'.*denoun, suzuki"
+    ):
         graspgen.plan(TABLE_ONLY, method="magic", config=CROPPED)

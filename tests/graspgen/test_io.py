@@ -77,7 +77,12 @@ def test_npy_xyz_and_csv_with_header(tmp_path):
         (
             "c.pcd",
             "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_compressed\n",
-            "not supported",
+            "truncated",
+        ),
+        (
+            "c.pcd",
+            "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_packed\n",
+            "binary_packed is not supported",
         ),
     ],
 )
@@ -87,3 +92,47 @@ def test_bad_files_are_refused(tmp_path, name, content, message):
         path.write_text(content)
     with pytest.raises(graspgen.CloudFileError, match=message):
         graspgen.load_cloud(path)
+
+
+def _literal_lzf(raw: bytes) -> bytes:
+    """A valid LZF stream of ``raw`` made of literal runs only (32 bytes at most each)."""
+    return b"".join(
+        bytes([len(raw[i : i + 32]) - 1]) + raw[i : i + 32] for i in range(0, len(raw), 32)
+    )
+
+
+def test_pcd_binary_compressed_reads_fields_one_after_another_and_drops_nan(tmp_path):
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(40, 3)).astype("<f4")
+    points[[3, 17]] = np.nan  # an organised cloud's pixels without a return
+    rgba = np.arange(40, dtype="<u4")
+    raw = b"".join(np.ascontiguousarray(points[:, i]).tobytes() for i in range(3)) + rgba.tobytes()
+    body = _literal_lzf(raw)
+    header = (
+        "VERSION 0.7\nFIELDS x y z rgba\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+        "WIDTH 8\nHEIGHT 5\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 40\nDATA binary_compressed\n"
+    )
+    path = tmp_path / "organised.pcd"
+    path.write_bytes(
+        header.encode() + np.array([len(body), len(raw)], dtype="<u4").tobytes() + body
+    )
+    loaded = graspgen.load_cloud(path)
+    expected = np.delete(points, [3, 17], axis=0).astype(np.float64)
+    np.testing.assert_array_equal(loaded, expected)
+
+
+def test_the_real_kinect_scene_decodes_to_its_pinhole_grid(kinect_scene):
+    """PCL's organised 640 x 480 cloud, read pixel by pixel: each point projects back onto its
+    own pixel column and row through one pinhole (what a wrong field layout would break)."""
+    points = graspgen.load_cloud(kinect_scene)
+    assert 200_000 < len(points) < 307_200 and np.isfinite(points).all()
+    assert np.percentile(points[:, 2], 1) > 0.4 and points[:, 2].max() < 4.0  # z forward, m
+    from graspgen.io import _read_pcd
+
+    grid = _read_pcd(kinect_scene).reshape(480, 640, 3)
+    rows, columns = np.nonzero(np.isfinite(grid).all(axis=2))
+    xyz = grid[rows, columns]
+    for pixel, ratio in ((columns, xyz[:, 0] / xyz[:, 2]), (rows, xyz[:, 1] / xyz[:, 2])):
+        slope, offset = np.polyfit(ratio, pixel, 1)
+        assert np.abs(slope * ratio + offset - pixel).max() < 1.0  # within a pixel
+        assert 500 < slope < 600  # a Kinect-class focal length in pixels

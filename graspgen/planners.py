@@ -1,0 +1,215 @@
+"""Planners by name: the built-ins, ``package.module:function`` and installed plug-ins.
+
+A planner is any callable ``planner(points, config, reachable) -> Grasp``:
+
+- ``points``: (N, 3) float cloud in the world frame (z up, metres), NaNs already dropped;
+- ``config``: the run's :class:`~graspgen.GraspConfig` (crop box, gripper opening and finger
+  length, pregrasp distance ``h``, ``seed`` for any random draw);
+- ``reachable``: ``None`` or a predicate ``reachable(grasp) -> bool`` (the robot's IK along the
+  trial's waypoints); a planner may use it to skip candidates the arm cannot reach.
+
+It returns a :class:`~graspgen.Grasp` (any 6-DoF gripper frame; ``kind`` may be ``"other"``) or
+raises :class:`~graspgen.GraspError` for "no grasp in this view". A planner that also declares a
+``context`` parameter (or ``**kwargs``) is given a :class:`PlanContext`: the depth image, the
+intrinsics and the camera pose, what a learned planner works from.
+
+Names, wherever a method is named: ``denoun`` and ``suzuki`` (built in); ``package.module:function``
+(imported where it runs, so in every worker process too; the current folder is searched after
+the installed packages); or a name in the entry-point group ``graspeval.planners`` of an
+installed package (``[project.entry-points."graspeval.planners"] mine = "pkg.mod:plan"``).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import inspect
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Protocol
+
+import numpy as np
+
+from graspgen.cloud import Intrinsics
+from graspgen.config import GraspConfig
+from graspgen.errors import UnknownPlannerError
+from graspgen.grasp import Grasp
+
+ENTRY_POINT_GROUP = "graspeval.planners"
+BUILTINS = {"denoun": "graspgen.planner:denoun", "suzuki": "graspgen.planner:suzuki"}
+
+Reachable = Callable[[Grasp], bool]
+
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What the camera saw, for a planner that works from the image rather than the cloud.
+
+    Attributes:
+        depth: (H, W) depth along the optical axis in metres, NaN where the sensor gave none.
+        intrinsics: the depth camera's pinhole intrinsics.
+        camera_pose: 4x4 camera-to-world pose of the optical frame (OpenCV: z forward, y down)
+            as the robot believes it (with the run's calibration error, if any).
+    """
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    camera_pose: np.ndarray
+
+
+class Planner(Protocol):
+    """The planner interface (see the module docstring); ``context`` is optional to declare."""
+
+    def __call__(
+        self, points: np.ndarray, config: GraspConfig, reachable: Reachable | None
+    ) -> Grasp: ...
+
+
+@dataclass(frozen=True)
+class ResolvedPlanner:
+    """A planner name and the function it names.
+
+    Attributes:
+        name: the name as given (the ``method`` column of the results).
+        target: ``module:function`` of the function.
+        source: ``builtin``, ``module`` or ``entry point of DISTRIBUTION``.
+        version: the version of the distribution that ships the function's module, or ``None``
+            for a module that no installed distribution ships.
+    """
+
+    name: str
+    target: str
+    source: str
+    version: str | None
+    function: Callable[..., Grasp]
+
+    def __call__(
+        self,
+        points: np.ndarray,
+        config: GraspConfig,
+        reachable: Reachable | None = None,
+        context: PlanContext | None = None,
+    ) -> Grasp:
+        """Calls the planner (with ``context`` if it takes one)."""
+        return call(self.function, points, config, reachable, context)
+
+    def record(self) -> dict:
+        """The manifest's entry for this planner."""
+        return {"target": self.target, "source": self.source, "version": self.version}
+
+
+def call(
+    function: Callable[..., Grasp],
+    points: np.ndarray,
+    config: GraspConfig,
+    reachable: Reachable | None = None,
+    context: PlanContext | None = None,
+) -> Grasp:
+    """Calls a planner function, with ``context`` if its signature takes one."""
+    if context is not None and _takes_context(function):
+        return function(points, config, reachable, context=context)
+    return function(points, config, reachable)
+
+
+@functools.lru_cache(maxsize=256)
+def _takes_context(function: Callable[..., Grasp]) -> bool:
+    parameters = inspect.signature(function).parameters.values()
+    return any(p.name == "context" or p.kind is p.VAR_KEYWORD for p in parameters)
+
+
+def _entry_points() -> dict[str, metadata.EntryPoint]:
+    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _import(target: str, name: str) -> Callable[..., Grasp]:
+    module_name, _, attribute = target.partition(":")
+    try:
+        module = _import_module(module_name)
+    except ImportError as exc:
+        raise UnknownPlannerError(f"planner {name!r}: cannot import {module_name} ({exc})") from exc
+    function = module
+    for part in attribute.split("."):
+        function = getattr(function, part, None)
+    if not callable(function):
+        raise UnknownPlannerError(f"planner {name!r}: {module_name} has no function {attribute!r}")
+    return function
+
+
+def _import_module(module_name: str):
+    """Imports ``module_name``; the current folder is tried last, never ahead of installed
+    packages (a user's ``eval/`` there must not shadow ours)."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        here = os.getcwd()
+        if here in sys.path or not (exc.name and module_name.startswith(exc.name)):
+            raise
+        sys.path.append(here)
+        return importlib.import_module(module_name)
+
+
+def _version(module_name: str) -> str | None:
+    top = module_name.split(".")[0]
+    for distribution in metadata.packages_distributions().get(top, []):
+        try:
+            return metadata.version(distribution)
+        except metadata.PackageNotFoundError:
+            continue
+    return None
+
+
+@functools.cache
+def resolve(name: str) -> ResolvedPlanner:
+    """The planner ``name`` names: a built-in, an entry point or ``module:function``.
+
+    Raises:
+        UnknownPlannerError: the name resolves to no callable; the message lists the names
+            available.
+    """
+    if name in BUILTINS:
+        target, source = BUILTINS[name], "builtin"
+    elif name in (points := _entry_points()):
+        target, source = points[name].value, f"entry point of {_distribution(points[name])}"
+    elif ":" in name:
+        target, source = name, "module"
+    else:
+        raise UnknownPlannerError(
+            f"unknown planner {name!r}; available: {', '.join(available_names())}, or "
+            "package.module:function"
+        )
+    function = _import(target, name)
+    return ResolvedPlanner(name, target, source, _version(target.partition(":")[0]), function)
+
+
+def _distribution(entry: metadata.EntryPoint) -> str:
+    return entry.dist.name if entry.dist is not None else "an unknown distribution"
+
+
+def available_names() -> list[str]:
+    """The built-in planners and those installed in the entry-point group."""
+    return [*BUILTINS, *sorted(set(_entry_points()) - set(BUILTINS))]
+
+
+def name_of(planner: str | Callable[..., Grasp]) -> str:
+    """A planner's name: a name as it is, a function as ``module:function`` (which must
+    resolve back to it, so a worker process can import it: define it at a module's top level).
+
+    Raises:
+        UnknownPlannerError: a function that cannot be found again by its name.
+    """
+    if isinstance(planner, str):
+        return planner
+    target = f"{getattr(planner, '__module__', None)}:{getattr(planner, '__qualname__', None)}"
+    try:
+        found = _import(target, target)
+    except UnknownPlannerError:
+        found = None
+    if found is not planner:
+        raise UnknownPlannerError(
+            f"planner {planner!r} cannot be imported as {target}: pass a function defined at the "
+            "top level of a module"
+        )
+    return target
