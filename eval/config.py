@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import graspgen
-from eval.sampling import Uncertainty
+from eval.errors import RunConfigError
 from mjcf.cell import CellConfig
 from mjcf.grippers import GripperInfo
 from mjcf.library import BUILTINS, check_name
@@ -27,12 +27,33 @@ MACHINE_FIELDS = (
 )
 
 
-class RunConfigError(ValueError):
-    """A run parameter is out of range; the message names it."""
-
-
 def _help(text: str, *flags: str) -> dict:
     return {"help": text, "flags": flags}
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """What is not known exactly about the physics, drawn anew for every trial (half-ranges of
+    uniform draws; 0 draws nothing). The values come from the run's fields; see
+    ``RunConfig`` for their documented ranges.
+
+    Attributes:
+        mass: relative half-range of the object's mass factor.
+        friction: relative half-range of the object's friction factor.
+        friction_scale: the run's factor on every object's friction, times the draw.
+        hold: half-range of the holding torque's share added to the gripper's (clipped to 0-1).
+        camera_mm: half-range of the camera's position error on each axis (mm).
+        camera_deg: half-range of its orientation error about each axis (deg).
+        softness: relative half-range of the factor on the object's contact time constant.
+    """
+
+    mass: float = 0.0
+    friction: float = 0.0
+    friction_scale: float = 1.0
+    hold: float = 0.0
+    camera_mm: float = 0.0
+    camera_deg: float = 0.0
+    softness: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -45,7 +66,11 @@ class RunConfig:
     poses: int = field(default=3, metadata=_help("resting poses per object (the paper: 3)"))
     reps: int = field(default=5, metadata=_help("repetitions per pose (the paper: 5)"))
     methods: tuple[str, ...] = field(
-        default=("denoun", "suzuki"), metadata=_help("planners to compare")
+        default=("denoun", "suzuki"),
+        metadata=_help(
+            "planners to compare: built-in (denoun, suzuki), installed plug-ins (graspeval "
+            "planners lists them) or package.module:function"
+        ),
     )
     backend: Literal["cpu", "mjx"] = field(default="cpu", metadata=_help("physics backend"))
     mjx_impl: Literal["auto", "jax", "warp"] = field(
@@ -174,11 +199,13 @@ class RunConfig:
             raise RunConfigError("objects: name at least one object")
         for name in self.objects:
             check_name(name)
-        unknown = sorted(set(self.methods) - set(graspgen.METHODS))
-        if unknown or not self.methods:
-            raise RunConfigError(
-                f"methods: {unknown or 'none'}; choose from {sorted(graspgen.METHODS)}"
-            )
+        if not self.methods or len(set(self.methods)) < len(self.methods):
+            raise RunConfigError(f"methods: name each planner once, got {self.methods}")
+        for method in self.methods:
+            try:
+                graspgen.resolve(method)  # imported here: a bad name fails before any work
+            except graspgen.UnknownPlannerError as exc:
+                raise RunConfigError(f"methods: {exc}") from exc
         for name in ("poses", "reps"):
             if getattr(self, name) < 1:
                 raise RunConfigError(f"{name} must be at least 1, got {getattr(self, name)}")

@@ -13,11 +13,9 @@ import types
 import typing
 from typing import Any, Literal, get_args, get_origin
 
+from eval.errors import ConfigValueError
+
 NONE_WORDS = ("none", "null", "")
-
-
-class ConfigValueError(ValueError):
-    """A config value could not be read; the message names the field and the expected form."""
 
 
 def field_types(config_cls: type) -> dict[str, Any]:

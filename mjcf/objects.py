@@ -16,13 +16,11 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from mjcf.errors import ObjectError
+
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
 MIN_EXTENT = 0.005  # m: smaller is a mesh in the wrong unit, or degenerate
 MAX_EXTENT = 1.0  # m: larger cannot be grasped on a 60 cm table
-
-
-class ObjectError(ValueError):
-    """A mesh cannot become an object; the message says why and what to do."""
 
 
 @dataclass(frozen=True)

@@ -30,19 +30,19 @@ from eval.backends import Batch
 
 def prepare(folder: Path, trials: int, keep_steps: int = 2000) -> None:
     from eval.config import RunConfig
-    from eval.protocol import ProtocolConfig
-    from eval.runner import prepare_objects, prepare_trials
-    from eval.sampling import sample_trials
     from eval.timer import Timer
+    from eval.trial.prepare import prepare_objects, prepare_trials
+    from eval.trial.protocol import ProtocolConfig
+    from eval.trial.sampling import sample_trials
 
     config = RunConfig(objects=("tube",), poses=2, reps=trials // 2, methods=("denoun",))
     item = prepare_objects(config, Timer())["tube"]
     specs = sample_trials({"tube": len(item.resting)}, 2, trials // 2, 0, item.built.cell)
 
-    pending = prepare_trials(item, specs, config, ProtocolConfig(), Timer(), [])
+    _, pending = prepare_trials(item, specs, config, ProtocolConfig(), Timer())
     from mujoco import rollout
 
-    from eval.protocol import CHECKPOINTS
+    from eval.trial.protocol import CHECKPOINTS
 
     model = item.built.model
     closed = CHECKPOINTS.index("closed")

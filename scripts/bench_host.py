@@ -29,16 +29,19 @@ import numpy as np
 from tqdm import tqdm
 
 from eval.config import RunConfig
-from eval.protocol import ProtocolConfig
-from eval.runner import padded_scene, prepare_objects, run_trial_specs
+from eval.execution.batches import Simulation
+from eval.execution.local import process_count, run_in_processes
 from eval.timer import Timer
-from eval.workers import process_count, run_in_processes
+from eval.trial.prepare import prepare_objects, trial_specs
+from eval.trial.protocol import ProtocolConfig
 
 
 class InstantBackend:
     """Takes batches from a queue as the mjx backend does and returns NaN sensors at once."""
 
+    name = "instant"
     pads_objects = True
+    takes_queue = True
 
     def __init__(self, chunk: int) -> None:
         self.chunk = chunk
@@ -65,16 +68,14 @@ def main() -> None:
     config = RunConfig(poses=args.poses, reps=args.reps, workers=args.workers)
     timer = Timer()
     prepared = prepare_objects(config, timer)
-    trials = run_trial_specs(config, prepared)
+    trials = trial_specs(config, prepared)
     backend = InstantBackend(args.chunk)
-    padded = padded_scene(prepared, config, backend)
+    simulation = Simulation.for_run(prepared, config, ProtocolConfig(), timer, backend)
     processes = process_count(config, len(trials))
     rows_expected = len(trials) * len(config.methods)
     start, cpu_start = time.perf_counter(), time.process_time()
     with tqdm(total=rows_expected, desc="trials", unit="trial") as bar:
-        rows = run_in_processes(
-            config, ProtocolConfig(), prepared, trials, backend, timer, bar, processes, padded
-        )
+        rows = run_in_processes(config, simulation, trials, bar, processes)
     wall = time.perf_counter() - start
     assert len(rows) == rows_expected, (len(rows), rows_expected)
     print(

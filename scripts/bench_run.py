@@ -24,10 +24,11 @@ from mujoco import rollout
 from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
-from eval.protocol import ProtocolConfig
-from eval.runner import prepare_objects, prepare_trials, run_trials
-from eval.sampling import sample_trials
+from eval.execution.dispatch import run_trials
 from eval.timer import Timer
+from eval.trial.prepare import prepare_objects, prepare_trials
+from eval.trial.protocol import ProtocolConfig
+from eval.trial.sampling import sample_trials
 
 
 def main() -> None:
@@ -40,9 +41,7 @@ def main() -> None:
     timer = Timer()
     item = prepare_objects(config, timer)["tube"]
     trials = sample_trials({"tube": len(item.resting)}, 2, args.trials // 2, 0, item.built.cell)
-    rows: list = []
-
-    pending = prepare_trials(item, trials, config, ProtocolConfig(), timer, rows)
+    _, pending = prepare_trials(item, trials, config, ProtocolConfig(), timer)
     batch = Batch(
         models=[item.built.model] * len(pending),
         initial_states=np.array([p.state for p in pending]),

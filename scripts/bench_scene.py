@@ -20,8 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mujoco
 import numpy as np
 
-from eval.noise import KinectV2Noise
-from eval.render import scene_camera
+from eval.trial.noise import KinectV2Noise
+from eval.trial.render import scene_camera
 from mjcf import library, poses, scene
 
 

@@ -25,9 +25,9 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from eval.config import RunConfig  # noqa: E402
-from eval.protocol import ProtocolConfig  # noqa: E402
-from eval.runner import prepare_objects, prepare_trials, run_trial_specs  # noqa: E402
 from eval.timer import Timer  # noqa: E402
+from eval.trial.prepare import prepare_objects, prepare_trials, trial_specs  # noqa: E402
+from eval.trial.protocol import ProtocolConfig  # noqa: E402
 
 # Seconds after the gripper starts closing at which a frame is drawn.
 MOMENTS = (0.2, 0.4, 0.6, 1.0, 2.0)
@@ -39,9 +39,8 @@ def closing_frames(pose: int, tool_point: str, size=(320, 240)) -> tuple[list, s
     config = RunConfig(objects=("tube",), poses=2, reps=1, methods=("denoun",),
                        tool_point=tool_point)  # fmt: skip
     item = prepare_objects(config, Timer())["tube"]
-    trial = next(t for t in run_trial_specs(config, {"tube": item}) if t.pose == pose)
-    rows: list[dict] = []
-    pending = prepare_trials(item, [trial], config, ProtocolConfig(), Timer(), rows)
+    trial = next(t for t in trial_specs(config, {"tube": item}) if t.pose == pose)
+    rows, pending = prepare_trials(item, [trial], config, ProtocolConfig(), Timer())
     if not pending:
         raise SystemExit(f"pose {pose}: the trial ended before simulation: {rows}")
     planned = pending[0]

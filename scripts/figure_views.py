@@ -21,8 +21,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import graspgen  # noqa: E402
-from eval.noise import KinectV2Noise  # noqa: E402
-from eval.render import DepthCamera, scene_camera  # noqa: E402
+from eval.trial.noise import KinectV2Noise  # noqa: E402
+from eval.trial.render import DepthCamera, scene_camera  # noqa: E402
 from mjcf import library, poses, scene  # noqa: E402
 
 AXIS_COLOURS = {"closing x": "tab:red", "y": "tab:green", "approach z": "tab:blue"}

@@ -17,8 +17,8 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 import graspgen  # noqa: E402
-from eval.noise import KinectV2Noise  # noqa: E402
-from eval.render import scene_camera  # noqa: E402
+from eval.trial.noise import KinectV2Noise  # noqa: E402
+from eval.trial.render import scene_camera  # noqa: E402
 from graspgen.cloud import crop  # noqa: E402
 from mjcf import library, poses, scene  # noqa: E402
 

@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 
 from eval.config import RunConfig
-from eval.runner import run_trials
+from eval.execution.dispatch import run_trials
 
 
 def main() -> None:

@@ -3,66 +3,54 @@ model and returns the sensors at each trial's checkpoints."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
 
-import mujoco
 import numpy as np
 
-# The state a trial starts from and the backends exchange.
-STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+from eval.backends.batch import STATE_SPEC, Batch, SharedModel, initial_state
+
+if TYPE_CHECKING:
+    from eval.config import RunConfig
+
+__all__ = ["STATE_SPEC", "Backend", "Batch", "SharedModel", "initial_state", "make_backend"]
 
 
-@dataclass(frozen=True)
-class SharedModel:
-    """One model structure for trials whose own models differ (objects, masses, frictions).
-
-    Attributes:
-        model: the padded scene's model (``mjcf.padded``).
-        values: per trial, the per-world fields that make ``model`` that trial's own model.
-    """
-
-    model: mujoco.MjModel
-    values: list[dict[str, np.ndarray]]
-
-
-@dataclass(frozen=True)
-class Batch:
-    """Trials of one scene, or of several objects' scenes that share one padded structure.
+class Backend(Protocol):
+    """What the run asks of a backend; its capabilities are attributes, not probed methods.
 
     Attributes:
-        models: the compiled scene of each trial (what the cpu backend simulates); without
-            ``shared``, all share one size signature (they differ at most in values such as
-            the object's mass or friction).
-        initial_states: (n, nstate) full physics states (``STATE_SPEC``).
-        controls: n arrays (nstep_i, nu) of actuator controls, one row per physics step.
-        checkpoints: (n, k) step indices: the sensors after the control of that step acted.
-        shared: the trials' models as one structure with per-trial values, for a backend that
-            batches differing models (MuJoCo Warp); ``None`` when ``models`` suffice.
+        name: the backend's name in the manifest.
+        chunk: trials it steps together (the batches the host fills are sized to it).
+        pads_objects: it batches several objects' scenes on one padded structure
+            (``Batch.shared``); otherwise a batch holds one object's trials.
+        takes_queue: it also has ``run_queue(jobs, done) -> seconds``, taking ``(key, batch)``
+            jobs from a queue until ``None`` as they fill, stepping them side by side and
+            calling ``done(key, traces)`` for each; otherwise batches run one by one.
     """
 
-    models: list[mujoco.MjModel]
-    initial_states: np.ndarray
-    controls: list[np.ndarray]
-    checkpoints: np.ndarray
-    shared: SharedModel | None = None
+    name: str
+    chunk: int
+    pads_objects: bool
+    takes_queue: bool
 
-    def padded_controls(
-        self, rows: np.ndarray | None = None, length: int | None = None, dtype=np.float64
-    ) -> np.ndarray:
-        """(len(rows), length, nu) controls of ``rows`` (default: all), ``length`` steps long
-        (default: the longest of them); a trial holds its last control to the end."""
-        rows = np.arange(len(self.controls)) if rows is None else rows
-        length = length or max(len(self.controls[r]) for r in rows)
-        out = np.empty((len(rows), length, self.models[0].nu), dtype=dtype)
-        for i, row in enumerate(rows):
-            controls = self.controls[row]
-            out[i, : len(controls)] = controls
-            out[i, len(controls) :] = controls[-1]
-        return out
+    def run(self, batch: Batch) -> np.ndarray:
+        """Sensor data (n, k, nsensordata) at each trial's checkpoints (NaN: diverged)."""
+        ...
+
+    def record(self) -> dict:
+        """The manifest's ``backend`` entry."""
+        ...
 
 
-def initial_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """The full physics state of ``data`` as a backend starts from it."""
-    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
-    mujoco.mj_getState(model, data, state, STATE_SPEC)
-    return state
+def make_backend(config: RunConfig) -> Backend:
+    """The backend named by the run configuration."""
+    if config.backend == "cpu":
+        from eval.backends.cpu import CpuBackend
+
+        return CpuBackend(workers=config.workers)
+    from eval.backends.mjx import MjxBackend  # optional: needs jax
+
+    impl = None if config.mjx_impl == "auto" else config.mjx_impl
+    return MjxBackend(
+        impl, config.mjx_chunk, config.mjx_contacts, config.mjx_graph_mode, config.mjx_streams
+    )

@@ -8,13 +8,15 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from eval.backends import Batch
+from eval.backends.batch import Batch
 
 
 class CpuBackend:
     """Runs batches with ``mujoco.rollout`` on ``workers`` threads (0: every core)."""
 
     name = "cpu"
+    pads_objects = False  # a batch of one object's trials: C MuJoCo takes a model per trial
+    takes_queue = False
 
     def __init__(self, workers: int = 0, chunk: int = 32) -> None:
         self.workers = workers or os.cpu_count() or 1

@@ -20,7 +20,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from eval.backends import Batch
+from eval.backends.batch import Batch
 from eval.backends.mjx_device import (
     block_padded,
     collection_paused,
@@ -33,10 +33,10 @@ from eval.backends.mjx_device import (
 from eval.backends.mjx_jax import JaxSteps
 from eval.backends.mjx_stats import MjxStats
 from eval.backends.warp_native import NativeWarp
-from eval.config import RunConfigError
+from eval.errors import BackendUnavailableError
 
 
-class MjxUnavailableError(RunConfigError):
+class MjxUnavailableError(BackendUnavailableError):
     """JAX or MJX is missing, or the batch cannot run on MJX; the message says what to do."""
 
 
@@ -57,6 +57,7 @@ class MjxBackend:
     """
 
     name = "mjx"
+    takes_queue = True
 
     def __init__(
         self,

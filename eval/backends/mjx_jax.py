@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from eval.backends import Batch
+from eval.backends.batch import Batch
 from eval.backends.mjx_device import batched_step, control_blocks, placement, state_slices
 
 if TYPE_CHECKING:

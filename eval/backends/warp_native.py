@@ -15,7 +15,8 @@ import functools  # no postponed annotations here: Warp reads the kernels' at de
 import mujoco
 import numpy as np
 
-from eval.backends import Batch, mjx_device
+from eval.backends import mjx_device
+from eval.backends.batch import Batch
 from eval.backends.mjx_device import control_blocks, state_slices
 
 QUEUED_BLOCKS = 2  # blocks of steps a chunk may have queued on the GPU

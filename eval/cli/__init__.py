@@ -4,22 +4,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import NoReturn
 
-from eval import configargs, objects_cli
-from eval.compare import CompareError
-from eval.config import RunConfigError
-from eval.report import ReportError
-from eval.show import ShowError
+import numpy as np
+
+from eval import configargs
+from eval.cli import objects as objects_cli
+from eval.errors import EvalError
 from graspgen import GraspConfig, GraspError
-from mjcf.objects import ObjectError
+from mjcf.errors import ObjectError
 
 EXIT_USER_ERROR = 2
 
 
-class UserError(Exception):
+class UserError(EvalError):
     """A mistake in the command's input; printed as one line, exit code 2."""
 
 
@@ -36,13 +38,52 @@ def _plan(args: argparse.Namespace) -> int:
 
     config = configargs.config_from_args(args, GraspConfig)
     points = graspgen.load_cloud(args.file)
+    back = np.eye(4)  # from the planning frame to the frame the grasp is reported in
+    if args.camera_pose:
+        points = graspgen.transform_points(_camera_pose(args.camera_pose), points)
+    elif args.frame == "camera":
+        points, levelled = graspgen.level(points, config)
+        back = np.linalg.inv(levelled)
     if args.all:
         grasps = graspgen.plan_candidates(points, method=args.method, config=config)
-        print(json.dumps([g.to_dict() for g in grasps], indent=2))
     else:
-        print(
-            json.dumps(graspgen.plan(points, method=args.method, config=config).to_dict(), indent=2)
+        grasps = [graspgen.plan(points, method=args.method, config=config)]
+    frame = "camera" if args.frame == "camera" and not args.camera_pose else "world"
+    described = [{**g.transformed(back).to_dict(), "frame": frame} for g in grasps]
+    print(json.dumps(described if args.all else described[0], indent=2))
+    return 0
+
+
+def _camera_pose(text: str) -> np.ndarray:
+    """The camera-to-world pose of ``--camera-pose``: X,Y,Z,QW,QX,QY,QZ or a file of a 4x4."""
+    import graspgen
+
+    if Path(text).is_file():
+        try:
+            pose = np.load(text) if text.endswith(".npy") else np.loadtxt(text, delimiter=None)
+            return np.asarray(pose, dtype=float).reshape(4, 4)
+        except ValueError as exc:
+            raise UserError(f"--camera-pose {text}: not a 4x4 matrix ({exc})") from exc
+    values = configargs.parse_value(text, tuple[float, ...], "camera_pose")
+    if len(values) != 7:
+        raise UserError(
+            f"--camera-pose needs X,Y,Z,QW,QX,QY,QZ or a file of a 4x4 matrix, got {text!r}"
         )
+    return graspgen.pose_matrix(values[:3], values[3:])
+
+
+def _planners(_: argparse.Namespace) -> int:
+    import graspgen
+
+    for name in graspgen.available_names():
+        try:
+            planner = graspgen.resolve(name)
+        except GraspError as exc:  # an installed plug-in that cannot be imported
+            print(f"{name}\tunusable: {exc}")
+            continue
+        version = planner.version or "unversioned"
+        print(f"{name}\t{planner.target}\t{planner.source}\t{version}")
+    print("package.module:function\tany function of the planner interface (graspgen.planners)")
     return 0
 
 
@@ -63,31 +104,27 @@ def _add_config_file_flag(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import dataclasses
     from datetime import datetime
-    from pathlib import Path
 
-    from eval.results import markdown, write_run
-    from eval.runner import run_trials
+    from eval.api import RUN_FILES, evaluate
+    from eval.results import markdown
 
     config = _run_config(args)
     config.check_planner_fields()  # refuse bad planner parameters before any work
     out = Path(config.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S"))
-    rows, timer = run_trials(config, out=out)
-    summary = write_run(out, rows, config, timer.seconds, timer.backend)
-    print(markdown(summary).split("\n## Per ")[0])
-    print(
-        f"\nwrote {out}/: trials.parquet, summary.json, summary.md, failure_rates.png, "
-        "manifest.json"
-    )
+    result = evaluate(dataclasses.replace(config, out=str(out)))
+    result.write(out)
+    print(markdown(result.summary).split("\n## Per ")[0])
+    print(f"\nwrote {out}/: {', '.join(RUN_FILES)}")
     return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
     from datetime import datetime
-    from pathlib import Path
 
     from eval.results import sweep_markdown
-    from eval.sweep import parse_grid, run_sweep
+    from eval.studies.sweep import parse_grid, run_sweep
 
     base = _run_config(args)
     grid = parse_grid(args.grid or [])
@@ -101,9 +138,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
-    from eval.report import build_report
+    from eval.reports.report import build_report
 
     md_path, html_path = build_report(Path(args.folder))
     print(f"wrote {md_path} and {html_path}")
@@ -111,9 +147,8 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
-    from eval.compare import compare_runs, markdown
+    from eval.reports.compare import compare_runs, markdown
 
     comparison = compare_runs(Path(args.a), Path(args.b))
     print(markdown(comparison), end="")
@@ -125,9 +160,8 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     import os
-    from pathlib import Path
 
-    from eval.show import replay, view_live, write_sheet, write_video
+    from eval.reports.show import replay, view_live, write_sheet, write_video
 
     folder = Path(args.folder)
     if args.viewer:
@@ -138,7 +172,10 @@ def _show(args: argparse.Namespace) -> int:
     if args.fps < 1:
         raise UserError(f"--fps must be at least 1 (got {args.fps})")
     result = replay(folder, args.trial, args.method, args.fps)
-    stem = f"trial_{args.trial:04d}" + (f"_{args.method}" if args.method else "")
+    import re
+
+    method = re.sub(r"[^A-Za-z0-9_.-]+", "_", args.method or "")  # a plug-in's name: a:b.c
+    stem = f"trial_{args.trial:04d}" + (f"_{method}" if method else "")
     video = write_video(result.frames, folder / "show" / f"{stem}.{args.format}", args.fps)
     sheet = write_sheet(result, folder / "show" / f"{stem}.png", stem)
     print(f"{result.outcome}: wrote {video} ({len(result.frames)} frames) and {sheet}")
@@ -147,9 +184,8 @@ def _show(args: argparse.Namespace) -> int:
 
 def _tune(args: argparse.Namespace) -> int:
     from datetime import datetime
-    from pathlib import Path
 
-    from eval.tune import parse_space, tune
+    from eval.studies.tune import parse_space, tune
 
     base = _run_config(args)
     spaces = parse_space(args.param or [])
@@ -178,11 +214,29 @@ def build_parser() -> argparse.ArgumentParser:
     plan = commands.add_parser(
         "plan",
         help="plan a grasp on a point cloud file and print it as JSON",
-        description="Plan a grasp on a world-frame cloud (z up, metres) and print it as JSON.",
+        description="Plan a grasp on a cloud (world frame z up, or a camera's frame with "
+        "--frame camera or --camera-pose; metres) and print it as JSON.",
     )
     plan.add_argument("file", help="cloud file: .ply, .pcd, .npy, .xyz, .csv or .txt")
     plan.add_argument(
-        "--method", choices=("denoun", "suzuki"), default="denoun", help="planner (default: denoun)"
+        "--method",
+        default="denoun",
+        help="planner: denoun, suzuki, an installed plug-in or package.module:function "
+        "(default: denoun)",
+    )
+    plan.add_argument(
+        "--frame",
+        choices=("world", "camera"),
+        default="world",
+        help="the cloud's frame: world (z up, the default) or camera (z forward): levelled on "
+        "its dominant plane, the grasp reported back in the camera frame",
+    )
+    plan.add_argument(
+        "--camera-pose",
+        metavar="X,Y,Z,QW,QX,QY,QZ|FILE",
+        default=None,
+        help="camera-to-world pose of a camera-frame cloud (or a .npy/.txt 4x4): the cloud is "
+        "moved into the world before planning and the grasp reported there",
     )
     plan.add_argument(
         "--all",
@@ -192,6 +246,14 @@ def build_parser() -> argparse.ArgumentParser:
     configargs.add_config_flags(plan, GraspConfig, "planner parameters")
     plan.set_defaults(handler=_plan)
     objects_cli.add_parser(commands)
+
+    planners = commands.add_parser(
+        "planners",
+        help="list the planners a run can name",
+        description="The built-in planners and those installed in the entry-point group "
+        "graspeval.planners; any package.module:function can be named as well.",
+    )
+    planners.set_defaults(handler=_planners)
 
     from eval.config import RunConfig
 
@@ -275,21 +337,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)
-    except (
-        UserError,
-        GraspError,
-        ObjectError,
-        RunConfigError,
-        ReportError,
-        CompareError,
-        ShowError,
-        configargs.ConfigValueError,
-    ) as exc:
+    except (EvalError, GraspError, ObjectError) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         sys.stderr.write("graspeval: interrupted\n")
         return 130
+    except BrokenPipeError:  # output piped into a reader that stopped (| head): not an error
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - Python flushes stdout at exit
+        return 0
 
 
 if __name__ == "__main__":

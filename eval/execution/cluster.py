@@ -15,34 +15,23 @@ from pathlib import Path
 import pandas as pd
 from tqdm import tqdm
 
-from eval.config import RunConfig, RunConfigError
-from eval.protocol import ProtocolConfig
-from eval.results import trials_frame, write_atomic
-from eval.sampling import TrialSpec
-
-SHARD_SIZE = 8
+from eval.config import RunConfig
+from eval.errors import RunConfigError
+from eval.execution.batches import Simulation, shards
+from eval.results.files import trials_frame, write_atomic
+from eval.timer import Timer
+from eval.trial.prepare import prepare_objects, prepare_trials
+from eval.trial.protocol import ProtocolConfig
+from eval.trial.sampling import TrialSpec
 
 
 def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
     """Rows of one shard (all trials of one object), computed wherever it is called."""
-    from eval.runner import (
-        make_backend,
-        padded_scene,
-        prepare_objects,
-        prepare_trials,
-        simulate,
-    )
-    from eval.timer import Timer
-
     timer = Timer()
     config = dataclasses.replace(config, objects=(trials[0].object,), ray=None)
     prepared = prepare_objects(config, timer)
-    rows: list[dict] = []
-    pending = prepare_trials(prepared[trials[0].object], trials, config, protocol, timer, rows)
-    backend = make_backend(config)
-    padded = padded_scene(prepared, config, backend)
-    simulate(prepared, pending, config, protocol, timer, rows, backend=backend, padded=padded)
-    return rows
+    done, pending = prepare_trials(prepared[trials[0].object], trials, config, protocol, timer)
+    return done + Simulation.for_run(prepared, config, protocol, timer).run(pending)
 
 
 def _connect(address: str):
@@ -60,16 +49,11 @@ def run_on_ray(
 ) -> list[dict]:
     """Runs the trials as Ray tasks, resuming from the shards already in ``out/shards``."""
     ray = _connect(config.ray)
-    shards = [
-        group[i : i + SHARD_SIZE]
-        for name in config.objects
-        for group in [[t for t in trials if t.object == name]]
-        for i in range(0, len(group), SHARD_SIZE)
-    ]
+    cut = [shard for _, shard in shards(config.objects, trials)]
     folder = out / "shards"
     task = ray.remote(run_shard)
     futures = {}
-    for number, shard in enumerate(shards):
+    for number, shard in enumerate(cut):
         if not (folder / f"{number:04d}.parquet").exists():
             futures[task.remote(config, shard, protocol)] = number
     with tqdm(total=len(futures), desc="shards", unit="shard") as bar:
@@ -80,5 +64,5 @@ def run_on_ray(
             path = folder / f"{futures[ready[0]]:04d}.parquet"
             write_atomic(path, lambda p, f=frame: f.to_parquet(p, index=False))
             bar.update()
-    frames = [pd.read_parquet(folder / f"{n:04d}.parquet") for n in range(len(shards))]
+    frames = [pd.read_parquet(folder / f"{n:04d}.parquet") for n in range(len(cut))]
     return pd.concat(frames, ignore_index=True).to_dict("records")

@@ -24,23 +24,13 @@ from contextlib import contextmanager
 from tqdm import tqdm
 
 from eval.config import RunConfig
-from eval.protocol import ProtocolConfig
-from eval.render import DepthCamera
-from eval.runner import (
-    Pending,
-    PreparedObject,
-    make_batch,
-    open_camera,
-    prepare_objects,
-    prepare_trials,
-    record_traces,
-    simulate,
-)
-from eval.sampling import TrialSpec
+from eval.execution.batches import SHARD_TRIALS, Simulation, shards
 from eval.timer import Timer
-from mjcf.padded import PaddedScene
+from eval.trial.prepare import Pending, open_camera, prepare_objects, prepare_trials
+from eval.trial.protocol import ProtocolConfig
+from eval.trial.render import DepthCamera
+from eval.trial.sampling import TrialSpec
 
-TASK_TRIALS = 8  # trials per task: small enough to spread, large enough to amortise a camera
 _SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 _worker: dict = {}
@@ -49,7 +39,7 @@ _worker: dict = {}
 def process_count(config: RunConfig, trials: int) -> int:
     """Worker processes for ``trials``: ``config.workers`` (0: every core), at most one a task."""
     wanted = config.workers or os.cpu_count() or 1
-    return max(1, min(wanted, math.ceil(trials / TASK_TRIALS)))
+    return max(1, min(wanted, math.ceil(trials / SHARD_TRIALS)))
 
 
 def _start_worker(config: RunConfig, protocol: ProtocolConfig) -> None:
@@ -61,10 +51,8 @@ def _prepare_task(name: str, trials: list[TrialSpec]) -> tuple[list[dict], list[
     timer = Timer()
     if name not in objects:
         objects[name] = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
-    rows: list[dict] = []
-    camera = _camera(name)
-    pending = prepare_trials(objects[name], trials, config, protocol, timer, rows, camera=camera)
-    return rows, pending, dict(timer.seconds)
+    done, pending = prepare_trials(objects[name], trials, config, protocol, timer, _camera(name))
+    return done, pending, dict(timer.seconds)
 
 
 def _camera(name: str) -> DepthCamera:
@@ -131,53 +119,23 @@ class _Simulator:
 
 def run_in_processes(
     config: RunConfig,
-    protocol: ProtocolConfig,
-    prepared: dict[str, PreparedObject],
+    simulation: Simulation,
     trials: list[TrialSpec],
-    backend,
-    timer: Timer,
     bar: tqdm,
     processes: int,
-    padded: PaddedScene | None = None,
 ) -> list[dict]:
-    """Every trial's row: host stages in ``processes`` workers, physics on ``backend`` here.
+    """Every trial's row: host stages in ``processes`` workers, physics on the simulation's
+    backend here.
 
-    Batches hold one object's trials, or any objects' on the ``padded`` scene. ``timer`` gets
-    the workers' summed seconds per stage (process time, not wall time), the wall time until
-    the last trial was planned (``host_wall``) and the physics wall time.
+    Batches hold one object's trials, or any objects' on a padded scene. The simulation's
+    timer gets the workers' summed seconds per stage (process time, not wall time), the wall
+    time until the last trial was planned (``host_wall``) and the physics wall time.
     """
     rows: list[dict] = []
-    tasks = [
-        (name, group[i : i + TASK_TRIALS])
-        for name in prepared
-        for group in [[t for t in trials if t.object == name]]
-        for i in range(0, len(group), TASK_TRIALS)
-    ]
-
-    def group(name: str) -> str | None:  # the batch a trial of ``name`` joins
-        return None if padded else name
-
-    tasks_left = Counter(group(name) for name, _ in tasks)
-    ready: dict[str | None, list[Pending]] = defaultdict(list)
-    batch_size = backend.chunk
-    queued = hasattr(backend, "run_queue")
-
-    def one_by_one(jobs: queue.Queue) -> None:
-        while (pending := jobs.get()) is not None:
-            simulate(prepared, pending, config, protocol, timer, rows, bar, backend, padded)
-
-    def as_they_come(jobs: queue.Queue) -> None:
-        def done(group: list[Pending], traces) -> None:
-            record_traces(prepared, group, traces, protocol, rows, bar)
-
-        timer.seconds["physics"] += backend.run_queue(jobs, done)
-
-    simulator = _Simulator(as_they_come if queued else one_by_one)
-
-    def submit(pending: list[Pending]) -> None:  # pending: one batch's trials (see group)
-        job = (pending, make_batch(prepared, pending, padded)) if queued else pending
-        simulator.jobs.put(job)
-
+    batches = _Batcher(simulation, bar, rows)
+    tasks = shards(tuple(simulation.prepared), trials)
+    batches.expect(name for name, _ in tasks)
+    timer = simulation.timer
     start = time.perf_counter()
     try:
         with (
@@ -186,24 +144,68 @@ def run_in_processes(
                 processes,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_start_worker,
-                initargs=(config, protocol),
+                initargs=(config, simulation.protocol),
             ) as pool,
         ):
             futures = {pool.submit(_prepare_task, name, shard): name for name, shard in tasks}
             for future in as_completed(futures):
-                key = group(futures[future])
                 done, pending, seconds = future.result()
                 rows.extend(done)
                 bar.update(len(done))
                 for stage, value in seconds.items():
                     timer.seconds[stage] += value
-                ready[key].extend(pending)
-                tasks_left[key] -= 1
-                for batch in take_full_batches(ready[key], batch_size):
-                    submit(batch)
-                if ready[key] and not tasks_left[key]:
-                    submit(ready.pop(key))
+                batches.add(futures[future], pending)
         timer.seconds["host_wall"] += time.perf_counter() - start
     finally:
-        simulator.close()
+        batches.close()
     return rows
+
+
+class _Batcher:
+    """Fills the backend's batches as the workers' shards come back, and hands each full one
+    (or an object's last, once all its shards are in) to the simulation thread."""
+
+    def __init__(self, simulation: Simulation, bar: tqdm, rows: list[dict]) -> None:
+        self.simulation = simulation
+        self.ready: dict[str | None, list[Pending]] = defaultdict(list)
+        self.shards_left: Counter = Counter()
+        backend = simulation.backend
+        self._queued = backend.takes_queue
+
+        def one_by_one(jobs: queue.Queue) -> None:
+            while (pending := jobs.get()) is not None:
+                rows.extend(simulation.run(pending, bar))
+
+        def as_they_come(jobs: queue.Queue) -> None:
+            def done(group: list[Pending], traces) -> None:
+                rows.extend(simulation.record(group, traces, bar))
+
+            simulation.timer.seconds["physics"] += backend.run_queue(jobs, done)
+
+        self._simulator = _Simulator(as_they_come if self._queued else one_by_one)
+
+    def _group(self, name: str) -> str | None:
+        """The batch a trial of object ``name`` joins: any object's on a padded scene."""
+        return None if self.simulation.padded else name
+
+    def expect(self, names) -> None:
+        """Counts the shards each batch group waits for."""
+        self.shards_left.update(self._group(name) for name in names)
+
+    def add(self, name: str, pending: list[Pending]) -> None:
+        """A shard of object ``name`` is back with ``pending`` trials."""
+        key = self._group(name)
+        self.ready[key].extend(pending)
+        self.shards_left[key] -= 1
+        for batch in take_full_batches(self.ready[key], self.simulation.backend.chunk):
+            self._submit(batch)
+        if self.ready[key] and not self.shards_left[key]:
+            self._submit(self.ready.pop(key))
+
+    def _submit(self, pending: list[Pending]) -> None:
+        job = (pending, self.simulation.batch(pending)) if self._queued else pending
+        self._simulator.jobs.put(job)
+
+    def close(self) -> None:
+        """Waits for the simulation thread (re-raising its error)."""
+        self._simulator.close()

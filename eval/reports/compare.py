@@ -11,16 +11,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
-from eval.stats import fisher_p
+from eval.results.stats import fisher_p
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
 PLAN_TOLERANCE = 1e-6  # metres and radians: planners given the same view agree far closer
 _KEY = ["trial", "method"]
-
-
-class CompareError(ValueError):
-    """A folder to compare holds no run; the message names it."""
 
 
 def _rows(folder: Path) -> pd.DataFrame:

@@ -15,12 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from eval.errors import ReportError
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
-from eval.stats import wilson_interval
-
-
-class ReportError(ValueError):
-    """The folder is not a run or sweep output."""
+from eval.results.stats import wilson_interval
 
 
 def _figure_png(fig) -> bytes:

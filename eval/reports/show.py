@@ -17,15 +17,12 @@ import pandas as pd
 import graspgen
 from eval import configargs
 from eval.config import RunConfig
-from eval.noise import make_noise
-from eval.protocol import CHECKPOINTS, ProtocolConfig
-from eval.runner import open_camera, prepare_objects, prepare_trials
-from eval.sampling import TrialSpec
+from eval.errors import ShowError
 from eval.timer import Timer
-
-
-class ShowError(ValueError):
-    """The folder or trial cannot be replayed; the message says why."""
+from eval.trial.noise import make_noise
+from eval.trial.prepare import open_camera, prepare_objects, prepare_trials
+from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
+from eval.trial.sampling import TrialSpec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,7 +37,7 @@ class Replay:
     outcome: str
 
 
-def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, TrialSpec, str, str]:
+def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, TrialSpec, pd.Series]:
     manifest, trials = folder / "manifest.json", folder / "trials.parquet"
     if not manifest.is_file() or not trials.is_file():
         raise ShowError(f"{folder}: needs manifest.json and trials.parquet from graspeval run")
@@ -68,18 +65,18 @@ def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, Tri
         hold_shift=float(row.get("hold_shift", 0.0)),
         softness_scale=float(row.get("softness_scale", 1.0)),
     )
-    return config, spec, str(row["method"]), str(row["outcome"])
+    return config, spec, row
 
 
 def _rebuild(folder: Path, trial: int, method: str | None):
     """The trial's config, scene, placed data, and its pending simulation (None: it ended early)."""
-    config, spec, method, outcome = _trial(folder, trial, method)
-    config = dataclasses.replace(config, objects=(spec.object,), methods=(method,))
+    config, spec, row = _trial(folder, trial, method)
+    config = dataclasses.replace(config, objects=(spec.object,), methods=(str(row["method"]),))
     item = prepare_objects(config, Timer())[spec.object]
     data = item.built.home_data()
     item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
-    pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer(), [])
-    return config, spec, method, outcome, item, data, (pending[0] if pending else None)
+    _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
+    return config, spec, row, item, data, (pending[0] if pending else None)
 
 
 def view_live(folder: Path, trial: int, method: str | None = None) -> None:
@@ -105,7 +102,7 @@ def view_live(folder: Path, trial: int, method: str | None = None) -> None:
 
 def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -> Replay:
     """Rebuilds and re-simulates the trial, rendering ``fps`` frames per simulated second."""
-    config, spec, method, outcome, item, data, pending = _rebuild(folder, trial, method)
+    config, spec, row, item, data, pending = _rebuild(folder, trial, method)
     built = item.built
     model = built.model
     noise = make_noise(config.noise)
@@ -114,11 +111,10 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
         points = camera.points(data, noise, spec.seed, spec.camera_error())
     grasp_config = config.grasp_config(built.gripper).replace(seed=spec.seed)
     try:
-        analysis = graspgen.analyse(points, grasp_config)
-        grasp = graspgen.plan(points, method, grasp_config)
-        object_points = analysis.segmentation.object_points
+        object_points = graspgen.analyse(points, grasp_config).segmentation.object_points
     except graspgen.GraspError:
-        grasp, object_points = None, None
+        object_points = None
+    grasp = recorded_grasp(row, built.gripper.finger_length, config.h)
     frames, keyframes = [], {}
     renderer = mujoco.Renderer(model, height=360, width=480)
     view = mujoco.MjvCamera()
@@ -144,7 +140,25 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
         frames = [renderer.render()]
         keyframes["start"] = frames[0]
     renderer.close()
-    return Replay(frames, keyframes, depth, object_points, grasp, outcome)
+    return Replay(frames, keyframes, depth, object_points, grasp, str(row["outcome"]))
+
+
+def recorded_grasp(row: pd.Series, finger_length: float, h: float) -> graspgen.Grasp | None:
+    """The grasp the row records (its pose and Euler angles; the centroid one finger length
+    ahead, the pregrasp ``h`` behind it), none for a trial without one: never a re-planned one.
+    """
+    if pd.isna(row.get("grasp_x")) or row.get("grasp_kind") is None:
+        return None
+    rotation = graspgen.euler_to_rotation(row["theta_x"], row["theta_y"], row["theta_z"])
+    position = np.array([row["grasp_x"], row["grasp_y"], row["grasp_z"]], dtype=float)
+    fingertip = position + finger_length * rotation[:, 2]
+    return graspgen.Grasp(
+        kind=row["grasp_kind"], method=str(row["method"]), position=position,
+        pregrasp=fingertip - h * rotation[:, 2],
+        rotation=rotation, centroid=fingertip, width=float(row["width"]),
+        finger_length=finger_length, upright=bool(row["upright"]),
+        issues=tuple(filter(None, str(row.get("issues") or "").split("; "))),
+    )  # fmt: skip
 
 
 def write_video(frames: list[np.ndarray], path: Path, fps: int = 25) -> Path:

@@ -19,8 +19,8 @@ from tqdm import tqdm
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
-from eval.protocol import ProtocolConfig
 from eval.results import trials_frame, write_atomic
+from eval.trial.protocol import ProtocolConfig
 
 
 def parse_grid(items: list[str]) -> dict[str, list]:
@@ -64,7 +64,7 @@ def run_sweep(
     base: RunConfig, grid: dict[str, list], out: Path, protocol: ProtocolConfig | None = None
 ) -> pd.DataFrame:
     """Runs (or resumes) the sweep in ``out``; returns every row, one column per swept field."""
-    from eval.runner import run_trials
+    from eval.execution.dispatch import run_trials
 
     description = json.loads(json.dumps(_describe(base, grid)))
     index = out / "sweep.json"

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
-from eval.protocol import ProtocolConfig
+from eval.trial.protocol import ProtocolConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +71,7 @@ def tune(
         raise RunConfigError(f"--budget must be at least 1 study trial, got {budget}")
     import optuna
 
-    from eval.runner import run_trials
+    from eval.execution.dispatch import run_trials
 
     if method not in base.methods:
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")

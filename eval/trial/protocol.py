@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from eval.ik import ArmIK
+from eval.trial.ik import ArmIK
 from graspgen import Grasp
 from mjcf.arm import HOME, JOINT_SPEED
 

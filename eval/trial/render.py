@@ -1,17 +1,20 @@
 """Off-screen depth views of a scene, as metric depth, world points and an object mask.
 
 The camera's pinhole intrinsics are set in the model (``mjcf.cell``), so back-projection with the
-same ``Intrinsics`` is exact up to the depth buffer's precision. A noise model (``eval.noise``)
-may corrupt the depth as the Kinect v2 does; a pose error may stand for the camera's
-calibration, the cloud then back-projected through the believed pose, not the true one.
+same ``Intrinsics`` is exact up to the depth buffer's precision. A noise model
+(``eval.trial.noise``) may corrupt the depth as the Kinect v2 does; a pose error may stand for
+the camera's calibration, the cloud then back-projected through the believed pose, not the
+true one.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
-from eval.noise import Noise
+from eval.trial.noise import Noise
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics, depth_to_points
 from mjcf.cell import CAMERA
 from mjcf.objects import ObjectAsset
@@ -19,6 +22,23 @@ from mjcf.scene import OBJECT, Scene
 
 # MuJoCo cameras look along -z with y up; OpenCV's optical frame looks along +z with y down.
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class View:
+    """One rendered view.
+
+    Attributes:
+        depth: (H, W) float32 depth in metres, NaN where dropped.
+        intrinsics: the camera's pinhole intrinsics.
+        pose: 4x4 camera-to-world pose the points were back-projected through.
+        points: (N, 3) float32 world points, NaN pixels dropped.
+    """
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    pose: np.ndarray
+    points: np.ndarray
 
 
 class DepthCamera:
@@ -80,21 +100,32 @@ class DepthCamera:
         pose[:3, 3] = cam.xpos
         return pose
 
+    def view(
+        self,
+        data: mujoco.MjData,
+        noise: Noise | None = None,
+        seed: int = 0,
+        pose_error: np.ndarray | None = None,
+    ) -> View:
+        """The depth image, the believed camera pose and the world points of one view.
+
+        ``pose_error`` (4x4, camera frame): the pose the points are back-projected through is
+        the true one times this, as with a camera whose calibration is off by it.
+        """
+        pose = self.pose(data) if pose_error is None else self.pose(data) @ pose_error
+        depth = self.depth(data, noise, seed)
+        cloud = depth_to_points(depth, self.intrinsics, pose).astype(np.float32)
+        return View(depth, self.intrinsics, pose, cloud)
+
     def points(
         self,
         data: mujoco.MjData,
         noise: Noise | None = None,
         seed: int = 0,
         pose_error: np.ndarray | None = None,
-    ):
-        """(N, 3) world points of the view, float32, NaN pixels dropped.
-
-        ``pose_error`` (4x4, camera frame): the pose the points are back-projected through is
-        the true one times this, as with a camera whose calibration is off by it.
-        """
-        pose = self.pose(data) if pose_error is None else self.pose(data) @ pose_error
-        cloud = depth_to_points(self.depth(data, noise, seed), self.intrinsics, pose)
-        return cloud.astype(np.float32)
+    ) -> np.ndarray:
+        """(N, 3) world points of the view, float32, NaN pixels dropped (see ``view``)."""
+        return self.view(data, noise, seed, pose_error).points
 
 
 def scene_camera(built: Scene, asset: ObjectAsset) -> DepthCamera:

@@ -3,13 +3,7 @@
 from __future__ import annotations
 
 import graspgen
-from eval.config import RunConfig
-from eval.sampling import TrialSpec
-
-
-def ordered(rows: list[dict], config: RunConfig) -> list[dict]:
-    """``rows`` by trial, then in the order of ``config.methods``."""
-    return sorted(rows, key=lambda r: (r["trial"], config.methods.index(r["method"])))
+from eval.trial.sampling import TrialSpec
 
 
 def trial_row(trial: TrialSpec, method: str) -> dict:
@@ -34,6 +28,7 @@ def trial_row(trial: TrialSpec, method: str) -> dict:
         **{f"camera_d{axis}": v for axis, v in zip("xyz", trial.camera_offset, strict=True)},
         **{f"camera_r{axis}": v for axis, v in zip("xyz", trial.camera_tilt, strict=True)},
         "detail": "",
+        "planner_error": False,
     }
 
 

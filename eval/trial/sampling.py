@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eval.config import Uncertainty
 from mjcf.cell import CellConfig
 
-REACH = (0.45, 0.8)  # m from the robot base: top and side grasps both reachable (see eval.ik)
+REACH = (0.45, 0.8)  # m from the robot base: top and side grasps both reachable (see eval.trial.ik)
 TABLE_INSET = 0.08  # m kept clear of the table edges
 
 
@@ -74,31 +75,6 @@ def reachable_position(rng: np.random.Generator, cell: CellConfig) -> tuple[floa
         xy = centre + rng.uniform(-half, half, 2)
         if REACH[0] <= np.hypot(*xy) <= REACH[1]:
             return float(xy[0]), float(xy[1])
-
-
-@dataclass(frozen=True)
-class Uncertainty:
-    """What is not known exactly about the physics, drawn anew for every trial (half-ranges of
-    uniform draws; 0 draws nothing). The values come from the run's fields; see
-    ``eval.config.RunConfig`` for their documented ranges.
-
-    Attributes:
-        mass: relative half-range of the object's mass factor.
-        friction: relative half-range of the object's friction factor.
-        friction_scale: the run's factor on every object's friction, times the draw.
-        hold: half-range of the holding torque's share added to the gripper's (clipped to 0-1).
-        camera_mm: half-range of the camera's position error on each axis (mm).
-        camera_deg: half-range of its orientation error about each axis (deg).
-        softness: relative half-range of the factor on the object's contact time constant.
-    """
-
-    mass: float = 0.0
-    friction: float = 0.0
-    friction_scale: float = 1.0
-    hold: float = 0.0
-    camera_mm: float = 0.0
-    camera_deg: float = 0.0
-    softness: float = 0.0
 
 
 def sample_trials(

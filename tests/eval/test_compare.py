@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from eval.cli import EXIT_USER_ERROR, main
-from eval.compare import compare_runs
+from eval.reports.compare import compare_runs
 
 NONE = math.nan
 

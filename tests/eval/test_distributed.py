@@ -9,7 +9,10 @@ import pytest
 from eval.cli import main
 
 ray = pytest.importorskip("ray")
-RUN = ["run", "--objects", "tube,duct_tape", "--poses", "1", "--reps", "2", "--seed", "5"]
+RUN = [
+    "run", "--objects", "tube,duct_tape", "--poses", "1", "--reps", "2", "--seed", "5",
+    "--methods", "denoun,suzuki,examples.antipodal:plan",
+]  # fmt: skip
 
 
 @pytest.fixture(scope="module")

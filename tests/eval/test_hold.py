@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import graspgen
-from eval.ik import ArmIK
-from eval.render import DepthCamera
+from eval.trial.ik import ArmIK
+from eval.trial.render import DepthCamera
 from mjcf import library, poses, scene
 
 LIFT = 0.15

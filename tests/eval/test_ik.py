@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from eval.ik import ArmIK, IKConfig
-from eval.sampling import reachable_position
+from eval.trial.ik import ArmIK, IKConfig
+from eval.trial.sampling import reachable_position
 from graspgen.grasp import gripper_frame
 from mjcf import library, scene
 from mjcf.arm import HOME, JOINT_NAMES, JOINT_SPEED

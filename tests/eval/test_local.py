@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from eval.workers import take_full_batches
+from eval.execution.local import take_full_batches
 
 
 def test_only_full_batches_are_taken_and_the_rest_waits():

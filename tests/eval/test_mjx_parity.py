@@ -20,8 +20,8 @@ import graspgen
 from eval.backends import Batch, initial_state
 from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
-from eval.ik import ArmIK
-from eval.render import DepthCamera
+from eval.trial.ik import ArmIK
+from eval.trial.render import DepthCamera
 from mjcf import objects, poses, scene
 
 mjx_backend = pytest.importorskip("eval.backends.mjx")

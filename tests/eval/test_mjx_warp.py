@@ -15,8 +15,8 @@ from eval.backends import mjx_device, warp_native
 from eval.backends.cpu import CpuBackend
 from eval.backends.mjx_device import state_slices
 from eval.config import RunConfig
-from eval.protocol import ProtocolConfig
-from eval.runner import run_trials
+from eval.execution.dispatch import run_trials
+from eval.trial.protocol import ProtocolConfig
 from mjcf import scene
 from tests.eval.test_mjx_parity import close_and_lift_batch
 

@@ -8,8 +8,8 @@ import pytest
 import trimesh
 from scipy.ndimage import binary_erosion
 
-from eval.noise import KinectV2Noise, incidence_angles
-from eval.render import DepthCamera
+from eval.trial.noise import KinectV2Noise, incidence_angles
+from eval.trial.render import DepthCamera
 from graspgen.cloud import KINECT_V2_DEPTH
 from mjcf import objects, poses, scene
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import graspgen
-from eval.noise import KinectV2Noise
-from eval.render import DepthCamera
+from eval.trial.noise import KinectV2Noise
+from eval.trial.render import DepthCamera
 from mjcf import library, poses, scene
 
 CASES = [

@@ -14,8 +14,8 @@ import graspgen
 from eval.backends import Batch, initial_state
 from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
-from eval.ik import ArmIK
-from eval.protocol import (
+from eval.trial.ik import ArmIK
+from eval.trial.protocol import (
     CHECKPOINTS,
     ProtocolConfig,
     UnreachableError,
@@ -24,7 +24,7 @@ from eval.protocol import (
     plan_waypoints,
     read_checkpoints,
 )
-from eval.render import DepthCamera
+from eval.trial.render import DepthCamera
 from mjcf import library, poses, scene
 
 PROTOCOL = ProtocolConfig()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from eval.noise import SimpleNoise
-from eval.render import DepthCamera
+from eval.trial.noise import SimpleNoise
+from eval.trial.render import DepthCamera
 from graspgen.cloud import KINECT_V2_DEPTH, crop, depth_to_points
 from mjcf import objects, poses, scene
 

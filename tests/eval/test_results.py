@@ -84,19 +84,19 @@ def test_the_spread_of_one_method_has_no_ranking():
 
 
 def test_written_files_get_the_umask_mode_not_0600(tmp_path, monkeypatch):
-    from eval import results
+    from eval.results import files
 
-    monkeypatch.setattr(results, "_UMASK", None)  # read this test's umask, not a cached one
+    monkeypatch.setattr(files, "_UMASK", None)  # read this test's umask, not a cached one
     old = os.umask(0o022)
     try:
-        results.write_atomic(tmp_path / "a.json", lambda p: p.write_text("{}"))
+        files.write_atomic(tmp_path / "a.json", lambda p: p.write_text("{}"))
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o644
 
 
 def test_failure_lines_draw_when_every_point_succeeds():
-    from eval.report import line_plots
+    from eval.reports.report import line_plots
 
     frame = pd.concat(
         [_rows([("tube", 0, "lying", "denoun", ["success"] * 3)]).assign(point=p, h=h)

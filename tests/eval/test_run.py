@@ -12,10 +12,10 @@ import pandas as pd
 import pandas.testing
 import pytest
 
-from eval import runner
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
-from eval.protocol import OUTCOMES
+from eval.execution import batches
+from eval.trial.protocol import OUTCOMES
 
 TINY = ["--objects", "tube,duct_tape", "--poses", "1", "--reps", "1", "--seed", "3"]
 
@@ -90,6 +90,8 @@ class _QueueTakingBackend(CpuBackend):
     """The cpu backend behind the interface of one that takes its batches from a queue (the
     mjx backend's), finishing them in reverse order of arrival."""
 
+    takes_queue = True
+
     def run_queue(self, jobs: queue.Queue, done) -> float:
         taken = list(iter(jobs.get, None))
         for key, batch in reversed(taken):
@@ -103,7 +105,7 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
 ):
     backend = _QueueTakingBackend(workers=1)
     backend.chunk = 4  # batches of 4 as the two tasks' trials come, the rest at the end
-    monkeypatch.setattr(runner, "make_backend", lambda config: backend)
+    monkeypatch.setattr(batches, "make_backend", lambda config: backend)
     assert main([*TEN, "--out", str(tmp_path / "queued"), "--workers", "2"]) == 0
     rows = pd.read_parquet(tmp_path / "queued" / "trials.parquet")
     pandas.testing.assert_frame_equal(one_process_rows, rows)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from eval.sampling import REACH, TABLE_INSET, Uncertainty, sample_trials
+from eval.config import Uncertainty
+from eval.trial.sampling import REACH, TABLE_INSET, sample_trials
 from mjcf.cell import CellConfig
 
 CELL = CellConfig()

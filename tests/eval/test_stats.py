@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from eval.stats import fisher_p, wilson_interval
+from eval.results.stats import fisher_p, wilson_interval
 
 
 def test_wilson_interval_known_values():

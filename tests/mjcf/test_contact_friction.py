@@ -10,8 +10,9 @@ import pytest
 import trimesh
 
 from eval.backends import initial_state
-from eval.runner import PreparedObject, _trial_model
-from eval.sampling import TrialSpec
+from eval.execution.batches import trial_model
+from eval.trial.prepare import PreparedObject
+from eval.trial.sampling import TrialSpec
 from mjcf import library, objects, scene
 from mjcf.padded import pad_scenes
 
@@ -70,7 +71,7 @@ def test_a_held_contact_slides_at_the_objects_coefficient(held):
 def test_the_trials_friction_scale_multiplies_it(held, scale):
     asset, built, _ = held
     trial = TrialSpec(0, "cube", 0, 0, 0, (0.5, 0.0), 0.0, 1.0, scale, 0)
-    model = _trial_model(PreparedObject(asset, built, []), trial)
+    model = trial_model(PreparedObject(asset, built, []), trial)
     data = _held(model, built, depth=0.12)
     contacts = data.contact[: data.ncon]
     np.testing.assert_allclose(
@@ -92,7 +93,7 @@ def test_the_padded_warp_model_keeps_each_worlds_friction(held):
     states, worlds = [], []
     for scale in scales:
         trial = TrialSpec(0, "cube", 0, 0, 0, (0.5, 0.0), 0.0, 1.0, scale, 0)
-        own = _trial_model(PreparedObject(asset, built, []), trial)
+        own = trial_model(PreparedObject(asset, built, []), trial)
         worlds.append(padded.values("cube", own))
         states.append(initial_state(padded.model, data))
     model = warp_model(padded.model)

@@ -1,0 +1,112 @@
+"""The Python API: ``evaluate`` runs the trials of a run and returns its results in memory.
+
+Example:
+    >>> import eval
+    >>> result = eval.evaluate(objects=("tube",), poses=1, reps=2)
+    >>> result.trials.groupby("method")["outcome"].value_counts()
+    >>> result.write("runs/tube")  # the files graspeval run writes
+
+Planners are named as on the command line, or passed as functions defined at the top level of
+a module (so that worker processes can import them):
+
+    >>> from mylab.planners import antipodal
+    >>> eval.evaluate(methods=("denoun", antipodal), objects=("tube",))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import graspgen
+from eval.config import RunConfig
+from eval.errors import RunConfigError
+from eval.execution.dispatch import run_trials, warn_planner_errors
+from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
+
+# The files a run writes, in the order they are listed.
+RUN_FILES = ("trials.parquet", "summary.json", "summary.md", "failure_rates.png", "manifest.json")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run.
+
+    Attributes:
+        config: the run's configuration (planners by name).
+        trials: one row per (trial, method); the columns of ``trials.parquet``.
+        summary: the content of ``summary.json``.
+        manifest: the content of ``manifest.json``.
+    """
+
+    config: RunConfig
+    trials: pd.DataFrame
+    summary: dict
+    manifest: dict
+
+    def write(self, out_dir: str | Path) -> Path:
+        """Writes exactly what ``graspeval run`` writes into ``out_dir``; returns the folder."""
+        out = Path(out_dir)
+        frame, summary = self.trials, self.summary
+        write_atomic(out / "trials.parquet", lambda p: frame.to_parquet(p, index=False))
+        write_atomic(out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=2)))
+        write_atomic(out / "summary.md", lambda p: p.write_text(markdown(summary)))
+        plot(summary, out / "failure_rates.png")
+        record = {**self.manifest, "out": str(out)}
+        write_atomic(out / "manifest.json", lambda p: p.write_text(json.dumps(record, indent=2)))
+        return out
+
+
+def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
+    """Runs the trials of ``config`` with ``fields`` (any ``RunConfig`` field) set over it.
+
+    ``methods`` may hold planner functions beside names; a lone string is taken as a one-item
+    tuple for ``objects`` and ``methods``.
+
+    Raises:
+        RunConfigError: an unknown field or a value out of range (the message names it).
+        graspgen.GraspError, mjcf.ObjectError: a planner or object that cannot be used.
+    """
+    config = _config(config, fields)
+    started = _now()
+    rows, timer = run_trials(config, out=Path(config.out) if config.out else None)
+    frame = trials_frame(rows)
+    planner_errors = warn_planner_errors(rows)
+    record = manifest(
+        config,
+        timer.seconds,
+        {
+            "backend": timer.backend,
+            "planners": {m: graspgen.resolve(m).record() for m in config.methods},
+            "planner_errors": planner_errors,
+            "started": started,
+            "finished": _now(),
+            "command": sys.argv,
+        },
+    )
+    return RunResult(config, frame, summarise(frame), record)
+
+
+def _config(config: RunConfig | None, fields: dict[str, Any]) -> RunConfig:
+    known = {f.name for f in dataclasses.fields(RunConfig)}
+    unknown = sorted(set(fields) - known)
+    if unknown:
+        raise RunConfigError(f"unknown run field(s) {unknown}; RunConfig has {sorted(known)}")
+    for name in ("objects", "methods"):
+        value = fields.get(name)
+        if isinstance(value, str) or callable(value):
+            fields[name] = (value,)
+    if "methods" in fields:
+        fields["methods"] = tuple(graspgen.planners.name_of(m) for m in fields["methods"])
+    return dataclasses.replace(config or RunConfig(), **fields)
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")

@@ -1,0 +1,67 @@
+"""What a backend takes: a batch of trials, each an initial state and a control sequence."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+# The state a trial starts from and the backends exchange.
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class SharedModel:
+    """One model structure for trials whose own models differ (objects, masses, frictions).
+
+    Attributes:
+        model: the padded scene's model (``mjcf.padded``).
+        values: per trial, the per-world fields that make ``model`` that trial's own model.
+    """
+
+    model: mujoco.MjModel
+    values: list[dict[str, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Trials of one scene, or of several objects' scenes that share one padded structure.
+
+    Attributes:
+        models: the compiled scene of each trial (what the cpu backend simulates); without
+            ``shared``, all share one size signature (they differ at most in values such as
+            the object's mass or friction).
+        initial_states: (n, nstate) full physics states (``STATE_SPEC``).
+        controls: n arrays (nstep_i, nu) of actuator controls, one row per physics step.
+        checkpoints: (n, k) step indices: the sensors after the control of that step acted.
+        shared: the trials' models as one structure with per-trial values, for a backend that
+            batches differing models (MuJoCo Warp); ``None`` when ``models`` suffice.
+    """
+
+    models: list[mujoco.MjModel]
+    initial_states: np.ndarray
+    controls: list[np.ndarray]
+    checkpoints: np.ndarray
+    shared: SharedModel | None = None
+
+    def padded_controls(
+        self, rows: np.ndarray | None = None, length: int | None = None, dtype=np.float64
+    ) -> np.ndarray:
+        """(len(rows), length, nu) controls of ``rows`` (default: all), ``length`` steps long
+        (default: the longest of them); a trial holds its last control to the end."""
+        rows = np.arange(len(self.controls)) if rows is None else rows
+        length = length or max(len(self.controls[r]) for r in rows)
+        out = np.empty((len(rows), length, self.models[0].nu), dtype=dtype)
+        for i, row in enumerate(rows):
+            controls = self.controls[row]
+            out[i, : len(controls)] = controls
+            out[i, len(controls) :] = controls[-1]
+        return out
+
+
+def initial_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The full physics state of ``data`` as a backend starts from it."""
+    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
+    return state

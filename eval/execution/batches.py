@@ -1,0 +1,133 @@
+"""From planned trials to the backend's batches and back to rows: the shards the host work is
+cut into, the batch of a group of trials (on a padded scene when the backend pads objects),
+and the classification of each simulated trial from its checkpoint sensors."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+from eval.backends import Backend, Batch, SharedModel, make_backend
+from eval.config import RunConfig
+from eval.timer import Timer
+from eval.trial.prepare import Pending, PreparedObject
+from eval.trial.protocol import CHECKPOINTS, ProtocolConfig, classify, read_checkpoints
+from eval.trial.sampling import TrialSpec
+from mjcf import scene
+from mjcf.padded import PaddedScene, pad_scenes
+
+# Trials per shard of host work (a worker task, a Ray task): small enough to spread over the
+# workers, large enough to amortise a camera.
+SHARD_TRIALS = 8
+
+
+def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str, list[TrialSpec]]]:
+    """Each object's trials, in order, cut into shards of ``SHARD_TRIALS``."""
+    cut = []
+    for name in objects:
+        mine = [t for t in trials if t.object == name]
+        cut += [(name, mine[i : i + SHARD_TRIALS]) for i in range(0, len(mine), SHARD_TRIALS)]
+    return cut
+
+
+def padded_scene(
+    prepared: dict[str, PreparedObject], config: RunConfig, backend: Backend
+) -> PaddedScene | None:
+    """The objects padded to one model structure, for a backend that batches them together."""
+    if not backend.pads_objects:
+        return None
+    return pad_scenes([item.asset for item in prepared.values()], config.gripper)
+
+
+def trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:
+    """The model a trial simulates: its object's, with the trial's drawn mass, friction and
+    contact softness."""
+    model = item.built.model
+    if (trial.mass_scale, trial.friction_scale, trial.softness_scale) == (1.0, 1.0, 1.0):
+        return model
+    model = copy.copy(model)  # this trial's object differs: its own model
+    body = model.body(scene.OBJECT).id
+    model.body_mass[body] *= trial.mass_scale
+    model.body_inertia[body] *= trial.mass_scale
+    model.geom_friction[model.geom_bodyid == body, 0] *= trial.friction_scale
+    model.geom_solref[model.geom_bodyid == body, 0] *= trial.softness_scale
+    mujoco.mj_setConst(model, mujoco.MjData(model))  # derived quantities follow the new mass
+    return model
+
+
+@dataclass
+class Simulation:
+    """What simulating planned trials needs: the objects, the protocol, the backend (one for
+    the run: MJX keeps its compilations), the padded scene if it pads objects, and the timer.
+    """
+
+    prepared: dict[str, PreparedObject]
+    protocol: ProtocolConfig
+    backend: Backend
+    padded: PaddedScene | None
+    timer: Timer
+
+    @classmethod
+    def for_run(
+        cls,
+        prepared: dict[str, PreparedObject],
+        config: RunConfig,
+        protocol: ProtocolConfig,
+        timer: Timer,
+        backend: Backend | None = None,
+    ) -> Simulation:
+        """The simulation of a run: its backend (default: the configured one) and, where the
+        backend pads objects, the padded scene of ``prepared``."""
+        backend = backend or make_backend(config)
+        return cls(prepared, protocol, backend, padded_scene(prepared, config, backend), timer)
+
+    def run(self, pending: list[Pending], bar: tqdm | None = None) -> list[dict]:
+        """The rows of ``pending``: one batch of all objects on the padded scene, else a
+        batch per object."""
+        if self.padded is None:
+            groups = [[p for p in pending if p.trial.object == name] for name in self.prepared]
+        else:
+            groups = [pending]
+        rows = []
+        for group in filter(None, groups):
+            with self.timer.stage("physics"):
+                traces = self.backend.run(self.batch(group))
+            rows += self.record(group, traces, bar)
+        return rows
+
+    def batch(self, group: list[Pending]) -> Batch:
+        """The backend's batch of ``group``'s trials (on the padded scene if there is one)."""
+        models = [trial_model(self.prepared[p.trial.object], p.trial) for p in group]
+        return Batch(
+            models=models,
+            initial_states=np.array([p.state for p in group]),
+            controls=[p.controls for p in group],
+            checkpoints=np.array([p.checkpoints for p in group]),
+            shared=self._shared(group, models) if self.padded else None,
+        )
+
+    def record(self, group: list[Pending], traces: np.ndarray, bar: tqdm | None = None) -> list:
+        """The rows of ``group``'s simulated trials, classified from their checkpoint sensors."""
+        rows = []
+        for p, trace in zip(group, traces, strict=True):
+            built = self.prepared[p.trial.object].built
+            points = read_checkpoints(built.model, built.gripper.touch_sensors, trace)
+            outcome = classify(points, built.cell.table_top, self.protocol)
+            moved = points[CHECKPOINTS.index("moved")]
+            rows.append({**p.row, "outcome": outcome, "object_z_moved": float(moved.object_pos[2])})
+            if bar is not None:
+                bar.update()
+        return rows
+
+    def _shared(self, group: list[Pending], models: list[mujoco.MjModel]) -> SharedModel:
+        """The padded model and each trial's values (computed once per distinct model)."""
+        assert self.padded is not None
+        values: dict[int, dict] = {}
+        for p, model in zip(group, models, strict=True):
+            if id(model) not in values:
+                values[id(model)] = self.padded.values(p.trial.object, model)
+        return SharedModel(self.padded.model, [values[id(model)] for model in models])

@@ -1,0 +1,26 @@
+"""Run outputs: trials.parquet, summary.json, summary.md (the paper's table), a plot, a manifest."""
+
+from __future__ import annotations
+
+from eval.results.files import COLUMNS, trials_frame, write_atomic
+from eval.results.manifest import manifest
+from eval.results.plots import plot
+from eval.results.summary import PAPER_COLUMNS, PAPER_TABLE, fidelity, rate_entry, summarise
+from eval.results.tables import markdown, percent_cell, spread_markdown, sweep_markdown
+
+__all__ = [
+    "COLUMNS",
+    "PAPER_COLUMNS",
+    "PAPER_TABLE",
+    "fidelity",
+    "manifest",
+    "markdown",
+    "percent_cell",
+    "plot",
+    "rate_entry",
+    "spread_markdown",
+    "summarise",
+    "sweep_markdown",
+    "trials_frame",
+    "write_atomic",
+]

@@ -1,0 +1,154 @@
+"""Markdown tables of a run's summary and of a sweep's points."""
+
+from __future__ import annotations
+
+import itertools
+
+import pandas as pd
+
+from eval.results.summary import PAPER_COLUMNS, PAPER_TABLE, outcome_counts, paper_rates, rate_entry
+from eval.trial.protocol import OUTCOMES
+
+
+def fidelity_markdown(cells: list[dict]) -> list[str]:
+    """The fidelity table's lines (none when the rows carry no resting pose)."""
+    if not cells:
+        return []
+    lines = [
+        "## Fidelity: the paper's account beside ours",
+        "",
+        "| object/pose | resting | method | the paper | ours: successes / n [95 %] | "
+        "failures | agrees |",
+        "| --- | --- | --- | --- | ---: | --- | --- |",
+    ]
+    for c in cells:
+        failures = ", ".join(f"{k} {v}" for k, v in c["failures"].items()) or "none"
+        entry = percent_cell(rate_entry(c["successes"], c["n"]))
+        lines.append(
+            f"| {c['object']}/{c['pose']} | {c['resting']} | {c['method']} | {c['paper']} | "
+            f"{c['successes']}/{c['n']} ({entry}) | {failures} | "
+            f"{'yes' if c['agrees'] else 'no'} ({c['rule']}) |"
+        )
+    agree = sum(c["agrees"] for c in cells)
+    lines += ["", f"{agree} of {len(cells)} cells meet the paper's account.", ""]
+    return lines
+
+
+def percent_cell(entry: dict) -> str:
+    """A rate entry as a table cell: the percentage and its interval."""
+    low, high = entry["wilson95"]
+    return f"{100 * entry['rate']:.1f}% [{100 * low:.0f}–{100 * high:.0f}]"
+
+
+def markdown(summary: dict) -> str:
+    """summary.md: the paper-style table beside the paper's, breakdowns and the tests."""
+    lines = [
+        "# Failure rates",
+        "",
+        "| method | n | failed attempt | unstable | dropped | success |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for method, entry in summary["methods"].items():
+        cols = entry["paper_columns"]
+        cells = " | ".join(percent_cell(cols[c]) for c in (*PAPER_COLUMNS, "success"))
+        lines.append(f"| {method} | {entry['n']} | {cells} |")
+    lines += [
+        "",
+        "Rates with Wilson 95 % intervals. As in the paper's table, *failed attempt* counts the "
+        "trials whose gripper was empty at the check **and** those with no grasp (the planner "
+        "refused the view) or no IK solution (unreachable); the counts of each are below.",
+        "",
+        "The paper (Denoun et al., 75 real trials per method):",
+        "",
+        "| method | failed attempt | unstable | dropped |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    lines += [f"| {m} | {a}% | {b}% | {c}% |" for m, (a, b, c) in PAPER_TABLE.items()]
+    lines += ["", "## Outcome counts", "", "| method | " + " | ".join(OUTCOMES) + " |"]
+    lines.append("| --- |" + " ---: |" * len(OUTCOMES))
+    for method, entry in summary["methods"].items():
+        lines.append(
+            f"| {method} | " + " | ".join(str(entry["counts"][o]) for o in OUTCOMES) + " |"
+        )
+    for key, title in (("per_object", "object"), ("per_pose", "object/pose")):
+        lines += ["", f"## Per {title}: successes / n", ""]
+        methods = list(summary["methods"])
+        lines += [
+            f"| {title} | " + " | ".join(methods) + " |",
+            "| --- |" + " ---: |" * len(methods),
+        ]
+        for label, by_method in summary[key].items():
+            cells = [
+                f"{by_method[m]['counts']['success']}/{by_method[m]['n']}"
+                if m in by_method
+                else "–"
+                for m in methods
+            ]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", *fidelity_markdown(summary.get("fidelity", []))]
+    if summary["fisher"]:
+        lines += ["", "## Fisher's exact test (two-sided p)", ""]
+        columns = list(next(iter(summary["fisher"].values())))
+        lines += ["| pair | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
+        for pair, tests in summary["fisher"].items():
+            lines.append(f"| {pair} | " + " | ".join(f"{tests[c]:.3g}" for c in columns) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
+    """Each method's success rate over the sweep's points (its range, the points at either end)
+    and whether the methods keep their order at every point."""
+    rates = {}
+    for (point, method), part in frame.groupby(["point", "method"], sort=True):
+        rates.setdefault(method, {})[point] = rate_entry(int((part["outcome"] == "success").sum()),
+                                                         len(part))  # fmt: skip
+    label = {
+        point: ", ".join(f"{name}={part[name].iloc[0]}" for name in swept)
+        for point, part in frame.groupby("point")
+    }
+    lines = [
+        "| method | lowest success [95 %] | at | highest success [95 %] | at |",
+        "| --- | ---: | --- | ---: | --- |",
+    ]
+    for method, by_point in rates.items():
+        low = min(by_point, key=lambda p: by_point[p]["rate"])
+        high = max(by_point, key=lambda p: by_point[p]["rate"])
+        lines.append(
+            f"| {method} | {percent_cell(by_point[low])} | {label[low]} | "
+            f"{percent_cell(by_point[high])} | {label[high]} |"
+        )
+    if len(rates) > 1:
+        orders = {
+            point: _ranking({m: r[point]["rate"] for m, r in rates.items()}) for point in label
+        }
+        common = max(set(orders.values()), key=list(orders.values()).count)
+        others = [f"{order} at {label[p]}" for p, order in orders.items() if order != common]
+        kept = len(orders) - len(others)
+        lines += ["", f"Ranking {common} (by success) at {kept} of {len(orders)} points."]
+        if others:
+            lines.append("Elsewhere: " + "; ".join(others) + ".")
+    return "\n".join(lines) + "\n"
+
+
+def _ranking(rates: dict[str, float]) -> str:
+    """The methods by rate, highest first: ``a > b``, or ``a = b`` where the rates tie."""
+    ordered = sorted(rates, key=lambda m: -rates[m])
+    text = ordered[0]
+    for before, method in itertools.pairwise(ordered):
+        text += f" {'=' if rates[method] == rates[before] else '>'} {method}"
+    return text
+
+
+def sweep_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
+    """One row per (point, method): n and the paper's failure columns with Wilson intervals."""
+    columns = (*PAPER_COLUMNS, "success")
+    lines = [
+        "| " + " | ".join([*swept, "method", "n", *columns]) + " |",
+        "| " + " | ".join(["---"] * (len(swept) + 2)) + " |" + " ---: |" * len(columns),
+    ]
+    for (_, method), part in frame.groupby(["point", "method"], sort=True):
+        rates = paper_rates(outcome_counts(part), len(part))
+        values = [str(part[name].iloc[0]) for name in swept]
+        cells = [percent_cell(rates[c]) for c in columns]
+        lines.append("| " + " | ".join([*values, method, str(len(part)), *cells]) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,1 @@
+"""Studies over run fields: grid sweeps (resumable) and Optuna tuning."""

@@ -1,0 +1,208 @@
+"""A trial up to the physics: the object's scene, the view, each method's grasp, the IK and the
+control sequence; what the backend takes (``Pending``), or the row of a trial that ended before
+simulation (no_grasp, unreachable)."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from contextlib import nullcontext
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+import graspgen
+from eval.backends import initial_state
+from eval.config import RunConfig
+from eval.timer import Timer
+from eval.trial import tool
+from eval.trial.ik import ArmIK
+from eval.trial.noise import make_noise
+from eval.trial.protocol import ProtocolConfig, UnreachableError, build_plan, plan_waypoints
+from eval.trial.render import DepthCamera, View, scene_camera
+from eval.trial.rows import grasp_columns, trial_row
+from eval.trial.sampling import TrialSpec, sample_trials
+from mjcf import library, poses, scene
+from mjcf.objects import ObjectAsset
+
+
+@dataclass(frozen=True)
+class PreparedObject:
+    """An object's compiled scene and everything reused across its trials."""
+
+    asset: ObjectAsset
+    built: scene.Scene
+    resting: list[poses.RestingPose]
+
+
+def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject]:
+    """Builds (or loads from the cache) every object of the run and its scene."""
+    prepared = {}
+    for name in tqdm(config.objects, desc="objects", unit="obj", leave=False):
+        with timer.stage("build"):
+            asset = library.resolve(name, friction=config.friction)
+            built = scene.build_scene(asset, config.gripper)
+            prepared[name] = PreparedObject(asset, built, poses.stable_poses(asset, config.poses))
+    return prepared
+
+
+def warn_fewer_poses(config: RunConfig, prepared: dict[str, PreparedObject]) -> None:
+    """One line per object with fewer distinct resting poses than the run asks for: its pose
+    slots reuse them, and the per-pose tables show each pose with its own n."""
+    for name, item in prepared.items():
+        if len(item.resting) < config.poses:
+            tqdm.write(
+                f"graspeval: {name} has {len(item.resting)} distinct resting pose(s), not "
+                f"{config.poses}: its {config.poses * config.reps} trials share them",
+                file=sys.stderr,
+            )
+
+
+def trial_specs(config: RunConfig, prepared: dict[str, PreparedObject]) -> list[TrialSpec]:
+    """The trials of a run: every object's poses, repetitions and jitter, from its seed."""
+    any_scene = next(iter(prepared.values())).built
+    return sample_trials(
+        {name: len(p.resting) for name, p in prepared.items()},
+        config.poses,
+        config.reps,
+        config.seed,
+        any_scene.cell,
+        config.uncertainty(),
+    )
+
+
+def open_camera(item: PreparedObject) -> DepthCamera:
+    """The depth camera of ``item``'s scene, with the object's and the table's reflectivity."""
+    return scene_camera(item.built, item.asset)
+
+
+@dataclass
+class Pending:
+    """A trial planned and ready to simulate (small enough to pass between processes)."""
+
+    row: dict
+    trial: TrialSpec
+    state: np.ndarray
+    controls: np.ndarray
+    checkpoints: np.ndarray
+
+
+def prepare_trials(
+    item: PreparedObject,
+    trials: list[TrialSpec],
+    config: RunConfig,
+    protocol: ProtocolConfig,
+    timer: Timer,
+    camera: DepthCamera | None = None,
+) -> tuple[list[dict], list[Pending]]:
+    """Renders, plans and solves the IK of ``trials``: the rows of the trials that ended before
+    simulation, and the trials left to simulate.
+
+    ``camera`` (on ``item``'s model) is kept open by a caller that comes back with more
+    trials (an OpenGL context costs tens of milliseconds); by default one is opened here.
+    """
+    preparer = TrialPreparer(item, config, protocol, timer)
+    done: list[dict] = []
+    pending: list[Pending] = []
+    with nullcontext(camera) if camera is not None else open_camera(item) as camera:
+        for trial in trials:
+            for result in preparer.prepare(trial, camera):
+                (pending if isinstance(result, Pending) else done).append(result)
+    return done, pending
+
+
+class TrialPreparer:
+    """Prepares the trials of one object: holds what they share (IK, planners, noise model)."""
+
+    def __init__(
+        self, item: PreparedObject, config: RunConfig, protocol: ProtocolConfig, timer: Timer
+    ) -> None:
+        built = item.built
+        self.item, self.config, self.protocol, self.timer = item, config, protocol, timer
+        self.ik = ArmIK(built.model, tool.tool_site(config, built.gripper))
+        self.hold = tool.hold_force(config, built.gripper)
+        self.kinds = [poses.resting_kind(item.asset, pose) for pose in item.resting]
+        self.noise = make_noise(config.noise)
+        self.grasp_config = config.grasp_config(built.gripper)
+        self.gripper_index = built.model.actuator(built.gripper.actuator).id
+        self.planners = [graspgen.resolve(method) for method in config.methods]
+
+    def prepare(self, trial: TrialSpec, camera: DepthCamera) -> list[Pending | dict]:
+        """One entry per method: its trial ready to simulate, or its finished row."""
+        built = self.item.built
+        data = built.home_data()
+        built.place_object(data, self.item.resting[trial.pose], trial.xy, trial.yaw)
+        with self.timer.stage("render"):
+            view = camera.view(data, self.noise, trial.seed, trial.camera_error())
+        gripping = dataclasses.replace(
+            self.protocol,
+            close_effort=self.config.close_effort,
+            hold_force=trial.hold_force(self.hold),
+        )
+        drawn = {"resting": self.kinds[trial.pose], "hold_force": gripping.hold_force}
+        results: list[Pending | dict] = []
+        for planner in self.planners:
+            row = trial_row(trial, planner.name) | drawn
+            grasp = self._plan(planner, view, data, trial, row)
+            if grasp is None:
+                results.append(row)
+                continue
+            row.update(grasp_columns(grasp))
+            with self.timer.stage("ik"):
+                try:
+                    waypoints = plan_waypoints(self.ik, grasp, data.qpos, self.protocol)
+                except UnreachableError as exc:
+                    results.append({**row, "outcome": "unreachable", "detail": str(exc)})
+                    continue
+                model = built.model
+                plan = build_plan(
+                    waypoints, model.opt.timestep, model.nu, self.gripper_index, gripping
+                )
+            state = initial_state(model, data)
+            results.append(Pending(row, trial, state, plan.controls, plan.checkpoints))
+        return results
+
+    def _plan(
+        self,
+        planner: graspgen.ResolvedPlanner,
+        view: View,
+        data: mujoco.MjData,
+        trial: TrialSpec,
+        row: dict,
+    ) -> graspgen.Grasp | None:
+        """The method's grasp, or ``None`` with ``row`` marked no_grasp: the planner found none
+        (``GraspError``) or failed in any other way (``planner_error``, its one-line message
+        in ``detail``): a plug-in's bug ends its own trials, not the run."""
+        context = graspgen.PlanContext(view.depth, view.intrinsics, view.pose)
+        config = self.grasp_config.replace(seed=trial.seed)
+        with self.timer.stage("plan"):
+            try:
+                grasp = planner(view.points, config, lambda g: self._reachable(g, data), context)
+                if not isinstance(grasp, graspgen.Grasp):
+                    raise TypeError(f"returned {type(grasp).__name__}, not a graspgen.Grasp")
+            except graspgen.GraspError as exc:
+                row.update(outcome="no_grasp", detail=str(exc))
+                return None
+            except Exception as exc:  # a plug-in's own failure, recorded with its row
+                message = str(exc).strip().splitlines()
+                row.update(
+                    outcome="no_grasp",
+                    detail=f"{type(exc).__name__}: {message[0] if message else ''}".strip(),
+                    planner_error=True,
+                )
+                return None
+        return grasp
+
+    def _reachable(self, grasp: graspgen.Grasp, data: mujoco.MjData) -> bool:
+        """Whether the arm reaches every waypoint of the trial's protocol for ``grasp`` from the
+        trial's start, each seeded by the one before as the trial does (the grasp itself from
+        the pregrasp, not from home: a third of the IK steps); the IK keeps the solves for the
+        trial's own call."""
+        with self.timer.stage("ik"):
+            try:
+                plan_waypoints(self.ik, grasp, data.qpos, self.protocol)
+            except UnreachableError:
+                return False
+        return True

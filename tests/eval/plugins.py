@@ -1,0 +1,31 @@
+"""Planners as a user's package would hold them, for the plug-in tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import graspgen
+
+
+def broken(points, config, reachable=None):
+    """A planner with a bug: fails on every view."""
+    raise RuntimeError("index out of range in my network\nsecond line of the traceback text")
+
+
+def seen_views(points, config, reachable=None, context=None):
+    """Denoun's grasp, after checking the view it was given against its cloud: every cloud
+    point must back-project from the depth image through the intrinsics and camera pose."""
+    depth, pose, k = context.depth, context.camera_pose, context.intrinsics
+    valid = np.isfinite(depth)
+    v, u = np.nonzero(valid)
+    z = depth[valid]
+    camera = np.column_stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z])
+    world = camera @ pose[:3, :3].T + pose[:3, 3]
+    if world.shape != points.shape or not np.allclose(world, points, atol=1e-4):
+        raise graspgen.GraspError("the context does not describe the cloud")
+    return graspgen.denoun(points, config, reachable)
+
+
+def not_a_grasp(points, config, reachable=None):
+    """A planner returning the wrong type."""
+    return {"position": [0, 0, 0]}

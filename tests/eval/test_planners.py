@@ -1,0 +1,137 @@
+"""Planners named three ways (built-in, module:function, entry point), through the CLI and the
+Python API, and what a failing plug-in does to a run."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+import eval
+import graspgen
+from eval.cli import EXIT_USER_ERROR, main
+from eval.errors import RunConfigError
+
+SMALL = ["--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "3"]
+
+
+def _rows(folder) -> pd.DataFrame:
+    return pd.read_parquet(folder / "trials.parquet")
+
+
+def test_a_planner_raising_on_every_view_ends_its_trials_not_the_run(tmp_path, capfd):
+    out = tmp_path / "run"
+    code = main(["run", *SMALL, "--methods", "denoun,tests.eval.plugins:broken", "--out", str(out)])
+    assert code == 0
+    rows = _rows(out)
+    mine = rows[rows["method"] == "tests.eval.plugins:broken"]
+    assert len(mine) == 2 and (mine["outcome"] == "no_grasp").all() and mine["planner_error"].all()
+    assert set(mine["detail"]) == {"RuntimeError: index out of range in my network"}
+    assert not rows.loc[rows["method"] == "denoun", "planner_error"].any()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["planner_errors"] == {"tests.eval.plugins:broken": 2}
+    warnings = [line for line in capfd.readouterr().err.splitlines() if "raised on" in line]
+    assert warnings == [
+        "graspeval: planner tests.eval.plugins:broken raised on 2 of 2 views, recorded as "
+        "no_grasp (first: RuntimeError: index out of range in my network)"
+    ]
+
+
+def test_a_planner_returning_something_else_is_a_planner_error():
+    result = eval.evaluate(
+        objects="tube", poses=1, reps=1, methods="tests.eval.plugins:not_a_grasp"
+    )
+    row = result.trials.iloc[0]
+    assert row["outcome"] == "no_grasp" and row["planner_error"]
+    assert row["detail"] == "TypeError: returned dict, not a graspgen.Grasp"
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("nosuch.module:fn", "cannot import nosuch.module"),
+        ("tests.eval.plugins:missing", "has no function 'missing'"),
+        ("magic", "unknown planner 'magic'; available: denoun, suzuki"),
+    ],
+)
+def test_a_planner_name_that_does_not_resolve_is_one_line_before_any_work(
+    name, message, tmp_path, capsys
+):
+    out = tmp_path / "never"
+    assert main(["run", *SMALL, "--methods", name, "--out", str(out)]) == EXIT_USER_ERROR
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_the_context_carries_the_view_the_cloud_came_from():
+    result = eval.evaluate(
+        objects=("tube",), poses=1, reps=1, methods=("denoun", "tests.eval.plugins:seen_views")
+    )
+    rows = result.trials
+    assert not rows["planner_error"].any()
+    ours, theirs = rows.iloc[0], rows.iloc[1]
+    assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
+
+
+def install_entry_point(folder, name: str, target: str) -> None:
+    """A distribution installed in ``folder`` whose entry point ``name`` names ``target``."""
+    info = folder / "userplanners-1.2.3.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: userplanners\nVersion: 1.2.3\n")
+    (info / "entry_points.txt").write_text(f"[graspeval.planners]\n{name} = {target}\n")
+
+
+def test_an_installed_entry_point_is_listed_and_runs(tmp_path, monkeypatch, capsys):
+    install_entry_point(tmp_path / "site", "lab_denoun", "graspgen.planner:denoun")
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    graspgen.planners.resolve.cache_clear()
+    assert main(["planners"]) == 0
+    listing = capsys.readouterr().out
+    assert "lab_denoun\tgraspgen.planner:denoun\tentry point of userplanners\t" in listing
+    out = tmp_path / "run"
+    args = ["run", *SMALL, "--methods", "denoun,lab_denoun", "--out", str(out)]
+    assert main(args) == 0
+    rows = _rows(out)
+    theirs = rows[rows["method"] == "lab_denoun"].reset_index(drop=True)
+    ours = rows[rows["method"] == "denoun"].reset_index(drop=True)
+    pd.testing.assert_series_equal(theirs["outcome"], ours["outcome"])
+    pd.testing.assert_series_equal(theirs["grasp_x"], ours["grasp_x"])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["planners"]["lab_denoun"]["source"] == "entry point of userplanners"
+    graspgen.planners.resolve.cache_clear()
+
+
+def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path):
+    result = eval.evaluate(objects=("tube",), poses=1, reps=2, seed=3, methods=("denoun",))
+    assert list(result.trials["method"]) == ["denoun", "denoun"]
+    assert result.summary["methods"]["denoun"]["n"] == 2
+    assert result.manifest["planners"]["denoun"]["source"] == "builtin"
+    result.write(tmp_path / "api")
+    assert main(["run", *SMALL, "--methods", "denoun", "--out", str(tmp_path / "cli")]) == 0
+    api, cli = tmp_path / "api", tmp_path / "cli"
+    assert sorted(p.name for p in api.iterdir()) == sorted(p.name for p in cli.iterdir())
+    pd.testing.assert_frame_equal(_rows(api), _rows(cli))
+    for name in ("summary.json", "summary.md"):
+        assert (api / name).read_text() == (cli / name).read_text()
+    config = json.loads((api / "manifest.json").read_text())["config"]
+    config.pop("out")
+    cli_config = json.loads((cli / "manifest.json").read_text())["config"]
+    cli_config.pop("out")
+    assert config == cli_config
+
+
+def test_evaluate_takes_a_planner_function_and_refuses_one_it_cannot_name():
+    from tests.eval.plugins import broken
+
+    result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=(broken,))
+    assert result.trials["method"].tolist() == ["tests.eval.plugins:broken"]
+
+    def local(points, config, reachable=None):
+        raise AssertionError("never called")
+
+    with pytest.raises(graspgen.UnknownPlannerError, match="top level of a module"):
+        eval.evaluate(objects=("tube",), methods=(local,))
+    with pytest.raises(RunConfigError, match="unknown run field"):
+        eval.evaluate(objects=("tube",), no_such_field=1)
