@@ -39,9 +39,9 @@ def rendered_views() -> tuple[dict[str, np.ndarray], tuple]:
             for pose in poses.stable_poses(asset, 2):
                 data = built.home_data()
                 built.place_object(data, pose, (0.64, 0.08), 0.5)
-                views[f"{name}_{pose.index}"] = camera.points(
+                views[f"{name}_{pose.index}"] = camera.view(
                     data, KinectV2Noise(), seed=pose.index
-                )
+                ).points
     return views, built.cell.workspace
 
 

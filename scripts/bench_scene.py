@@ -45,10 +45,10 @@ def main() -> None:
             data = built.home_data()
             built.place_object(data, poses.stable_poses(asset)[0], (0.6, 0.05), 0.3)
             with scene_camera(built, asset) as camera:
-                camera.points(data)
+                camera.view(data)  # warm-up render
                 depth_s = [_seconds(lambda d=data: camera.depth(d))[0] for _ in range(args.renders)]
                 cloud_s = [
-                    _seconds(lambda d=data: camera.points(d, KinectV2Noise(), 0))[0]
+                    _seconds(lambda d=data: camera.view(d, KinectV2Noise(), 0).points)[0]
                     for _ in range(args.renders)
                 ]
             report["objects"][name] = {

@@ -50,7 +50,7 @@ def main() -> None:
         built.place_object(data, pose, (0.64, 0.1), 0.6)
         with scene_camera(built, asset) as camera:
             depth = camera.depth(data, KinectV2Noise(), seed=pose.index)
-            points = camera.points(data, KinectV2Noise(), seed=pose.index)
+            points = camera.view(data, KinectV2Noise(), seed=pose.index).points
             config = graspgen.GraspConfig(crop=built.cell.workspace)
             analysis = graspgen.analyse(points, config)
             grasp = graspgen.plan(points, "denoun", config)

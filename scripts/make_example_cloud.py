@@ -30,7 +30,7 @@ def main() -> None:
     standing = next(p for p in poses.stable_poses(tube) if p.height > 0.05)
     built.place_object(data, standing, (0.66, 0.1), 0.0)
     with scene_camera(built, tube) as camera:
-        points = camera.points(data, KinectV2Noise(), seed=0)
+        points = camera.view(data, KinectV2Noise(), seed=0).points
     lower, upper = (np.array(c) for c in built.cell.workspace)
     points = crop(points, lower, upper)
     out = ROOT / "assets" / "clouds" / "example_standing_tube.ply"

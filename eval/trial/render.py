@@ -117,16 +117,6 @@ class DepthCamera:
         cloud = depth_to_points(depth, self.intrinsics, pose).astype(np.float32)
         return View(depth, self.intrinsics, pose, cloud)
 
-    def points(
-        self,
-        data: mujoco.MjData,
-        noise: Noise | None = None,
-        seed: int = 0,
-        pose_error: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """(N, 3) world points of the view, float32, NaN pixels dropped (see ``view``)."""
-        return self.view(data, noise, seed, pose_error).points
-
 
 def scene_camera(built: Scene, asset: ObjectAsset) -> DepthCamera:
     """The depth camera of ``built``, with its object's and the table's reflectivity."""

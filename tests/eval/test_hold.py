@@ -30,7 +30,7 @@ def test_grasped_object_does_not_slip_out_for_3_s(name, gripper):
     data = built.home_data()
     built.place_object(data, poses.stable_poses(asset)[0], (0.55, 0.0), 0.3)  # lying
     with DepthCamera(model) as camera:
-        points = camera.points(data)
+        points = camera.view(data).points
     config = graspgen.GraspConfig(
         crop=built.cell.workspace, finger_length=built.gripper.finger_length
     )

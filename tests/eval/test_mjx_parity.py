@@ -42,7 +42,7 @@ def close_and_lift_batch():
         data = built.home_data()
         built.place_object(data, poses.stable_poses(bar)[0], xy, yaw)
         with DepthCamera(model) as camera:
-            points = camera.points(data)
+            points = camera.view(data).points
         grasp = graspgen.plan(points, "denoun", RunConfig().grasp_config(built.gripper))
         at = ik.solve(grasp.position, grasp.rotation, data.qpos)
         up = ik.solve(grasp.position + np.array([0, 0, 0.1]), grasp.rotation, data.qpos)

@@ -103,7 +103,7 @@ def test_a_camera_pose_error_shifts_the_cloud_by_it(box_view):
     error = np.eye(4)
     error[:3, 3] = [0.004, -0.002, 0.003]  # camera frame: x right, y down, z forward
     with DepthCamera(built.model) as camera:
-        true = camera.points(data)
-        believed = camera.points(data, pose_error=error)
+        true = camera.view(data).points
+        believed = camera.view(data, pose_error=error).points
         shift = camera.pose(data)[:3, :3] @ error[:3, 3]
     np.testing.assert_allclose(believed - true, np.broadcast_to(shift, true.shape), atol=1e-5)

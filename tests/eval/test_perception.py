@@ -27,7 +27,7 @@ def test_rendered_views_get_a_grasp_around_the_object_centre(name, pose_index, n
     built.place_object(data, pose, (0.66, 0.12), 0.6)  # off the camera axis, as most are
     reflectivity = (asset.reflectivity, built.cell.table_reflectivity)
     with DepthCamera(built.model, reflectivity=reflectivity) as camera:
-        points = camera.points(data, KinectV2Noise() if noisy else None, seed=pose_index)
+        points = camera.view(data, KinectV2Noise() if noisy else None, seed=pose_index).points
     config = graspgen.GraspConfig(crop=built.cell.workspace)
     grasp = graspgen.plan(points, "denoun", config)
 

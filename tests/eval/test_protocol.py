@@ -46,7 +46,7 @@ def lying_tube():
     data = built.home_data()
     built.place_object(data, poses.stable_poses(asset)[0], (0.6, 0.05), 0.4)
     with DepthCamera(built.model) as camera:
-        points = camera.points(data)
+        points = camera.view(data).points
     grasp = graspgen.plan(points, "denoun", RunConfig().grasp_config(built.gripper))
     return Trial(built, data, grasp, ArmIK(built.model))
 

@@ -44,7 +44,7 @@ def _box_view(box_scene, xy, yaw=0.0):
 
 def test_table_and_box_top_heights_within_2_mm(box_scene):
     built, data, camera = _box_view(box_scene, (0.5, 0.1))
-    points = camera.points(data)
+    points = camera.view(data).points
     table = crop(points, np.array([0.3, -0.25, -0.1]), np.array([0.8, -0.05, 0.1]))
     assert np.median(table[:, 2]) == pytest.approx(0.0, abs=0.002)
     mask = camera.object_mask(data)
@@ -64,7 +64,7 @@ def test_box_centre_within_2_mm_over_sub_pixel_offsets(box_scene):
         for dy in np.linspace(0.0, 0.0045, 5):
             xy = np.array([0.62 + dx, -0.12 + dy])
             _, data, camera = _box_view(box_scene, tuple(xy))
-            top = crop(camera.points(data), *ABOVE_TABLE)
+            top = crop(camera.view(data).points, *ABOVE_TABLE)
             errors.append(top[:, :2].mean(axis=0) - xy)
     bias = np.mean(errors, axis=0)
     assert np.all(np.abs(bias) < 0.002), bias
@@ -72,7 +72,7 @@ def test_box_centre_within_2_mm_over_sub_pixel_offsets(box_scene):
 
 def test_box_top_extents_match_its_size(box_scene):
     _, data, camera = _box_view(box_scene, (0.55, 0.0), yaw=0.0)
-    top = crop(camera.points(data), *ABOVE_TABLE)
+    top = crop(camera.view(data).points, *ABOVE_TABLE)
     spans = np.sort(np.ptp(top[:, :2], axis=0))
     # Pixel centres inside a face of width W span between W - 2 s and W, s the pixel footprint.
     footprint = (1.72 - 0.04) / KINECT_V2_DEPTH.fx
