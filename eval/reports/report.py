@@ -1,101 +1,158 @@
 """``graspeval report DIR``: Markdown and self-contained HTML from a run or sweep folder.
 
-Tables with n and Wilson 95 % intervals beside the paper's, failure rate against each swept
-field (lines) and against two (heatmap), per-object and per-pose breakdowns, and example trial
-images when ``show`` has written any (``DIR/show/*.png``).
+A run: its summary (ours beside the paper's, paired tests) and the failure figure. A sweep:
+its table per point, the spread over the points, each point's own summary (points are never
+pooled: every point ran the same trials), failure rate against each swept field (lines) and
+two (heatmap). Trial sheets that ``show`` wrote (``DIR/show/*.png``) close the report. Every
+figure is written as PNG and SVG beside the report; the HTML inlines the PNGs.
 """
 
 from __future__ import annotations
 
 import base64
-import html
 import io
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
 
 from eval.errors import ReportError
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
+from eval.results.plots import failure_figure
 from eval.results.stats import wilson_interval
 
+# Units of the run fields a sweep may vary, for the axes (fields not named here have none).
+UNITS = {"h": "m", "friction": "μ", "close_effort": "share of TORQUE_MAX",
+         "hold_force": "share of TORQUE_MAX", "camera_jitter": "mm, deg"}  # fmt: skip
+UNITS |= {f"crop_{axis}_{end}": "m" for axis in "xyz" for end in ("min", "max")}
+MARKERS = ("o", "s", "^", "D", "v", "P")
 
-def _figure_png(fig) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90)
-    return buffer.getvalue()
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _encoded(fig) -> dict[str, bytes]:
+    """The figure as PNG and SVG bytes."""
+    files = {}
+    for kind in ("png", "svg"):
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=kind, dpi=90)
+        files[kind] = buffer.getvalue()
+    _pyplot().close(fig)
+    return files
 
 
 def _failure(frame: pd.DataFrame) -> pd.Series:
     return frame["outcome"] != "success"
 
 
-def line_plots(frame: pd.DataFrame, swept: list[str]) -> dict[str, bytes]:
-    """Failure rate (with Wilson intervals) against each swept field, one line per method."""
-    import matplotlib
+def _axis_values(values: pd.Index) -> tuple[list, bool]:
+    """The swept values as x positions: numbers where they are numbers, else categories."""
+    numeric = pd.to_numeric(pd.Series(values), errors="coerce")
+    if numeric.notna().all():
+        return numeric.tolist(), True
+    return list(range(len(values))), False
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def _method_line(ax, part: pd.DataFrame, name: str, index: int, methods: int) -> set[int]:
+    """One method's failure rate against ``name``; returns the trial counts of its points."""
+    stats = part.assign(failed=_failure(part)).groupby(name)["failed"].agg(["sum", "count"])
+    x, numeric = _axis_values(stats.index)
+    shift = (max(x) - min(x) or 1.0) * 0.012 * (index - (methods - 1) / 2)
+    rate = 100 * stats["sum"] / stats["count"]
+    bounds = [wilson_interval(int(k), int(n)) for k, n in zip(stats["sum"], stats["count"],
+                                                              strict=True)]  # fmt: skip
+    # a Wilson bound can sit a rounding error past the rate (0/n, n/n): never below 0
+    low = [max(0.0, r - 100 * b[0]) for r, b in zip(rate, bounds, strict=True)]
+    high = [max(0.0, 100 * b[1] - r) for r, b in zip(rate, bounds, strict=True)]
+    ax.errorbar(
+        [v + shift for v in x], rate, yerr=[low, high], capsize=3, label=part["method"].iloc[0],
+        marker=MARKERS[index % len(MARKERS)], linestyle="-" if index % 2 == 0 else "--",
+    )  # fmt: skip
+    if not numeric:
+        ax.set_xticks(x, [str(v) for v in stats.index])
+    return set(stats["count"].tolist())
+
+
+def line_plots(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes]]:
+    """Failure rate (Wilson intervals) against each swept field, a line and marker per method,
+    the methods set a little apart so that none hides another."""
+    plt = _pyplot()
     figures = {}
+    methods = list(dict.fromkeys(frame["method"]))
     for name in swept:
-        fig, ax = plt.subplots(figsize=(5, 3.2))
-        for method, part in frame.groupby("method"):
-            stats = part.assign(failed=_failure(part)).groupby(name)["failed"].agg(["sum", "count"])
-            bounds = [
-                wilson_interval(int(s), int(n))
-                for s, n in zip(stats["sum"], stats["count"], strict=True)
-            ]
-            rate = stats["sum"] / stats["count"]
-            # a Wilson bound can sit a rounding error past the rate (0/n, n/n): never below 0
-            low = [max(0.0, r - b[0]) for r, b in zip(rate, bounds, strict=True)]
-            high = [max(0.0, b[1] - r) for r, b in zip(rate, bounds, strict=True)]
-            ax.errorbar(
-                stats.index.astype(str), rate, yerr=[low, high], marker="o", capsize=3, label=method
-            )
-        ax.set_xlabel(name)
-        ax.set_ylabel("failure rate")
-        ax.set_ylim(0, 1)
-        ax.legend()
+        fig, ax = plt.subplots(figsize=(5.5, 3.4))
+        counts: set[int] = set()
+        for index, method in enumerate(methods):
+            part = frame[frame["method"] == method]
+            counts |= _method_line(ax, part, name, index, len(methods))
+        ax.set_xlabel(f"{name} ({UNITS[name]})" if name in UNITS else name)
+        ax.set_ylabel("failure rate (%)")
+        ax.set_ylim(-4, 104)  # markers at 0 % and 100 % stay in view
+        n = ", ".join(map(str, sorted(counts)))
+        others = [other for other in swept if other != name]
+        pooled = f"\npooled over {', '.join(others)} (see the heatmap)" if others else ""
+        ax.set_title(f"Failure rate against {name}; n = {n} trials a value and method{pooled}",
+                     fontsize=9)  # fmt: skip
+        ax.legend(fontsize=8)
         fig.tight_layout()
-        figures[f"failure_vs_{name}"] = _figure_png(fig)
-        plt.close(fig)
+        figures[f"failure_vs_{name}"] = _encoded(fig)
     return figures
 
 
-def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, bytes]:
+def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes]]:
     """Failure rate over the first two swept fields, one heatmap per method."""
     if len(swept) < 2:
         return {}
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     a, b = swept[:2]
     figures = {}
-    for method, part in frame.groupby("method"):
+    for method, part in frame.groupby("method", sort=False):
         table = part.assign(failed=_failure(part)).pivot_table(
             index=a, columns=b, values="failed", aggfunc="mean"
         )
         fig, ax = plt.subplots(figsize=(5, 3.6))
-        image = ax.imshow(table.values, vmin=0, vmax=1, cmap="magma_r", aspect="auto")
+        image = ax.imshow(100 * table.values, vmin=0, vmax=100, cmap="magma_r", aspect="auto")
         ax.set_xticks(range(len(table.columns)), [str(c) for c in table.columns])
         ax.set_yticks(range(len(table.index)), [str(i) for i in table.index])
-        ax.set_xlabel(b)
-        ax.set_ylabel(a)
+        ax.set_xlabel(f"{b} ({UNITS[b]})" if b in UNITS else b)
+        ax.set_ylabel(f"{a} ({UNITS[a]})" if a in UNITS else a)
         for (i, j), value in pd.DataFrame(table.values).stack().items():
-            ax.text(j, i, f"{value:.2f}", ha="center", va="center", color="tab:blue")
-        ax.set_title(f"{method}: failure rate")
-        fig.colorbar(image, ax=ax)
+            ax.text(j, i, f"{100 * value:.0f}", ha="center", va="center", color="tab:blue")
+        ax.set_title(f"{method}: failure rate (%)")
+        fig.colorbar(image, ax=ax, label="failure rate (%)")
         fig.tight_layout()
-        figures[f"heatmap_{method}"] = _figure_png(fig)
-        plt.close(fig)
+        figures[f"heatmap_{_safe(method)}"] = _encoded(fig)
     return figures
 
 
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def _demoted(text: str) -> str:
+    """A summary's Markdown one heading level down, to sit under a point's heading."""
+    return re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 2) + " ", text, flags=re.M)
+
+
+def _points_sections(frame: pd.DataFrame, swept: list[str]) -> list[str]:
+    sections = ["## Each point", "", "Every point ran the same trials; no table pools them.", ""]
+    for point, part in frame.groupby("point", sort=True):
+        label = ", ".join(f"{name}={part[name].iloc[0]}" for name in swept)
+        sections += [f"### Point {point}: {label}", "", _demoted(markdown(summarise(part)))]
+    return sections
+
+
 def build_report(folder: Path) -> tuple[Path, Path]:
-    """Writes report.md (with PNGs beside it) and report.html (images inlined) into ``folder``."""
+    """Writes report.md (with PNG and SVG figures beside it) and report.html (the PNGs
+    inlined) into ``folder``."""
     trials = folder / "trials.parquet"
     if not trials.is_file():
         raise ReportError(f"{folder}: no trials.parquet; give a folder written by run or sweep")
@@ -106,58 +163,46 @@ def build_report(folder: Path) -> tuple[Path, Path]:
     if swept:
         sections += ["## Sweep", "", sweep_markdown(frame, swept)]
         sections += ["## Spread over the sweep", "", spread_markdown(frame, swept)]
-    sections += [markdown(summarise(frame)).replace("# Failure rates", "## Overall")]
-    figures = {**line_plots(frame, swept), **heatmaps(frame, swept)}
-    examples = sorted((folder / "show").glob("*.png")) if (folder / "show").is_dir() else []
-    for name, png in figures.items():
-        (folder / f"{name}.png").write_bytes(png)
+        figures = {**line_plots(frame, swept), **heatmaps(frame, swept)}
+        after = _points_sections(frame, swept)
+    else:
+        summary = summarise(frame)
+        sections += [markdown(summary).replace("# Failure rates", "## Failure rates", 1)]
+        figures = {"report_failure_rates": _encoded(failure_figure(summary))}
+        after = []
+    for name, files in figures.items():
+        for kind, data in files.items():
+            (folder / f"{name}.{kind}").write_bytes(data)
         sections += [f"![{name}]({name}.png)", ""]
-    for example in examples:
-        sections += [f"![{example.stem}](show/{example.name})", ""]
+    sections += after
+    examples = sorted((folder / "show").glob("*.png")) if (folder / "show").is_dir() else []
+    if examples:
+        sections += ["## Trials replayed by `graspeval show`", ""]
+    sections += [f"![{example.stem}](show/{example.name})\n" for example in examples]
     text = "\n".join(sections)
     md_path = folder / "report.md"
     md_path.write_text(text)
-    images = {**figures, **{f"show/{p.name}": p.read_bytes() for p in examples}}
     html_path = folder / "report.html"
-    html_path.write_text(_html(text, images))
+    html_path.write_text(_html(text, folder))
     return md_path, html_path
 
 
-def _html(text: str, images: dict[str, bytes]) -> str:
-    """A self-contained page: Markdown tables as HTML tables, images as data URIs."""
-    body, table = [], []
+def _html(text: str, folder: Path) -> str:
+    """A self-contained page: the Markdown through a Markdown library, images as data URIs."""
+    import markdown as markdown_lib
 
-    def flush_table() -> None:
-        if not table:
-            return
-        rows = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
-        cells = [[html.escape(c.strip()) for c in r.strip().strip("|").split("|")] for r in rows]
-        head = "".join(f"<th>{c}</th>" for c in cells[0])
-        rest = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in cells[1:])
-        body.append(f"<table><tr>{head}</tr>{rest}</table>")
-        table.clear()
+    body = markdown_lib.markdown(text, extensions=["tables"])
 
-    for line in text.splitlines():
-        if line.startswith("|"):
-            table.append(line)
-            continue
-        flush_table()
-        if line.startswith("!["):
-            name = line[line.index("(") + 1 : -1].removesuffix(".png")
-            key = name if name in images else f"{name}.png"
-            data = base64.b64encode(images[key]).decode()
-            body.append(f'<img alt="{html.escape(name)}" src="data:image/png;base64,{data}">')
-        elif line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
-        elif line.strip():
-            body.append(f"<p>{html.escape(line)}</p>")
-    flush_table()
+    def inline(match: re.Match) -> str:
+        data = base64.b64encode((folder / match.group(1)).read_bytes()).decode()
+        return f'src="data:image/png;base64,{data}"'
+
+    body = re.sub(r'src="([^"]+\.png)"', inline, body)
     style = (
-        "body{font-family:sans-serif;max-width:960px;margin:auto}table{border-collapse:collapse}"
-        "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}img{max-width:100%}"
+        "body{font-family:sans-serif;max-width:1000px;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:2px 6px}img{max-width:100%}"
     )
     return (
         f"<!doctype html><html><head><meta charset='utf-8'><style>{style}</style></head>"
-        f"<body>{''.join(body)}</body></html>"
+        f"<body>{body}</body></html>"
     )

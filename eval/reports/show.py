@@ -18,6 +18,7 @@ import graspgen
 from eval import configargs
 from eval.config import RunConfig
 from eval.errors import ShowError
+from eval.progress import progress
 from eval.timer import Timer
 from eval.trial.noise import make_noise
 from eval.trial.prepare import open_camera, prepare_objects, prepare_trials
@@ -35,6 +36,7 @@ class Replay:
     object_points: np.ndarray | None
     grasp: graspgen.Grasp | None
     outcome: str
+    label: str  # object, resting pose, method and trial, for the sheet's title
 
 
 def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, TrialSpec, pd.Series]:
@@ -107,8 +109,8 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
     model = built.model
     noise = make_noise(config.noise)
     with open_camera(item) as camera:
-        depth = camera.depth(data, noise, seed=spec.seed)
-        points = camera.points(data, noise, spec.seed, spec.camera_error())
+        view = camera.view(data, noise, spec.seed, spec.camera_error())
+    depth, points = view.depth, view.points
     grasp_config = config.grasp_config(built.gripper).replace(seed=spec.seed)
     try:
         object_points = graspgen.analyse(points, grasp_config).segmentation.object_points
@@ -125,7 +127,8 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
         mujoco.mj_setState(model, trial_data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         every = max(1, round(1.0 / (fps * model.opt.timestep)))
         marks = dict(zip(pending.checkpoints.tolist(), CHECKPOINTS, strict=True))
-        for step, ctrl in enumerate(pending.controls):
+        steps = progress(pending.controls, desc=f"replaying trial {spec.trial}", unit="step")
+        for step, ctrl in enumerate(steps):
             trial_data.ctrl[:] = ctrl
             mujoco.mj_step(model, trial_data)
             if step % every == 0 or step in marks:
@@ -140,7 +143,11 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
         frames = [renderer.render()]
         keyframes["start"] = frames[0]
     renderer.close()
-    return Replay(frames, keyframes, depth, object_points, grasp, str(row["outcome"]))
+    label = (
+        f"{spec.object}, pose {spec.pose} ({row.get('resting', 'resting')}), "
+        f"{row['method']}, trial {spec.trial}"
+    )
+    return Replay(frames, keyframes, depth, object_points, grasp, str(row["outcome"]), label)
 
 
 def recorded_grasp(row: pd.Series, finger_length: float, h: float) -> graspgen.Grasp | None:
@@ -173,34 +180,43 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int = 25) -> Path:
     return path
 
 
-def write_sheet(result: Replay, path: Path, title: str) -> Path:
-    """PNG: depth, the cloud with the grasp frame, and the scene at every checkpoint."""
+def write_sheet(result: Replay, path: Path) -> Path:
+    """PNG: depth (with its scale), the object's cloud seen from above with the recorded grasp
+    frame (metres), and the scene at every checkpoint."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     keys = list(result.keyframes)
-    fig, axes = plt.subplots(1, 2 + len(keys), figsize=(3.2 * (2 + len(keys)), 3.4))
-    axes[0].imshow(result.depth, cmap="viridis")
-    axes[0].set_title("depth (m)", fontsize=9)
-    if result.object_points is not None and result.grasp is not None:
-        pts, grasp = result.object_points, result.grasp
-        axes[1].scatter(pts[:, 0], pts[:, 1], s=2, c=pts[:, 2], cmap="viridis")
+    fig, axes = plt.subplots(1, 2 + len(keys), figsize=(3.3 * (2 + len(keys)), 3.6))
+    image = axes[0].imshow(result.depth, cmap="viridis")
+    fig.colorbar(image, ax=axes[0], fraction=0.046, pad=0.04, label="depth (m)")
+    axes[0].set_title("the camera's depth view", fontsize=9)
+    cloud = axes[1]
+    if result.object_points is not None:
+        pts = result.object_points
+        dots = cloud.scatter(pts[:, 0], pts[:, 1], s=2, c=pts[:, 2], cmap="viridis")
+        fig.colorbar(dots, ax=cloud, fraction=0.046, pad=0.04, label="height z (m)")
+    if result.grasp is not None:
+        grasp = result.grasp
         for column, colour in zip(range(3), ("tab:red", "tab:green", "tab:blue"), strict=True):
             end = grasp.fingertip + 0.05 * grasp.rotation[:, column]
-            axes[1].plot([grasp.fingertip[0], end[0]], [grasp.fingertip[1], end[1]], color=colour)
-        axes[1].set_aspect("equal")
-        axes[1].set_title(f"{grasp.kind} grasp (x red, z blue)", fontsize=9)
+            cloud.plot([grasp.fingertip[0], end[0]], [grasp.fingertip[1], end[1]], color=colour)
+        cloud.set_title(f"{grasp.kind} grasp as recorded (x red, z blue)", fontsize=9)
     else:
-        axes[1].set_title("no grasp", fontsize=9)
+        cloud.set_title("no grasp", fontsize=9)
+    cloud.set_aspect("equal")
+    cloud.set_xlabel("x (m)", fontsize=8)
+    cloud.set_ylabel("y (m)", fontsize=8)
+    cloud.tick_params(labelsize=7)
     for ax, key in zip(axes[2:], keys, strict=True):
         ax.imshow(result.keyframes[key])
         ax.set_title(key, fontsize=9)
-    for ax in axes:
+    for ax in (axes[0], *axes[2:]):
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.suptitle(f"{title}: {result.outcome}")
+    fig.suptitle(f"{result.label}: {result.outcome}")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)

@@ -5,7 +5,14 @@ from __future__ import annotations
 from eval.results.files import COLUMNS, trials_frame, write_atomic
 from eval.results.manifest import manifest
 from eval.results.plots import plot
-from eval.results.summary import PAPER_COLUMNS, PAPER_TABLE, fidelity, rate_entry, summarise
+from eval.results.summary import (
+    PAPER_COLUMNS,
+    PAPER_TABLE,
+    fidelity,
+    paper_entry,
+    rate_entry,
+    summarise,
+)
 from eval.results.tables import markdown, percent_cell, spread_markdown, sweep_markdown
 
 __all__ = [
@@ -15,6 +22,7 @@ __all__ = [
     "fidelity",
     "manifest",
     "markdown",
+    "paper_entry",
     "percent_cell",
     "plot",
     "rate_entry",

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 import pandas as pd
+
+from eval.errors import EvalError
 
 COLUMNS = ("trial", "object", "pose", "rep", "method", "grasp_kind", "outcome", "seed")
 
@@ -46,3 +49,38 @@ def trials_frame(rows: list[dict]) -> pd.DataFrame:
     frame = pd.DataFrame(rows)
     rest = [c for c in frame.columns if c not in COLUMNS]
     return frame[[*COLUMNS, *rest]]
+
+
+# The files whose presence says a folder holds a finished run.
+RUN_MARKERS = ("manifest.json", "trials.parquet")
+
+
+# What a run, its report and its replays write into its folder (``--overwrite`` removes these).
+RUN_OUTPUTS = (
+    "trials.parquet", "summary.json", "summary.md", "failure_rates.png", "failure_rates.svg",
+    "manifest.json", "report.md", "report.html", "report_failure_rates.png",
+    "report_failure_rates.svg", "show", "shards",
+)  # fmt: skip
+
+
+def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
+    """Refuses to write a run into a folder that holds one already (its files, and anything
+    beside them such as ``show/`` sheets, would mix with the new run's); with ``overwrite``,
+    removes the old run's outputs instead (nothing else in the folder).
+
+    Raises:
+        EvalError: naming the file found.
+    """
+    found = [name for name in RUN_MARKERS if (out / name).exists()]
+    if found and not overwrite:
+        raise EvalError(
+            f"{out} already holds a run ({found[0]}); give a new --out, remove that folder, "
+            "or pass --overwrite"
+        )
+    if found:
+        for name in RUN_OUTPUTS:
+            path = out / name
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink(missing_ok=True)

@@ -1,13 +1,20 @@
-"""manifest.json: what produced a run (config, versions, commit, machine, timings)."""
+"""manifest.json: what produced a run (config, versions, commit, machine, timings).
+
+Its ``schema`` names the layout (``graspeval.manifest/2``: the planners, planner errors,
+command line and start and end times were added to version 1's fields).
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
+
+SCHEMA = "graspeval.manifest/2"
 
 
 def manifest(config, timings: dict[str, float], extra: dict | None = None) -> dict:
@@ -29,10 +36,12 @@ def manifest(config, timings: dict[str, float], extra: dict | None = None) -> di
         except metadata.PackageNotFoundError:
             versions[package] = None
     return {
+        "schema": SCHEMA,
         "config": dataclasses.asdict(config),
         "seed": config.seed,
         "versions": versions,
         "git_commit": _git_commit(),
+        "installed_from": _installed_from(),
         "machine": {
             "platform": platform.platform(),
             "cores": os.cpu_count(),
@@ -55,3 +64,17 @@ def _git_commit() -> str | None:
     except (OSError, subprocess.TimeoutExpired):
         return None
     return done.stdout.strip() or None
+
+
+def _installed_from() -> str | None:
+    """Where pip installed graspeval from (PEP 610's ``direct_url.json``): with ``pip install
+    .`` there is no checkout to ask for a commit, but the source folder or URL is known."""
+    try:
+        text = metadata.distribution("graspeval").read_text("direct_url.json")
+    except metadata.PackageNotFoundError:
+        return None
+    if not text:
+        return None
+    described = json.loads(text)
+    commit = described.get("vcs_info", {}).get("commit_id")
+    return f"{described.get('url')}" + (f"@{commit}" if commit else "")

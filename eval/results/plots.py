@@ -1,43 +1,59 @@
-"""failure_rates.png: the paper's failure columns per method."""
+"""failure_rates.png and .svg: the paper's failure columns per method, ours beside the paper's."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from eval.results.files import write_atomic
-from eval.results.summary import PAPER_COLUMNS
+from eval.results.summary import PAPER_COLUMNS, paper_entry
 
 
-def plot(summary: dict, path: Path) -> None:
-    """failure_rates.png: the three paper columns per method, with Wilson intervals."""
+def _bars(ax, x, entry: dict, width: float, **style) -> None:
+    """One method's paper columns as bars with their Wilson intervals (never below 0)."""
+    import numpy as np
+
+    cols = entry["paper_columns"]
+    rates = np.array([cols[c]["rate"] for c in PAPER_COLUMNS]) * 100
+    bounds = np.array([cols[c]["wilson95"] for c in PAPER_COLUMNS]).T * 100
+    low, high = np.clip(rates - bounds[0], 0, None), np.clip(bounds[1] - rates, 0, None)
+    ax.bar(x, rates, width, yerr=[low, high], capsize=3, **style)
+
+
+def failure_figure(summary: dict):
+    """The figure: per paper column, a bar per method (ours solid, the paper's hatched)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    methods = list(summary["methods"])
-    columns = list(PAPER_COLUMNS)
-    width = 0.8 / len(methods)
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    for i, method in enumerate(methods):
-        cols = summary["methods"][method]["paper_columns"]
-        rates = np.array([cols[c]["rate"] for c in columns]) * 100
-        bounds = np.array([cols[c]["wilson95"] for c in columns]).T * 100
-        low, high = np.clip(rates - bounds[0], 0, None), np.clip(bounds[1] - rates, 0, None)
-        x = np.arange(len(columns)) + (i - (len(methods) - 1) / 2) * width
-        ax.bar(
-            x,
-            rates,
-            width,
-            yerr=[low, high],
-            capsize=3,
-            label=f"{method} (n={summary['methods'][method]['n']})",
-        )
-    ax.set_xticks(np.arange(len(columns)), columns)
+    bars = []  # (label, entry, style)
+    for i, (method, entry) in enumerate(summary["methods"].items()):
+        colour = f"C{i}"
+        bars.append((f"{method}, ours (n={entry['n']})", entry, {"color": colour}))
+        paper = paper_entry(method)
+        if paper is not None:
+            style = {"color": "white", "edgecolor": colour, "hatch": "///"}
+            bars.append((f"{method}, the paper (n={paper['n']}, real)", paper, style))
+    width = 0.8 / len(bars)
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for i, (label, entry, style) in enumerate(bars):
+        x = np.arange(len(PAPER_COLUMNS)) + (i - (len(bars) - 1) / 2) * width
+        _bars(ax, x, entry, width, label=label, **style)
+    ax.set_xticks(np.arange(len(PAPER_COLUMNS)), list(PAPER_COLUMNS))
     ax.set_ylabel("% of trials")
-    ax.set_title("Failure rates, Wilson 95 % intervals")
-    ax.legend()
+    ax.set_ylim(0, 100)
+    ax.set_title("Failure rates with Wilson 95 % intervals")
+    ax.legend(fontsize=7)
     fig.tight_layout()
+    return fig
+
+
+def plot(summary: dict, path: Path) -> None:
+    """Writes the failure figure to ``path`` (PNG) and beside it as SVG."""
+    import matplotlib.pyplot as plt
+
+    fig = failure_figure(summary)
     write_atomic(path, lambda p: fig.savefig(p, format="png", dpi=100))
+    write_atomic(path.with_suffix(".svg"), lambda p: fig.savefig(p, format="svg"))
     plt.close(fig)

@@ -1,10 +1,11 @@
-"""Honest small-sample statistics: Wilson score intervals and Fisher's exact test."""
+"""Honest small-sample statistics: Wilson score intervals, McNemar's exact test for paired
+samples and Fisher's exact test for independent ones."""
 
 from __future__ import annotations
 
 import math
 
-from scipy.stats import fisher_exact, norm
+from scipy.stats import binom, fisher_exact, norm
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -24,3 +25,12 @@ def fisher_p(hits_a: int, n_a: int, hits_b: int, n_b: int) -> float:
         return 1.0
     _, p = fisher_exact([[hits_a, n_a - hits_a], [hits_b, n_b - hits_b]])
     return float(p)
+
+
+def mcnemar_p(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value for paired outcomes: of the ``only_a + only_b`` pairs
+    where the two differ, ``only_a`` went one way; under equal rates each way has chance 1/2."""
+    discordant = only_a + only_b
+    if discordant == 0:
+        return 1.0
+    return float(min(1.0, 2 * binom.cdf(min(only_a, only_b), discordant, 0.5)))

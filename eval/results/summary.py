@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from eval.results.stats import fisher_p, wilson_interval
+from eval.results.stats import fisher_p, mcnemar_p, wilson_interval
 from eval.trial.protocol import OUTCOMES
 
 # The paper's three failure columns; unreachable and no_grasp count as failed attempts there.
@@ -16,7 +16,23 @@ PAPER_COLUMNS = {
 }
 
 
-PAPER_TABLE = {"suzuki": (22.7, 6.7, 10.7), "denoun": (4.0, 0.0, 1.3)}  # % of 75 trials
+# Denoun et al.'s Table: of 75 real trials per method, how many fell in each paper column (their
+# percentages, 22.7 / 6.7 / 10.7 and 4.0 / 0.0 / 1.3 %, are these counts over 75).
+PAPER_TRIALS = 75
+PAPER_TABLE = {"denoun": (3, 0, 1), "suzuki": (17, 5, 8)}
+
+
+def paper_entry(method: str) -> dict | None:
+    """The paper's row for ``method`` as our summary writes a method's: n and its columns with
+    Wilson intervals (None for a method the paper did not run)."""
+    if method not in PAPER_TABLE:
+        return None
+    columns = dict(zip(PAPER_COLUMNS, PAPER_TABLE[method], strict=True))
+    columns["success"] = PAPER_TRIALS - sum(PAPER_TABLE[method])
+    return {
+        "n": PAPER_TRIALS,
+        "paper_columns": {c: rate_entry(k, PAPER_TRIALS) for c, k in columns.items()},
+    }
 
 
 def outcome_counts(frame: pd.DataFrame) -> dict[str, int]:
@@ -37,10 +53,55 @@ def paper_rates(counts: dict[str, int], n: int) -> dict[str, dict]:
     }
 
 
+# What the tests compare: each paper column, and any failure at all.
+TESTED = (*PAPER_COLUMNS, "any failure")
+
+
+def _hit(outcomes: pd.Series, column: str) -> pd.Series:
+    """Whether each outcome counts in ``column`` (a paper column, or "any failure")."""
+    if column == "any failure":
+        return outcomes != "success"
+    return outcomes.isin(PAPER_COLUMNS[column])
+
+
+def paired_tests(frame: pd.DataFrame, a: str, b: str) -> dict:
+    """McNemar's exact test of methods ``a`` and ``b`` on the trials both ran (paired by trial,
+    and by sweep point where there is one), for each tested column: the p-value and the
+    discordant pairs."""
+    keys = [k for k in ("point", "trial") if k in frame]
+    pairs = frame[frame["method"] == a].merge(
+        frame[frame["method"] == b], on=keys, suffixes=("_a", "_b")
+    )
+    tests = {}
+    for column in TESTED:
+        hit_a, hit_b = _hit(pairs["outcome_a"], column), _hit(pairs["outcome_b"], column)
+        only_a, only_b = int((hit_a & ~hit_b).sum()), int((hit_b & ~hit_a).sum())
+        tests[column] = {
+            "p": mcnemar_p(only_a, only_b), "only_a": only_a, "only_b": only_b,
+            "pairs": len(pairs),
+        }  # fmt: skip
+    return tests
+
+
+def against_paper(method: str, entry: dict) -> dict[str, float]:
+    """Fisher's exact p, per paper column and success, that our rate of ``method`` equals the
+    paper's (its 75 real trials and ours are independent samples)."""
+    paper = paper_entry(method)
+    if paper is None:
+        return {}
+    return {
+        column: fisher_p(ours["count"], entry["n"], paper["paper_columns"][column]["count"],
+                         paper["n"])
+        for column, ours in entry["paper_columns"].items()
+    }  # fmt: skip
+
+
 def summarise(frame: pd.DataFrame) -> dict:
     """summary.json: counts of the seven outcomes per method, rates, tests, breakdowns."""
     methods = list(dict.fromkeys(frame["method"]))
-    summary: dict = {"methods": {}, "per_object": {}, "per_pose": {}, "fisher": {}}
+    summary: dict = {
+        "methods": {}, "per_object": {}, "per_pose": {}, "mcnemar": {}, "fisher": {},
+    }  # fmt: skip
     for method in methods:
         mine = frame[frame["method"] == method]
         counts = outcome_counts(mine)
@@ -58,15 +119,19 @@ def summarise(frame: pd.DataFrame) -> dict:
                 }
     for i, a in enumerate(methods):
         for b in methods[i + 1 :]:
-            tests = {}
-            for column in (*PAPER_COLUMNS, "any failure"):
-                ra, rb = summary["methods"][a], summary["methods"][b]
-                if column == "any failure":
-                    hits = [r["n"] - r["counts"]["success"] for r in (ra, rb)]
-                else:
-                    hits = [r["paper_columns"][column]["count"] for r in (ra, rb)]
-                tests[column] = fisher_p(hits[0], ra["n"], hits[1], rb["n"])
-            summary["fisher"][f"{a} vs {b}"] = tests
+            pair = f"{a} vs {b}"
+            summary["mcnemar"][pair] = paired_tests(frame, a, b)
+            n = {m: summary["methods"][m]["n"] for m in (a, b)}
+            outcomes = {m: frame.loc[frame["method"] == m, "outcome"] for m in (a, b)}
+            hits = {m: {c: int(_hit(outcomes[m], c).sum()) for c in TESTED} for m in (a, b)}
+            summary["fisher"][pair] = {
+                c: fisher_p(hits[a][c], n[a], hits[b][c], n[b]) for c in TESTED
+            }
+    summary["vs_paper"] = {
+        method: against_paper(method, entry)
+        for method, entry in summary["methods"].items()
+        if method in PAPER_TABLE
+    }
     summary["fidelity"] = fidelity(frame)
     summary["resting_poses"] = {
         str(name): int(count) for name, count in frame.groupby("object")["pose"].nunique().items()

@@ -6,7 +6,14 @@ import itertools
 
 import pandas as pd
 
-from eval.results.summary import PAPER_COLUMNS, PAPER_TABLE, outcome_counts, paper_rates, rate_entry
+from eval.results.summary import (
+    PAPER_COLUMNS,
+    TESTED,
+    outcome_counts,
+    paper_entry,
+    paper_rates,
+    rate_entry,
+)
 from eval.trial.protocol import OUTCOMES
 
 
@@ -45,25 +52,30 @@ def markdown(summary: dict) -> str:
     lines = [
         "# Failure rates",
         "",
-        "| method | n | failed attempt | unstable | dropped | success |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
+        "| method | trials | n | failed attempt | unstable | dropped | success |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     for method, entry in summary["methods"].items():
-        cols = entry["paper_columns"]
-        cells = " | ".join(percent_cell(cols[c]) for c in (*PAPER_COLUMNS, "success"))
-        lines.append(f"| {method} | {entry['n']} | {cells} |")
+        for source, row in (("the paper", paper_entry(method)), ("ours", entry)):
+            if row is not None:
+                cols = row["paper_columns"]
+                cells = " | ".join(percent_cell(cols[c]) for c in (*PAPER_COLUMNS, "success"))
+                lines.append(f"| {method} | {source} | {row['n']} | {cells} |")
     lines += [
         "",
-        "Rates with Wilson 95 % intervals. As in the paper's table, *failed attempt* counts the "
-        "trials whose gripper was empty at the check **and** those with no grasp (the planner "
-        "refused the view) or no IK solution (unreachable); the counts of each are below.",
-        "",
-        "The paper (Denoun et al., 75 real trials per method):",
-        "",
-        "| method | failed attempt | unstable | dropped |",
-        "| --- | ---: | ---: | ---: |",
+        "Rates with Wilson 95 % intervals; the paper's rows are Denoun et al.'s table (real "
+        "trials), ours simulated. As in the paper's table, *failed attempt* counts the trials "
+        "whose gripper was empty at the check **and** those with no grasp (the planner refused "
+        "the view) or no IK solution (unreachable); the counts of each are below.",
     ]
-    lines += [f"| {m} | {a}% | {b}% | {c}% |" for m, (a, b, c) in PAPER_TABLE.items()]
+    if summary.get("vs_paper"):
+        lines += [
+            "",
+            "Ours against the paper: Fisher's exact test (two-sided p) that the simulated rate "
+            "equals the paper's (independent samples: its real trials, our simulated ones).",
+            "",
+            *_p_table("method", summary["vs_paper"], [*PAPER_COLUMNS, "success"]),
+        ]
     lines += ["", "## Outcome counts", "", "| method | " + " | ".join(OUTCOMES) + " |"]
     lines.append("| --- |" + " ---: |" * len(OUTCOMES))
     for method, entry in summary["methods"].items():
@@ -86,13 +98,42 @@ def markdown(summary: dict) -> str:
             ]
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", *fidelity_markdown(summary.get("fidelity", []))]
-    if summary["fisher"]:
-        lines += ["", "## Fisher's exact test (two-sided p)", ""]
-        columns = list(next(iter(summary["fisher"].values())))
-        lines += ["| pair | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
-        for pair, tests in summary["fisher"].items():
-            lines.append(f"| {pair} | " + " | ".join(f"{tests[c]:.3g}" for c in columns) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + tests_markdown(summary)) + "\n"
+
+
+def tests_markdown(summary: dict) -> list[str]:
+    """The paired test of each pair of methods (McNemar's, exact) and Fisher's beside it."""
+    if not summary.get("mcnemar"):
+        return []
+    lines = [
+        "",
+        "## Paired tests: McNemar's exact test (two-sided p)",
+        "",
+        "The methods ran on the same trials, so their outcomes are paired: the test weighs the "
+        "trials where exactly one of the two failed in the column (A only / B only).",
+        "",
+        "| pair | " + " | ".join(TESTED) + " |",
+        "| --- |" + " ---: |" * len(TESTED),
+    ]
+    for pair, tests in summary["mcnemar"].items():
+        cells = [f"{t['p']:.3g} ({t['only_a']} / {t['only_b']})" for t in tests.values()]
+        lines.append(f"| {pair} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Fisher's exact test (two-sided p), for comparison: it treats the two methods' trials "
+        "as independent samples, which they are not.",
+        "",
+        *_p_table("pair", summary["fisher"], list(TESTED)),
+    ]
+    return lines
+
+
+def _p_table(label: str, rows: dict[str, dict[str, float]], columns: list[str]) -> list[str]:
+    """A table of p-values: one row per entry of ``rows``, one column per tested column."""
+    lines = [f"| {label} | " + " | ".join(columns) + " |", "| --- |" + " ---: |" * len(columns)]
+    for name, tests in rows.items():
+        lines.append(f"| {name} | " + " | ".join(f"{tests[c]:.3g}" for c in columns) + " |")
+    return lines
 
 
 def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import pandas as pd
 import pytest
 
 from eval.cli import EXIT_USER_ERROR, main
+from eval.errors import CompareError
 from eval.reports.compare import compare_runs
 
 NONE = math.nan
@@ -18,6 +20,7 @@ def _write(folder: Path, rows: list[tuple]) -> Path:
     """rows: (trial, method, outcome, grasp_kind, grasp_x); the other grasp fields fixed."""
     frame = pd.DataFrame(rows, columns=["trial", "method", "outcome", "grasp_kind", "grasp_x"])
     frame["object"] = "tube"
+    frame["pose"], frame["rep"], frame["seed"] = 0, frame["trial"], 100 + frame["trial"]
     no_grasp = frame["grasp_kind"].isna()
     for column in ("grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width"):
         frame[column] = 0.05
@@ -53,7 +56,7 @@ def runs(tmp_path: Path) -> tuple[Path, Path]:
     return reference, other
 
 
-def test_rows_are_matched_by_trial_and_method_and_plans_told_apart(runs):
+def test_rows_are_matched_by_their_trial_and_method_and_plans_told_apart(runs):
     comparison = compare_runs(*runs)
     assert comparison["rows"] == 7
     assert (comparison["only_in_a"], comparison["only_in_b"]) == (0, 1)
@@ -63,14 +66,17 @@ def test_rows_are_matched_by_trial_and_method_and_plans_told_apart(runs):
     assert comparison["changes"] == {"success -> dropped": 4, "dropped -> success": 1}
 
 
-def test_success_rates_and_fisher_p_per_method_and_object(runs):
+def test_success_rates_and_paired_and_unpaired_tests_per_method_and_object(runs):
     comparison = compare_runs(*runs)
     denoun = comparison["per_method"]["denoun"]
     assert (denoun["n"], denoun["a"]["count"], denoun["b"]["count"]) == (4, 2, 2)
-    assert denoun["fisher_p"] == pytest.approx(1.0)
-    # 3 of 3 against 0 of 3: two-sided hypergeometric p = 2 / C(6, 3) = 0.1
+    assert (denoun["only_a"], denoun["only_b"]) == (1, 1)  # trial 1 lost, trial 2 won
+    assert denoun["mcnemar_p"] == pytest.approx(1.0) and denoun["fisher_p"] == pytest.approx(1.0)
     suzuki = comparison["per_object"]["tube/suzuki"]
     assert (suzuki["a"]["rate"], suzuki["b"]["rate"]) == (1.0, 0.0)
+    # paired: 3 trials succeeded in A only, none in B only: 2 * P(X <= 0 | n = 3) = 0.25
+    assert suzuki["mcnemar_p"] == pytest.approx(0.25)
+    # as if independent, 3 of 3 against 0 of 3: two-sided hypergeometric p = 2 / C(6, 3)
     assert suzuki["fisher_p"] == pytest.approx(0.1)
 
 
@@ -79,7 +85,7 @@ def test_cli_prints_the_table_and_writes_json(runs, tmp_path, capsys):
     assert main(["compare", str(runs[0]), str(runs[1]), "--json", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "same grasp: 6 of 7" in printed
-    assert "| tube/suzuki | 3 | 100.0% [44–100] | 0.0% [0–56] | 0.1 |" in printed
+    assert "| tube/suzuki | 3 | 100.0% [44–100] | 0.0% [0–56] | 0.25 (3 / 0) | 0.1 |" in printed
     assert out.is_file()
 
 
@@ -87,3 +93,62 @@ def test_a_folder_without_a_run_is_a_one_line_error(runs, tmp_path, capsys):
     assert main(["compare", str(runs[0]), str(tmp_path)]) == EXIT_USER_ERROR
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "no trials.parquet" in error
+
+
+def _manifest(folder: Path, **config) -> None:
+    fields = {"objects": ["tube"], "seed": 0, "backend": "cpu", "workers": 0, "out": None}
+    (folder / "manifest.json").write_text(json.dumps({"config": {**fields, **config}}))
+
+
+def test_runs_of_other_trials_are_refused_in_one_line(runs, capsys):
+    _manifest(runs[0])
+    _manifest(runs[1], objects=["screwdriver"], seed=4)
+    assert main(["compare", str(runs[0]), str(runs[1])]) == EXIT_USER_ERROR
+    error = capsys.readouterr().err
+    assert (
+        error.count("\n") == 1
+        and "not runs of the same trials: they differ in objects, seed" in error
+    )
+
+
+def test_runs_that_differ_only_in_how_they_ran_are_compared(runs):
+    _manifest(runs[0], backend="cpu", workers=2)
+    _manifest(runs[1], backend="mjx", mjx_impl="warp", workers=15, out="elsewhere")
+    assert compare_runs(*runs)["rows"] == 7
+
+
+def test_rows_of_other_objects_share_no_trial(tmp_path):
+    a = _write(tmp_path / "a", [(0, "denoun", "success", "top", 0.1)])
+    b = _write(tmp_path / "b", [(0, "denoun", "success", "top", 0.1)])
+    frame = pd.read_parquet(b / "trials.parquet").assign(object="screwdriver")
+    frame.to_parquet(b / "trials.parquet")
+    with pytest.raises(CompareError, match="share no trial"):
+        compare_runs(a, b)
+
+
+def _sweep(folder: Path, grid: dict, outcomes: list[str]) -> Path:
+    """A sweep folder: two points of the same trial, its outcome at each point."""
+    rows = [(0, "denoun", outcome, "top", 0.1) for outcome in outcomes]
+    _write(folder, rows)
+    frame = pd.read_parquet(folder / "trials.parquet").assign(point=range(len(outcomes)))
+    frame.to_parquet(folder / "trials.parquet")
+    (folder / "sweep.json").write_text(json.dumps({"config": {"seed": 0}, "grid": grid}))
+    return folder
+
+
+def test_two_sweeps_of_one_grid_are_compared_point_by_point(tmp_path):
+    grid = {"h": [0.2, 0.3]}
+    a = _sweep(tmp_path / "a", grid, ["success", "dropped"])
+    b = _sweep(tmp_path / "b", grid, ["success", "success"])
+    comparison = compare_runs(a, b)
+    assert comparison["rows"] == 2 and comparison["changes"] == {"dropped -> success": 1}
+
+
+def test_a_sweep_against_a_run_or_another_grid_is_refused(tmp_path, runs):
+    a = _sweep(tmp_path / "s1", {"h": [0.2, 0.3]}, ["success", "dropped"])
+    b = _sweep(tmp_path / "s2", {"h": [0.2, 0.25]}, ["success", "dropped"])
+    _manifest(runs[0])
+    with pytest.raises(CompareError, match="is a sweep and the other a run"):
+        compare_runs(a, runs[0])
+    with pytest.raises(CompareError, match="sweep different grids"):
+        compare_runs(a, b)

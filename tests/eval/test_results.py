@@ -1,4 +1,5 @@
-"""The fidelity table and a sweep's spread, on hand-built rows with known counts."""
+"""The fidelity table, the paired tests, the paper beside ours and a sweep's spread, on hand-built
+rows with known counts."""
 
 from __future__ import annotations
 
@@ -6,8 +7,10 @@ import os
 import stat
 
 import pandas as pd
+import pytest
 
 from eval.results import fidelity, markdown, spread_markdown, summarise
+from eval.results.stats import fisher_p
 
 
 def _rows(cells: list[tuple[str, int, str, str, list[str]]]) -> pd.DataFrame:
@@ -105,3 +108,47 @@ def test_failure_lines_draw_when_every_point_succeeds():
     )  # fmt: skip
     # 0 of 3 failed: the Wilson lower bound sits a rounding error above the rate
     assert set(line_plots(frame, ["h"])) == {"failure_vs_h"}
+
+
+def _paired(outcomes: dict[str, list[str]]) -> pd.DataFrame:
+    """Each method's outcome on the same trials 0, 1, ... (as a run's rows are)."""
+    rows = [
+        {"trial": trial, "object": "tube", "pose": 0, "rep": trial, "method": method,
+         "grasp_kind": "top", "outcome": outcome, "seed": trial}
+        for method, column in outcomes.items()
+        for trial, outcome in enumerate(column)
+    ]  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_methods_on_the_same_trials_are_tested_as_pairs():
+    frame = _paired({
+        "denoun": ["failed_attempt"] + ["success"] * 9,
+        "suzuki": ["failed_attempt"] * 7 + ["success"] * 3,
+    })  # fmt: skip
+    summary = summarise(frame)
+    paired = summary["mcnemar"]["denoun vs suzuki"]["any failure"]
+    # trial 0 failed for both (concordant); trials 1-6 only for suzuki: 2 * P(X <= 0 | n = 6)
+    assert (paired["only_a"], paired["only_b"], paired["pairs"]) == (0, 6, 10)
+    assert paired["p"] == pytest.approx(2 / 64)
+    # Fisher on the same counts as if independent: 1/10 against 7/10 failures
+    assert summary["fisher"]["denoun vs suzuki"]["any failure"] == pytest.approx(
+        fisher_p(1, 10, 7, 10)
+    )
+    text = markdown(summary)
+    assert "| denoun vs suzuki | 0.0312 (0 / 6) | 1 (0 / 0) | 1 (0 / 0) | 0.0312 (0 / 6) |" in text
+    assert text.index("McNemar") < text.index("Fisher's exact test (two-sided p), for comparison")
+
+
+def test_the_papers_rows_sit_beside_ours_with_n_and_intervals():
+    summary = summarise(_paired({"denoun": ["success"] * 4, "suzuki": ["success"] * 4}))
+    # ours 4 of 4 against the paper's 71 of 75 (3 + 0 + 1 failures of 75), as independent samples
+    assert summary["vs_paper"]["denoun"]["success"] == pytest.approx(fisher_p(4, 4, 71, 75))
+    assert summary["vs_paper"]["suzuki"]["failed attempt"] == pytest.approx(fisher_p(0, 4, 17, 75))
+    text = markdown(summary)
+    lines = text.splitlines()
+    paper = lines.index("| denoun | the paper | 75 | 4.0% [1–11] | 0.0% [0–5] | 1.3% [0–7] | "
+                        "94.7% [87–98] |")  # fmt: skip
+    assert lines[paper + 1].startswith("| denoun | ours | 4 | 0.0% [")
+    assert lines[paper + 2].startswith("| suzuki | the paper | 75 | 22.7% [15–33] | 6.7% [")
+    assert lines[paper + 3].startswith("| suzuki | ours | 4 |")

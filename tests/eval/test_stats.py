@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from eval.results.stats import fisher_p, wilson_interval
+from eval.results.stats import fisher_p, mcnemar_p, wilson_interval
 
 
 def test_wilson_interval_known_values():
@@ -19,3 +19,12 @@ def test_fisher_exact_known_value():
     # [[1, 9], [11, 3]]: the classic tea-tasting-sized table, two-sided p = 0.002759
     assert fisher_p(1, 10, 11, 14) == pytest.approx(0.002759, abs=1e-5)
     assert fisher_p(3, 10, 3, 10) == pytest.approx(1.0)
+
+
+def test_mcnemar_exact_known_values():
+    # 1 vs 9 discordant pairs: 2 * P(X <= 1), X ~ Bin(10, 1/2) = 2 * 11 / 1024
+    assert mcnemar_p(1, 9) == pytest.approx(22 / 1024)
+    assert mcnemar_p(9, 1) == pytest.approx(22 / 1024)
+    assert mcnemar_p(3, 3) == 1.0  # 2 * 42 / 64 > 1: clipped
+    assert mcnemar_p(0, 0) == 1.0  # no discordant pair: no evidence either way
+    assert mcnemar_p(0, 6) == pytest.approx(2 / 64)

@@ -80,12 +80,26 @@ def test_report_renders_from_a_small_two_field_sweep(tmp_path):
     assert main([*args, "--grid", "h=0.2,0.3", "--grid", "crop_z_max=0.3,0.5"]) == 0
     assert main(["report", str(out)]) == 0
     text = (out / "report.md").read_text()
-    assert "| h | crop_z_max | method |" in text and "## Overall" in text
+    assert "| h | crop_z_max | method |" in text and "Overall" not in text
+    # each point's own summary, its n that of one point (1 trial), never the points pooled
+    for point, label in enumerate(["h=0.2, crop_z_max=0.3", "h=0.2, crop_z_max=0.5",
+                                   "h=0.3, crop_z_max=0.3", "h=0.3, crop_z_max=0.5"]):  # fmt: skip
+        assert f"### Point {point}: {label}" in text
+    assert text.count("| denoun | ours | 1 |") == 4 and "| denoun | ours | 4 |" not in text
     for name in ("failure_vs_h", "failure_vs_crop_z_max", "heatmap_denoun", "heatmap_suzuki"):
         assert (out / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (out / f"{name}.svg").read_text().lstrip().startswith("<?xml")
     page = (out / "report.html").read_text()
     assert (
         page.count("data:image/png;base64,") == 4
         and "<table>" in page
         and 'src="heatmap' not in page
     )
+
+
+def test_a_grid_point_out_of_range_is_refused_before_the_sweep_starts(tmp_path, capsys):
+    out = tmp_path / "s"
+    args = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "1", "--out", str(out)]
+    assert main([*args, "--grid", "h=0.05,0.3"]) == 2  # 0.05 m is inside the fingers
+    assert "pregrasp_distance (0.05) must be at least finger_length" in capsys.readouterr().err
+    assert not (out / "sweep.json").exists()  # the corrected grid may use the same folder
