@@ -30,9 +30,17 @@ from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
+from eval.results.files import refuse_finished_run
 
 # The files a run writes, in the order they are listed.
-RUN_FILES = ("trials.parquet", "summary.json", "summary.md", "failure_rates.png", "manifest.json")
+RUN_FILES = (
+    "trials.parquet",
+    "summary.json",
+    "summary.md",
+    "failure_rates.png",
+    "failure_rates.svg",
+    "manifest.json",
+)
 
 
 @dataclass(frozen=True)
@@ -51,9 +59,15 @@ class RunResult:
     summary: dict
     manifest: dict
 
-    def write(self, out_dir: str | Path) -> Path:
-        """Writes exactly what ``graspeval run`` writes into ``out_dir``; returns the folder."""
+    def write(self, out_dir: str | Path, overwrite: bool = False) -> Path:
+        """Writes exactly what ``graspeval run`` writes into ``out_dir``; returns the folder.
+
+        Raises:
+            EvalError: ``out_dir`` holds a run already and ``overwrite`` is false (with it,
+                that run's outputs are removed first).
+        """
         out = Path(out_dir)
+        refuse_finished_run(out, overwrite)
         frame, summary = self.trials, self.summary
         write_atomic(out / "trials.parquet", lambda p: frame.to_parquet(p, index=False))
         write_atomic(out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=2)))

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import graspgen
 from eval.errors import RunConfigError
+from mjcf import BUILTIN_NAMES
 from mjcf.cell import CellConfig
-from mjcf.grippers import GripperInfo
-from mjcf.library import BUILTINS, check_name
+
+if TYPE_CHECKING:
+    from mjcf.grippers import GripperInfo
 
 _WORKSPACE = CellConfig().workspace
 
@@ -29,6 +33,23 @@ MACHINE_FIELDS = (
 
 def _help(text: str, *flags: str) -> dict:
     return {"help": text, "flags": flags}
+
+
+_GRASP_FIELDS = {f.name: f for f in dataclasses.fields(graspgen.GraspConfig)}
+# The planner's own parameters a run sets as they are (GraspConfig's defaults and help); the
+# gripper sets finger_length and max_opening, the run h, the crop box and the rules, each trial
+# the seed, the cell the robot's position.
+PLANNER_FIELDS = (
+    "plane_threshold", "ransac_iterations", "min_plane_fraction", "cluster_tolerance",
+    "min_object_points", "voxel_size", "top_percentile", "min_fingertip_height",
+    "upright_angle_deg", "upright_ratio", "round_ratio",
+)  # fmt: skip
+
+
+def _planner_field(name: str):
+    """A run field that is the planner parameter ``name`` (``graspgen.GraspConfig``'s)."""
+    source = _GRASP_FIELDS[name]
+    return field(default=source.default, metadata=_help(f"planner: {source.metadata['help']}"))
 
 
 @dataclass(frozen=True)
@@ -61,7 +82,20 @@ class RunConfig:
     """What to evaluate and how: objects, trials, methods, backend, and the planner's knobs."""
 
     objects: tuple[str, ...] = field(
-        default=tuple(BUILTINS), metadata=_help("objects: built-in names and/or mesh paths")
+        default=BUILTIN_NAMES,
+        metadata=_help(
+            "objects: built-in names, mesh or URDF paths, folders of them (each file an object)"
+        ),
+    )
+    scale: float | None = field(
+        default=None,
+        metadata=_help("factor on every object's size (a mesh in mm: 0.001); none: metres as is"),
+    )
+    mass: float | None = field(
+        default=None,
+        metadata=_help(
+            "every object's mass (kg); none: the built-in's, the URDF's or volume x density"
+        ),
     )
     poses: int = field(default=3, metadata=_help("resting poses per object (the paper: 3)"))
     reps: int = field(default=5, metadata=_help("repetitions per pose (the paper: 5)"))
@@ -122,7 +156,7 @@ class RunConfig:
         default="kinect_v2",
         metadata=_help(
             "depth noise: kinect_v2 (Fankhauser et al. 2015 with flying pixels and drop-outs, "
-            "eval/noise.py), simple (the old axial-only placeholder) or none"
+            "eval/trial/noise.py), simple (the old axial-only placeholder) or none"
         ),
     )
     camera_jitter: tuple[float, float] = field(
@@ -132,7 +166,10 @@ class RunConfig:
             "each axis), drawn uniformly within +-"
         ),
     )
-    h: float = field(default=0.25, metadata=_help("pregrasp distance h from the object centre (m)"))
+    h: float = field(
+        default=0.25,
+        metadata=_help("pregrasp distance h from the object centre (m)", "--pregrasp-distance"),
+    )
     crop_x_min: float = field(default=_WORKSPACE[0][0], metadata=_help("crop box x min (m)"))
     crop_x_max: float = field(default=_WORKSPACE[1][0], metadata=_help("crop box x max (m)"))
     crop_y_min: float = field(default=_WORKSPACE[0][1], metadata=_help("crop box y min (m)"))
@@ -145,10 +182,21 @@ class RunConfig:
     centroid_correction: bool = field(
         default=True, metadata=_help("denoun's plane-height correction of the centroid")
     )
+    plane_threshold: float = _planner_field("plane_threshold")
+    ransac_iterations: int = _planner_field("ransac_iterations")
+    min_plane_fraction: float = _planner_field("min_plane_fraction")
+    cluster_tolerance: float = _planner_field("cluster_tolerance")
+    min_object_points: int = _planner_field("min_object_points")
+    voxel_size: float | None = _planner_field("voxel_size")
+    top_percentile: float = _planner_field("top_percentile")
+    min_fingertip_height: float = _planner_field("min_fingertip_height")
+    upright_angle_deg: float = _planner_field("upright_angle_deg")
+    upright_ratio: float = _planner_field("upright_ratio")
+    round_ratio: float = _planner_field("round_ratio")
     tool_point: Literal["default", "palm", "eg_manipulator", "pad_centre", "fingertips"] = field(
         default="default",
         metadata=_help(
-            "the gripper frame placed at the grasp position centroid + h u (eval/tool.py); "
+            "the gripper frame placed at the grasp position centroid + h u (eval/trial/tool.py); "
             "default: the gripper's own reading (EZGripper: eg_manipulator)"
         ),
     )
@@ -197,8 +245,15 @@ class RunConfig:
     def __post_init__(self) -> None:
         if not self.objects:
             raise RunConfigError("objects: name at least one object")
+        from mjcf.library import check_name, expand_names  # meshes: imported once a run is set
+
+        object.__setattr__(self, "objects", tuple(expand_names(self.objects)))
         for name in self.objects:
             check_name(name)
+        for name in ("scale", "mass"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise RunConfigError(f"{name} must be positive or none, got {value}")
         if not self.methods or len(set(self.methods)) < len(self.methods):
             raise RunConfigError(f"methods: name each planner once, got {self.methods}")
         for method in self.methods:
@@ -240,6 +295,14 @@ class RunConfig:
                 "mass, friction and softness jitter run on the cpu backend or on --mjx-impl warp"
             )
 
+    def identity(self) -> dict:
+        """What the run measures, as JSON values: every field but ``MACHINE_FIELDS`` (two runs
+        with the same identity ran the same trials, wherever they ran)."""
+        described = dataclasses.asdict(self)
+        for machine_only in MACHINE_FIELDS:
+            described.pop(machine_only)
+        return json.loads(json.dumps(described))
+
     def uncertainty(self) -> Uncertainty:
         """The per-trial physical draws of this run."""
         return Uncertainty(
@@ -253,12 +316,17 @@ class RunConfig:
         )
 
     def check_planner_fields(self) -> None:
-        """Refuses bad planner parameters (crop box, rules) before any work; h against the
-        gripper's finger length is checked by ``grasp_config`` once the gripper is built."""
-        graspgen.GraspConfig(
-            crop=self._crop(), finger_length=self.h, pregrasp_distance=self.h,
-            axis_rule=self.axis_rule, centroid_correction=self.centroid_correction,
-        )  # fmt: skip
+        """Refuses bad planner and gripper parameters (crop box, rules, h against the
+        gripper's finger length, the tool point) before any work.
+
+        Raises:
+            GraspError, ObjectError: the parameter at fault named.
+        """
+        from mjcf.grippers import gripper_info
+
+        gripper = gripper_info(self.gripper)
+        self.grasp_config(gripper)
+        gripper.tool_site(self.tool_point)
 
     def _crop(self):
         return (
@@ -275,4 +343,5 @@ class RunConfig:
             pregrasp_distance=self.h,
             axis_rule=self.axis_rule,
             centroid_correction=self.centroid_correction,
+            **{name: getattr(self, name) for name in PLANNER_FIELDS},
         )

@@ -93,12 +93,17 @@ def add_config_flags(parser: argparse.ArgumentParser, config_cls: type, title: s
     for field in dataclasses.fields(config_cls):
         flags = [f"--{field.name.replace('_', '-')}", *field.metadata.get("flags", ())]
         default = format_value(field.default)
+        shape = (
+            {"action": argparse.BooleanOptionalAction}  # --name / --no-name
+            if hints[field.name] is bool
+            else {"metavar": _metavar(hints[field.name])}
+        )
         group.add_argument(
             *flags,
             dest=f"{config_cls.__name__}.{field.name}",
-            metavar=_metavar(hints[field.name]),
             default=argparse.SUPPRESS,
             help=f"{field.metadata.get('help', '')} (default: {default})",
+            **shape,
         )
 
 
@@ -109,7 +114,12 @@ def config_from_args(args: argparse.Namespace, config_cls: type, base: Any | Non
     for field in dataclasses.fields(config_cls):
         key = f"{config_cls.__name__}.{field.name}"
         if hasattr(args, key):
-            changes[field.name] = parse_value(getattr(args, key), hints[field.name], field.name)
+            value = getattr(args, key)  # text, or a flag's bool (--name / --no-name)
+            changes[field.name] = (
+                value
+                if isinstance(value, bool)
+                else parse_value(value, hints[field.name], field.name)
+            )
     base = base if base is not None else config_cls()
     return dataclasses.replace(base, **changes)
 
@@ -141,13 +151,19 @@ def load_config_file(path: str, config_cls: type) -> Any:
     file = Path(path)
     if not file.is_file():
         raise ConfigValueError(f"{file}: no such config file")
+    if file.suffix.lower() not in (".toml", ".json"):
+        raise ConfigValueError(
+            f"{file}: a config file is TOML (.toml, run fields) or a run's manifest.json"
+        )
+    manifest = file.suffix.lower() == ".json"
     try:
-        if file.suffix == ".json":
-            entries = json.loads(file.read_text()).get("config", {})
-        else:
-            entries = tomllib.loads(file.read_text())
+        entries = json.loads(file.read_text()) if manifest else tomllib.loads(file.read_text())
     except (ValueError, OSError) as exc:
         raise ConfigValueError(f"{file}: cannot read it ({exc})") from exc
+    if manifest:
+        if not isinstance(entries, dict) or "config" not in entries:
+            raise ConfigValueError(f"{file}: not a run's manifest.json (no 'config' entry)")
+        entries = entries["config"]
     hints = field_types(config_cls)
     changes = {}
     for key, value in entries.items():

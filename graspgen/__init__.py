@@ -11,8 +11,8 @@ A planner of one's own is a function ``(points, config, reachable) -> Grasp`` (`
 see ``graspgen.planners``), named ``package.module:function`` wherever a method is named.
 """
 
-from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics, depth_to_points
-from graspgen.config import GraspConfig
+import importlib
+
 from graspgen.errors import (
     CloudFileError,
     ConfigError,
@@ -23,19 +23,52 @@ from graspgen.errors import (
     NoPlaneError,
     UnknownPlannerError,
 )
-from graspgen.frames import level, pose_matrix, transform_points
-from graspgen.grasp import Grasp, euler_to_rotation, gripper_frame, rotation_to_euler
-from graspgen.io import load_cloud, save_ply
-from graspgen.plane import Plane, fit_plane
-from graspgen.planner import METHODS, Analysis, analyse, denoun, plan, plan_candidates, suzuki
-from graspgen.planners import (
-    PlanContext,
-    Planner,
-    Reachable,
-    ResolvedPlanner,
-    available_names,
-    resolve,
-)
+
+# The rest is imported on first use (``import graspgen`` stays light for a CLI's start):
+# public name -> the module that defines it.
+_LAZY = {
+    "Analysis": "planner",
+    "Grasp": "grasp",
+    "GraspConfig": "config",
+    "Intrinsics": "cloud",
+    "KINECT_V2_DEPTH": "cloud",
+    "METHODS": "planner",
+    "PlanContext": "planners",
+    "Plane": "plane",
+    "Planner": "planners",
+    "Reachable": "planners",
+    "ResolvedPlanner": "planners",
+    "analyse": "planner",
+    "available_names": "planners",
+    "denoun": "planner",
+    "depth_to_points": "cloud",
+    "euler_to_rotation": "grasp",
+    "fit_plane": "plane",
+    "gripper_frame": "grasp",
+    "level": "frames",
+    "load_cloud": "io",
+    "plan": "planner",
+    "plan_candidates": "planner",
+    "pose_matrix": "frames",
+    "resolve": "planners",
+    "rotation_to_euler": "grasp",
+    "save_ply": "io",
+    "suzuki": "planner",
+    "transform_points": "frames",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"graspgen.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'graspgen' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = [
     "KINECT_V2_DEPTH",

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from graspgen.errors import InsufficientPointsError, InvalidCloudError
 
@@ -122,6 +121,8 @@ def cluster_labels(points: np.ndarray, tolerance: float) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     keys = np.floor(points / tolerance).astype(np.int64)
     voxels, inverse = np.unique(keys, axis=0, return_inverse=True)
+    from scipy.spatial import cKDTree  # imported when clustering, not with the module
+
     pairs = cKDTree(voxels).query_pairs(r=np.sqrt(3.0) + 1e-6, output_type="ndarray")
     parent = np.arange(len(voxels))
     # Union-find by repeated pointer jumping: the pair arrays stay vectorised.
@@ -162,5 +163,7 @@ def remove_outliers(points: np.ndarray, radius: float, min_neighbors: int) -> np
         raise InsufficientPointsError(
             f"{len(points)} points cannot each have {min_neighbors} neighbours"
         )
+    from scipy.spatial import cKDTree
+
     counts = cKDTree(points).query_ball_point(points, r=radius, return_length=True)
     return points[counts - 1 >= min_neighbors]

@@ -4,3 +4,7 @@ import os
 
 # Off-screen rendering without a display; MuJoCo reads this when it is first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+# The built-in objects' names, in their order (``mjcf.library.BUILTINS`` builds them): here, so
+# that naming them needs no mesh library.
+BUILTIN_NAMES = ("tube", "screwdriver", "gloves", "duct_tape", "adversarial")

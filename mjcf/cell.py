@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics
+
+if TYPE_CHECKING:
+    import mujoco
 
 CAMERA = "kinect"
 TABLE = "table"
@@ -52,6 +55,8 @@ class CellConfig:
 
 def add_cell(spec: mujoco.MjSpec, cell: CellConfig, intrinsics: Intrinsics = KINECT_V2_DEPTH):
     """Adds floor, table, robot pedestal, lights and the depth camera to ``spec``."""
+    import mujoco  # here, not at the top: a CLI's --help reads CellConfig only
+
     world = spec.worldbody
     half = cell.table_size / 2
     world.add_geom(

@@ -82,7 +82,7 @@ class GripperInfo:
     Attributes:
         finger_length: h of the grasp: the tool point is placed at centroid + h * u.
         max_opening: the widest object the open gripper fits around (m).
-        tool_points: reading name -> site placed at the grasp position (see ``eval.tool``).
+        tool_points: reading name -> site placed at the grasp position (see ``eval.trial.tool``).
         default_tool_point: the reading used unless a run names another.
         hold_force: the control kept once the gripper has closed, as a share of the closing
             control (the EZGripper's servo holds at a reduced torque; the parallel jaw's
@@ -340,3 +340,15 @@ GRIPPERS: dict[str, Callable[[mujoco.MjSpec, mujoco.MjsBody], GripperInfo]] = {
     "ezgripper": add_ezgripper,
     "parallel": add_parallel_jaw,
 }
+
+
+def gripper_info(name: str) -> GripperInfo:
+    """The description of gripper ``name``, without compiling a scene (built on a bare spec).
+
+    Raises:
+        ObjectError: an unknown gripper name (the message lists the grippers).
+    """
+    if name not in GRIPPERS:
+        raise ObjectError(f"unknown gripper {name!r}; choose one of {sorted(GRIPPERS)}")
+    spec = mujoco.MjSpec()
+    return GRIPPERS[name](spec, spec.worldbody.add_body(name="flange"))

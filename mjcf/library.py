@@ -8,7 +8,7 @@ typical dry static values of the material, not measurements of the paper's items
 should carry a ``friction_scale`` sweep or ``friction_jitter`` (tabulated coefficients are
 system-dependent, Blau 2001, Tribology International 34). Reflectivity is the surface's
 near-infrared (850 nm, the Kinect v2's) reflectance, typical for the material: it sets the
-depth drop-out of dark surfaces (``eval.noise``).
+depth drop-out of dark surfaces (``eval.trial.noise``).
 
 - ``tube``: a cardboard postal tube, 5 cm across, 3 mm wall, cut to 20 cm, 40 g (kraft board:
   mu 0.6, reflectivity 0.5).
@@ -34,6 +34,7 @@ import numpy as np
 import trimesh
 
 from mjcf.objects import (
+    MESH_SUFFIXES,
     DecompositionParams,
     ObjectAsset,
     ObjectError,
@@ -128,8 +129,12 @@ def resolve(
     ``friction`` is the coefficient of a file's object (a built-in carries its material's).
 
     Raises:
-        ObjectError: unknown name, or a file that cannot become an object.
+        ObjectError: unknown name, a scale or mass that is not positive, or a file that
+            cannot become an object.
     """
+    for what, value in (("scale", scale), ("mass", mass)):
+        if value is not None and not value > 0:
+            raise ObjectError(f"{what} must be positive, got {value}")
     if name_or_path in BUILTINS:
         item = BUILTINS[name_or_path]
         mesh = item.make()
@@ -153,6 +158,26 @@ def resolve(
         return load_urdf(path, path.stem, scale, mass, params, friction)
     mesh = load_mesh(path, scale if scale is not None else 1.0)
     return build_object(mesh, path.stem, str(path), mass=mass, friction=friction, params=params)
+
+
+def expand_names(items: tuple[str, ...] | list[str]) -> list[str]:
+    """Names and paths, each folder replaced by the mesh and URDF files in it (sorted).
+
+    Raises:
+        ObjectError: a folder that holds none.
+    """
+    expanded = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            kinds = (*MESH_SUFFIXES, ".urdf")
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in kinds)
+            if not files:
+                raise ObjectError(f"{path}: the folder holds no mesh or URDF file {kinds}")
+            expanded.extend(str(p) for p in files)
+        else:
+            expanded.append(item)
+    return expanded
 
 
 def check_name(name_or_path: str) -> None:

@@ -1,9 +1,11 @@
-"""The packages' import structure, read from the source: a DAG, and the planners importable on a
-robot without a simulator."""
+"""The packages' import structure, read from the source: a DAG, the planners importable on a
+robot without a simulator, and our generic package names guarded against a user's own."""
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import networkx as nx
@@ -75,3 +77,27 @@ def test_graspgen_needs_no_simulator_and_nothing_of_ours():
     for path in (ROOT / "graspgen").rglob("*.py"):
         tops = {name.split(".")[0] for name in _imports(path)}
         assert not tops & {"mujoco", "jax", "eval", "mjcf", "warp"}, path
+
+
+def test_a_package_shadowing_ours_is_named_at_import(tmp_path):
+    (tmp_path / "mjcf").mkdir()
+    (tmp_path / "mjcf" / "__init__.py").write_text("")  # a user's own mjcf package
+    done = subprocess.run(
+        [sys.executable, "-c", "import eval"], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert done.returncode != 0
+    assert f"'mjcf' package is shadowed by {tmp_path / 'mjcf' / '__init__.py'}" in done.stderr
+
+
+def test_the_console_script_ignores_an_eval_of_the_users_in_the_current_folder(tmp_path):
+    (tmp_path / "eval.py").write_text("raise SystemExit('the user script ran')")
+    script = Path(sys.executable).with_name("graspeval")  # installed by pip install -e .
+    done = subprocess.run([script, "--version"], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.startswith("graspeval ")
+
+
+def test_the_built_in_names_known_without_a_mesh_library_are_the_library_s():
+    import mjcf
+    from mjcf.library import BUILTINS
+
+    assert tuple(BUILTINS) == mjcf.BUILTIN_NAMES

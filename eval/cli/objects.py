@@ -5,31 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
-
-from tqdm import tqdm
-
-from mjcf.library import catalogue, resolve
-from mjcf.objects import MESH_SUFFIXES, DecompositionParams, ObjectError
-
-
-def expand(items: list[str]) -> list[str]:
-    """Names and paths, with each folder replaced by the mesh files in it (sorted)."""
-    expanded = []
-    for item in items:
-        path = Path(item)
-        if path.is_dir():
-            meshes = sorted(p for p in path.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
-            if not meshes:
-                raise ObjectError(f"{path}: the folder holds no mesh file {MESH_SUFFIXES}")
-            expanded.extend(str(p) for p in meshes)
-        else:
-            expanded.append(item)
-    return expanded
+from collections.abc import Container
 
 
 def list_objects(_: argparse.Namespace) -> int:
     """Prints every built-in (and pybullet) object name with a description."""
+    from mjcf.library import catalogue
+
     for name, description in catalogue():
         print(f"{name:28s} {description}")
     print("or any mesh file (.obj .stl .ply .glb .off, metres; --scale otherwise) or .urdf")
@@ -38,16 +20,21 @@ def list_objects(_: argparse.Namespace) -> int:
 
 def build_objects(args: argparse.Namespace) -> int:
     """Builds each object, compiles it into the cell, and prints its collision budget."""
+    from tqdm import tqdm
+
+    from eval.progress import progress
+    from mjcf.library import expand_names, resolve
+    from mjcf.objects import DecompositionParams, ObjectError
     from mjcf.scene import build_scene
 
     params = DecompositionParams(max_hulls=args.max_hulls, max_hull_vertices=args.max_hull_vertices)
-    items = expand(args.objects)
+    items = expand_names(args.objects)
     failures = 0
     print(
         f"{'object':24s} {'hulls':>5s} {'max verts':>9s} {'mass kg':>8s} {'mu':>5s} "
         f"{'seconds':>8s}  cache"
     )
-    for item in tqdm(items, desc="objects", unit="obj", disable=len(items) < 2, file=sys.stderr):
+    for item in progress(items, desc="objects", unit="obj", enabled=len(items) > 1):
         start = time.perf_counter()
         try:
             asset = resolve(
@@ -67,16 +54,30 @@ def build_objects(args: argparse.Namespace) -> int:
     return 2 if failures else 0
 
 
-def add_parser(commands: argparse._SubParsersAction) -> None:
-    """Adds ``objects list`` and ``objects build`` to the CLI."""
-    objects = commands.add_parser("objects", help="list or build objects")
+def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str]) -> None:
+    """``objects list`` and ``objects build`` (their flags if ``objects`` is in ``flags_for``)."""
+    objects = commands.add_parser(
+        "objects",
+        help="list or build objects",
+        description="List the objects a run can name, or decompose objects into capped convex "
+        "parts (cached) and compile each into the cell.",
+    )
+    if "objects" in flags_for:
+        _objects_flags(objects)
+
+
+def _objects_flags(objects: argparse.ArgumentParser) -> None:
+    from mjcf.objects import DecompositionParams
+
     verbs = objects.add_subparsers(dest="verb", required=True, parser_class=type(objects))
     verbs.add_parser("list", help="list built-in object names").set_defaults(handler=list_objects)
     build = verbs.add_parser(
         "build", help="decompose objects into convex parts (cached) and compile them"
     )
     build.add_argument("objects", nargs="+", help="built-in names, mesh files or folders")
-    build.add_argument("--scale", type=float, default=None, help="mesh units to metres")
+    build.add_argument(
+        "--scale", type=float, default=None, help="factor from mesh units to metres (default: 1)"
+    )
     build.add_argument(
         "--mass", type=float, default=None, help="mass in kg (default: volume x 500 kg/m^3)"
     )
@@ -89,12 +90,15 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     )
     defaults = DecompositionParams()
     build.add_argument(
-        "--max-hulls", type=int, default=defaults.max_hulls, help="most convex parts per object"
+        "--max-hulls",
+        type=int,
+        default=defaults.max_hulls,
+        help=f"most convex parts per object (default: {defaults.max_hulls})",
     )
     build.add_argument(
         "--max-hull-vertices",
         type=int,
         default=defaults.max_hull_vertices,
-        help="most vertices per convex part",
+        help=f"most vertices per convex part (default: {defaults.max_hull_vertices})",
     )
     build.set_defaults(handler=build_objects)

@@ -10,14 +10,15 @@ back; a re-run with the same folder only sends the shards that are missing.
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import pandas as pd
-from tqdm import tqdm
 
 from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.batches import Simulation, shards
+from eval.progress import progress
 from eval.results.files import trials_frame, write_atomic
 from eval.timer import Timer
 from eval.trial.prepare import prepare_objects, prepare_trials
@@ -29,7 +30,7 @@ def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConf
     """Rows of one shard (all trials of one object), computed wherever it is called."""
     timer = Timer()
     config = dataclasses.replace(config, objects=(trials[0].object,), ray=None)
-    prepared = prepare_objects(config, timer)
+    prepared = prepare_objects(config, timer, show_progress=False)
     done, pending = prepare_trials(prepared[trials[0].object], trials, config, protocol, timer)
     return done + Simulation.for_run(prepared, config, protocol, timer).run(pending)
 
@@ -44,6 +45,18 @@ def _connect(address: str):
     return ray
 
 
+def _claim(folder: Path, config: RunConfig) -> None:
+    """Records which run the shards in ``folder`` belong to, or refuses shards of another
+    (resuming them would mix two runs' rows)."""
+    described = config.identity()
+    index = folder / "config.json"
+    if index.exists():
+        if json.loads(index.read_text()) != described:
+            raise RunConfigError(f"{folder} holds shards of another run's config; use a new --out")
+        return
+    write_atomic(index, lambda p: p.write_text(json.dumps(described, indent=2)))
+
+
 def run_on_ray(
     config: RunConfig, trials: list[TrialSpec], out: Path, protocol: ProtocolConfig
 ) -> list[dict]:
@@ -51,12 +64,13 @@ def run_on_ray(
     ray = _connect(config.ray)
     cut = [shard for _, shard in shards(config.objects, trials)]
     folder = out / "shards"
+    _claim(folder, config)
     task = ray.remote(run_shard)
     futures = {}
     for number, shard in enumerate(cut):
         if not (folder / f"{number:04d}.parquet").exists():
             futures[task.remote(config, shard, protocol)] = number
-    with tqdm(total=len(futures), desc="shards", unit="shard") as bar:
+    with progress(total=len(futures), desc="shards", unit="shard") as bar:
         remaining = list(futures)
         while remaining:
             ready, remaining = ray.wait(remaining, num_returns=1)

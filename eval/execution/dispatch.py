@@ -11,8 +11,8 @@ from tqdm import tqdm
 
 from eval.config import RunConfig
 from eval.execution.batches import Simulation
+from eval.progress import progress
 from eval.timer import Timer
-from eval.trial import tool
 from eval.trial.prepare import prepare_objects, prepare_trials, trial_specs, warn_fewer_poses
 from eval.trial.protocol import ProtocolConfig
 
@@ -24,12 +24,10 @@ def run_trials(
 
     With ``config.ray`` the trials run as shards on a Ray cluster, kept in ``out/shards``.
     """
+    config.check_planner_fields()  # refused before any object is built
     protocol = protocol or ProtocolConfig()
     timer = Timer()
     prepared = prepare_objects(config, timer)
-    gripper = next(iter(prepared.values())).built.gripper
-    config.grasp_config(gripper)  # refuse bad planner parameters before any trial
-    tool.tool_site(config, gripper)
     warn_fewer_poses(config, prepared)
     trials = trial_specs(config, prepared)
     if config.ray:
@@ -44,7 +42,8 @@ def run_trials(
     simulation = Simulation.for_run(prepared, config, protocol, timer)
     processes = process_count(config, len(trials))
     rows: list[dict] = []
-    with tqdm(total=len(trials) * len(config.methods), desc="trials", unit="trial") as bar:
+    rows_to_make = len(trials) * len(config.methods)
+    with progress(total=rows_to_make, desc="trials", unit="trial") as bar:
         if processes > 1:
             rows = run_in_processes(config, simulation, trials, bar, processes)
         else:

@@ -50,7 +50,8 @@ def _prepare_task(name: str, trials: list[TrialSpec]) -> tuple[list[dict], list[
     config, protocol, objects = _worker["config"], _worker["protocol"], _worker["objects"]
     timer = Timer()
     if name not in objects:
-        objects[name] = prepare_objects(dataclasses.replace(config, objects=(name,)), timer)[name]
+        one = dataclasses.replace(config, objects=(name,))
+        objects[name] = prepare_objects(one, timer, show_progress=False)[name]
     done, pending = prepare_trials(objects[name], trials, config, protocol, timer, _camera(name))
     return done, pending, dict(timer.seconds)
 
@@ -148,9 +149,14 @@ def run_in_processes(
             ) as pool,
         ):
             futures = {pool.submit(_prepare_task, name, shard): name for name, shard in tasks}
+            # the workers start and build their scenes before the first trial is counted
+            bar.set_postfix_str(f"{processes} workers starting")
+            planned = 0
             for future in as_completed(futures):
                 done, pending, seconds = future.result()
                 rows.extend(done)
+                planned += len(done) + len(pending)
+                bar.set_postfix_str(f"planned {planned}", refresh=False)
                 bar.update(len(done))
                 for stage, value in seconds.items():
                     timer.seconds[stage] += value

@@ -15,10 +15,10 @@ import json
 from pathlib import Path
 
 import pandas as pd
-from tqdm import tqdm
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
+from eval.progress import progress
 from eval.results import trials_frame, write_atomic
 from eval.trial.protocol import ProtocolConfig
 
@@ -54,10 +54,7 @@ def points(base: RunConfig, grid: dict[str, list]) -> list[RunConfig]:
 
 
 def _describe(base: RunConfig, grid: dict[str, list]) -> dict:
-    config = dataclasses.asdict(base)
-    for machine_only in MACHINE_FIELDS:
-        config.pop(machine_only)
-    return {"config": config, "grid": {k: list(v) for k, v in grid.items()}}
+    return {"config": base.identity(), "grid": {k: list(v) for k, v in grid.items()}}
 
 
 def run_sweep(
@@ -66,6 +63,9 @@ def run_sweep(
     """Runs (or resumes) the sweep in ``out``; returns every row, one column per swept field."""
     from eval.execution.dispatch import run_trials
 
+    configs = points(base, grid)
+    for config in configs:  # every point refused now, not after the first has run
+        config.check_planner_fields()
     description = json.loads(json.dumps(_describe(base, grid)))
     index = out / "sweep.json"
     if index.exists():
@@ -77,8 +77,7 @@ def run_sweep(
     else:
         write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))
     frames = []
-    configs = points(base, grid)
-    for number, config in enumerate(tqdm(configs, desc="points", unit="point")):
+    for number, config in enumerate(progress(configs, desc="points", unit="point")):
         path = out / "points" / f"{number:04d}.parquet"
         if not path.exists():
             rows, _ = run_trials(config, protocol)

@@ -16,6 +16,7 @@ from tqdm import tqdm
 import graspgen
 from eval.backends import initial_state
 from eval.config import RunConfig
+from eval.progress import progress
 from eval.timer import Timer
 from eval.trial import tool
 from eval.trial.ik import ArmIK
@@ -37,12 +38,18 @@ class PreparedObject:
     resting: list[poses.RestingPose]
 
 
-def prepare_objects(config: RunConfig, timer: Timer) -> dict[str, PreparedObject]:
-    """Builds (or loads from the cache) every object of the run and its scene."""
+def prepare_objects(
+    config: RunConfig, timer: Timer, show_progress: bool = True
+) -> dict[str, PreparedObject]:
+    """Builds (or loads from the cache) every object of the run and its scene (a worker
+    process passes ``show_progress`` false: its bar would cut into the run's)."""
     prepared = {}
-    for name in tqdm(config.objects, desc="objects", unit="obj", leave=False):
+    names = progress(config.objects, desc="objects", unit="obj", leave=False, enabled=show_progress)
+    for name in names:
         with timer.stage("build"):
-            asset = library.resolve(name, friction=config.friction)
+            asset = library.resolve(
+                name, scale=config.scale, mass=config.mass, friction=config.friction
+            )
             built = scene.build_scene(asset, config.gripper)
             prepared[name] = PreparedObject(asset, built, poses.stable_poses(asset, config.poses))
     return prepared

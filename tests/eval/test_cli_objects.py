@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+
+import pandas as pd
 import pytest
 import trimesh
 
@@ -46,3 +49,27 @@ def test_bad_mesh_gives_one_line_and_exit_code_2(tmp_path, capsys, content, mess
     assert main(["objects", "build", str(path)]) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
     assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
+
+
+def test_objects_build_refuses_a_scale_that_is_not_positive(tmp_path, capsys):
+    cube = tmp_path / "cube.stl"
+    trimesh.creation.box([0.05, 0.04, 0.03]).export(cube)
+    assert main(["objects", "build", str(cube), "--scale", "-0.001"]) == 2
+    assert "scale must be positive, got -0.001" in capsys.readouterr().err
+
+
+def test_run_takes_a_folder_of_meshes_in_millimetres_with_their_mass(tmp_path):
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box([60.0, 30.0, 25.0]).export(folder / "block_mm.stl")  # millimetres
+    (folder / "README.txt").write_text("not a mesh")
+    out = tmp_path / "run"
+    args = ["run", "--objects", str(folder), "--scale", "0.001", "--mass", "0.12", "--poses", "1",
+            "--reps", "1", "--methods", "denoun", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["objects"] == [str(folder / "block_mm.stl")]
+    assert (manifest["config"]["scale"], manifest["config"]["mass"]) == (0.001, 0.12)
+    rows = pd.read_parquet(out / "trials.parquet")
+    assert rows["object"].tolist() == [str(folder / "block_mm.stl")]
+    assert rows["grasp_kind"].iloc[0] in ("top", "side")  # a 6 x 3 x 2.5 cm block was seen

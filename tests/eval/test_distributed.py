@@ -31,7 +31,15 @@ def test_ray_shards_match_the_single_process_rows_and_resume(cluster, tmp_path):
     shards = sorted((sharded / "shards").glob("*.parquet"))
     assert len(shards) == 2  # 2 trials of each object: one shard each
     kept = shards[0].stat().st_mtime_ns
-    shards[1].unlink()  # as if the run had died before this shard came back
+    for died in (shards[1], sharded / "manifest.json", sharded / "trials.parquet"):
+        died.unlink()  # as if the run had died before this shard came back
     assert main([*RUN, "--ray", "local", "--out", str(sharded)]) == 0
     assert shards[0].stat().st_mtime_ns == kept  # the finished shard was not run again
     pandas.testing.assert_frame_equal(expected, pd.read_parquet(sharded / "trials.parquet"))
+
+
+def test_shards_of_another_config_are_not_resumed(cluster, tmp_path):
+    out = tmp_path / "ray"
+    (out / "shards").mkdir(parents=True)
+    (out / "shards" / "config.json").write_text('{"seed": 1}')
+    assert main([*RUN, "--ray", "local", "--out", str(out)]) == 2

@@ -36,6 +36,7 @@ def test_run_writes_every_output_with_the_contract_columns(tiny_run):
         "summary.json",
         "summary.md",
         "failure_rates.png",
+        "failure_rates.svg",
         "manifest.json",
     ):
         assert (out / name).stat().st_size > 0
@@ -134,6 +135,11 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
         (["--hold-force", "1.5"], "hold_force must be in"),
         (["--close-effort", "0"], "close_effort must be in"),
         (["--softness-jitter", "1"], "softness_jitter must be in"),
+        (["--scale", "-0.001"], "scale must be positive"),
+        (["--mass", "0"], "mass must be positive"),
+        (["--min-object-points", "0"], "min_object_points must be positive"),
+        (["--h", "0.05"], "pregrasp_distance (0.05) must be at least finger_length"),
+        (["--methods", "denoun,denoun"], "name each planner once"),
     ],
 )
 def test_bad_run_flags_are_refused_in_one_line(tmp_path, capsys, args, message):
@@ -164,15 +170,17 @@ def test_config_file_says_what_the_flags_say(tmp_path, tiny_run):
 
 
 @pytest.mark.parametrize(
-    ("content", "message"),
+    ("name", "content", "message"),
     [
-        ("colour = 'red'\n", "unknown field 'colour'"),
-        ("poses = 'many'\n", "must be a int"),
-        ("= =", "cannot read"),
+        ("bad.toml", "colour = 'red'\n", "unknown field 'colour'"),
+        ("bad.toml", "poses = 'many'\n", "must be a int"),
+        ("bad.toml", "= =", "cannot read"),
+        ("empty.obj", "", "a config file is TOML (.toml, run fields) or a run's manifest.json"),
+        ("other.json", '{"a": 1}', "not a run's manifest.json"),
     ],
 )
-def test_bad_config_file_is_refused_in_one_line(tmp_path, capsys, content, message):
-    path = tmp_path / "bad.toml"
+def test_bad_config_file_is_refused_in_one_line(tmp_path, capsys, name, content, message):
+    path = tmp_path / name
     path.write_text(content)
     assert main(["run", "--config", str(path), "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -218,3 +226,59 @@ def test_a_jittered_run_repeats_with_its_seed_and_records_every_draw(tmp_path):
         assert rows[f"camera_r{axis}"].abs().max() <= np.radians(0.5)
     assert rows["camera_dx"].nunique() == 4
     assert rows["softness_scale"].between(0.7, 1.3).all() and rows["softness_scale"].nunique() == 4
+
+
+def test_a_run_into_a_folder_holding_a_run_is_refused_before_any_work(tiny_run, capsys):
+    out, _ = tiny_run
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.is_file()}
+    assert main(["run", *TINY, "--out", str(out)]) == 2
+    assert f"{out} already holds a run (manifest.json)" in capsys.readouterr().err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.is_file()} == before
+
+
+def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run):
+    out, _ = tiny_run
+    assert main(["report", str(out)]) == 0
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 1  # the failure figure, inlined
+    assert "<em>failed attempt</em>" in page and "*failed attempt*" not in page
+    assert "`" not in page.split("<body>")[1]  # code spans rendered, not shown raw
+
+
+def test_overwrite_replaces_a_run_and_its_replays(tmp_path):
+    out = tmp_path / "run"
+    args = ["run", "--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
+    assert main([*args, "--out", str(out)]) == 0
+    (out / "show").mkdir()
+    (out / "show" / "trial_0000.png").write_bytes(b"an old trial's sheet")
+    (out / "notes.txt").write_text("the user's own")
+    assert main([*args, "--seed", "8", "--out", str(out), "--overwrite"]) == 0
+    assert not (out / "show").exists() and (out / "notes.txt").exists()
+    assert json.loads((out / "manifest.json").read_text())["seed"] == 8
+
+
+def test_run_and_plan_share_the_knobs_names():
+    from eval.cli import build_parser
+    from eval.cli.common import run_config
+
+    parser = build_parser({"run"})
+    as_plan = run_config(parser.parse_args(
+        ["run", "--crop", "0.1,-0.2,-0.05,0.8,0.2,0.4", "--pregrasp-distance", "0.3"]
+    ))  # fmt: skip
+    six = ["--crop-x-min", "0.1", "--crop-y-min", "-0.2", "--crop-z-min", "-0.05",
+           "--crop-x-max", "0.8", "--crop-y-max", "0.2", "--crop-z-max", "0.4"]  # fmt: skip
+    as_run = run_config(parser.parse_args(["run", *six, "--h", "0.3"]))
+    assert as_plan == as_run and as_run.h == 0.3 and as_run.crop_y_min == -0.2
+    assert main(["run", "--crop", "0,0,0", "--out", "never"]) == 2
+
+
+def test_booleans_are_flags_with_a_no_form():
+    from eval.cli import build_parser
+    from eval.cli.common import run_config
+
+    parser = build_parser({"run"})
+    assert (
+        run_config(parser.parse_args(["run", "--no-centroid-correction"])).centroid_correction
+        is False
+    )
+    assert run_config(parser.parse_args(["run"])).centroid_correction is True

@@ -1,0 +1,81 @@
+"""What the subcommands share: the one-line error parser, the user error, run configs from
+flags and files, and the default output folder."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import NoReturn
+
+from eval import configargs
+from eval.errors import EvalError
+
+EXIT_USER_ERROR = 2
+
+
+class UserError(EvalError):
+    """A mistake in the command's input; printed as one line, exit code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """Reports a usage mistake in one line instead of usage text plus message."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        sys.exit(EXIT_USER_ERROR)
+
+
+# ``--crop`` (plan's name) for the six crop fields of a run, in its order.
+CROP_FIELDS = tuple(f"crop_{axis}_{end}" for end in ("min", "max") for axis in "xyz")
+
+
+def add_command(
+    commands: argparse._SubParsersAction, name: str, handler, summary: str, description: str
+) -> argparse.ArgumentParser:
+    """A subcommand: its one-line ``summary`` in ``graspeval --help``, its ``description`` in
+    its own, and the function that runs it."""
+    parser = commands.add_parser(name, help=summary, description=description)
+    parser.set_defaults(handler=handler)
+    return parser
+
+
+def run_config(args: argparse.Namespace):
+    """The run config: the --config file's values, then the flags given over them."""
+    import dataclasses
+
+    from eval.config import RunConfig
+
+    base = configargs.load_config_file(args.config, RunConfig) if args.config else None
+    config = configargs.config_from_args(args, RunConfig, base)
+    if getattr(args, "crop", None) is not None:
+        box = configargs.parse_value(args.crop, tuple[float, ...], "crop")
+        if len(box) != len(CROP_FIELDS):
+            raise UserError(f"--crop needs XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX, got {args.crop!r}")
+        config = dataclasses.replace(config, **dict(zip(CROP_FIELDS, box, strict=True)))
+    return config
+
+
+def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
+    """``--config FILE`` and one flag per run field (imports the run's config classes)."""
+    from eval.config import RunConfig
+
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="TOML file of run fields (or a run's manifest.json); flags given override it",
+    )
+    parser.add_argument(
+        "--crop",
+        metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
+        default=None,
+        help="the workspace box at once, as plan takes it (sets the six --crop-* fields)",
+    )
+    configargs.add_config_flags(parser, RunConfig, title)
+
+
+def out_folder(config, prefix: str) -> Path:
+    """``--out``, or ``runs/<prefix><timestamp>``."""
+    from datetime import datetime
+
+    return Path(config.out or Path("runs") / datetime.now().strftime(f"{prefix}%Y%m%d-%H%M%S"))

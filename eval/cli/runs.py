@@ -1,0 +1,112 @@
+"""``graspeval run``, ``sweep`` and ``tune``: the commands that run trials."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Container
+
+from eval.cli.common import add_command, add_run_flags, out_folder, run_config
+
+
+def _run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from eval.api import RUN_FILES, evaluate
+    from eval.results import markdown
+    from eval.results.files import refuse_finished_run
+
+    config = run_config(args)
+    out = out_folder(config, "")
+    refuse_finished_run(out, args.overwrite)  # before any work, not after it
+    result = evaluate(dataclasses.replace(config, out=str(out)))
+    result.write(out)
+    print(markdown(result.summary).split("\n## Per ")[0])
+    print(f"\nwrote {out}/: {', '.join(RUN_FILES)}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from eval.results import sweep_markdown
+    from eval.studies.sweep import parse_grid, run_sweep
+
+    base = run_config(args)
+    grid = parse_grid(args.grid or [])
+    out = out_folder(base, "sweep-")
+    frame = run_sweep(base, grid, out)
+    table = sweep_markdown(frame, list(grid))
+    (out / "summary.md").write_text(table)
+    print(table)
+    print(f"wrote {out}/: trials.parquet, points/, sweep.json, summary.md")
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from eval.studies.tune import parse_space, tune
+
+    base = run_config(args)
+    spaces = parse_space(args.param or [])
+    out = out_folder(base, "tune-")
+    study = tune(base, spaces, out, args.budget, args.method or base.methods[0], args.storage)
+    print(f"best success rate {study.best_value:.3f} with {study.best_params}")
+    print(f"wrote {out}/: best.json, study_trials.csv" + ("" if args.storage else ", study.db"))
+    return 0
+
+
+def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str]) -> None:
+    """``run``, ``sweep`` and ``tune``; the flags of those in ``flags_for``."""
+    run = add_command(
+        commands,
+        "run",
+        _run,
+        "run the paper's stability protocol and write the results",
+        "Randomised grasp trials (the paper's protocol by default: 5 objects x 3 poses "
+        "x 5 repetitions x 2 methods on the cpu backend); writes trials.parquet, summary.json, "
+        "summary.md, failure_rates.png and .svg, and manifest.json.",
+    )
+    if "run" in flags_for:
+        run.add_argument(
+            "--overwrite",
+            action="store_true",
+            help="replace the run already in --out (its files, report and show/ sheets); "
+            "without it such a folder is refused",
+        )
+        add_run_flags(run, "run parameters")
+    sweep = add_command(
+        commands,
+        "sweep",
+        _sweep,
+        "run the protocol at every point of a grid of run fields, resumably",
+        "Every combination of the --grid values, each on the same randomised "
+        "trials; re-running with the same --out resumes where it stopped.",
+    )
+    if "sweep" in flags_for:
+        sweep.add_argument(
+            "--grid",
+            action="append",
+            metavar="NAME=V1,V2,...",
+            help="a run field and its values (repeat for more fields), e.g. --grid h=0.2,0.25",
+        )
+        add_run_flags(sweep, "run parameters (the base of every point)")
+    tune = add_command(
+        commands,
+        "tune",
+        _tune,
+        "Optuna study over run fields maximising a method's success rate (resumable)",
+        "Each study trial runs the protocol on the same randomised trials with one "
+        "parameter set; the study lives in OUT/study.db (or --storage) and resumes.",
+    )
+    if "tune" in flags_for:
+        _tune_flags(tune)
+
+
+def _tune_flags(tune: argparse.ArgumentParser) -> None:
+    tune.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=LO:HI|A,B",
+        help="a tuned run field: a range (float/int) or choices; repeat for more",
+    )
+    tune.add_argument("--budget", type=int, default=20, help="study trials in all (default: 20)")
+    tune.add_argument("--method", default=None, help="method to maximise (default: the first)")
+    tune.add_argument("--storage", default=None, help="Optuna storage URL (default: SQLite in OUT)")
+    add_run_flags(tune, "run parameters (fixed for every study trial)")
