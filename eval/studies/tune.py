@@ -52,6 +52,22 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
     return spaces
 
 
+def _claim(study, base: RunConfig, spaces: list[SearchSpace], method: str) -> None:
+    """Records what the study is, or refuses a stored study that is something else."""
+    described = json.loads(json.dumps({
+        "config": base.identity(), "method": method,
+        "spaces": [dataclasses.asdict(space) for space in spaces],
+    }))  # fmt: skip
+    stored = study.user_attrs.get("graspeval")
+    if stored is None:
+        study.set_user_attr("graspeval", described)
+    elif stored != described:
+        raise RunConfigError(
+            "the storage holds a study of another config, search space or method; use a new "
+            "--out (or --storage)"
+        )
+
+
 def tune(
     base: RunConfig,
     spaces: list[SearchSpace],
@@ -65,7 +81,8 @@ def tune(
     """Runs study trials until ``budget`` of them are complete; returns the Optuna study.
 
     Raises:
-        RunConfigError: a budget under 1.
+        RunConfigError: a budget under 1, or a study of another config, search space or method
+            in that storage (resuming it would mix two studies' trials).
     """
     if budget < 1:
         raise RunConfigError(f"--budget must be at least 1 study trial, got {budget}")
@@ -86,6 +103,7 @@ def tune(
         load_if_exists=True,
         sampler=optuna.samplers.TPESampler(seed=base.seed),
     )
+    _claim(study, base, spaces, method)
 
     def objective(trial: optuna.Trial) -> float:
         values = {}

@@ -29,6 +29,10 @@ def test_study_resumes_up_to_its_budget(tmp_path):
         "literal",
     )
     assert (out / "study.db").stat().st_size > 0
+    # the same folder with another fixed config is another study: refused, not mixed in
+    assert main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "4",
+                 "--seed", "7", "--out", str(out)]) == 2  # fmt: skip
+    assert json.loads((out / "best.json").read_text())["trials"] == 3
 
 
 @pytest.mark.parametrize(
