@@ -68,6 +68,27 @@ def build_scene(
     properties that each object's values replace.
 
     Raises:
+        ObjectError: unknown gripper name, or a scene that does not compile.
+    """
+    cell = cell or CellConfig()
+    spec, info = build_spec(asset, gripper, cell, padded_with)
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler error, e.g. a degenerate mesh
+        raise ObjectError(f"{asset.name}: the scene does not compile ({exc})") from exc
+    return Scene(model=model, gripper=info, cell=cell, object_name=asset.name)
+
+
+def build_spec(
+    asset: ObjectAsset,
+    gripper: str = "ezgripper",
+    cell: CellConfig | None = None,
+    padded_with: Sequence[ObjectAsset] = (),
+) -> tuple[mujoco.MjSpec, GripperInfo]:
+    """The cell's ``MjSpec`` before compiling (see ``build_scene``), and the gripper's
+    description.
+
+    Raises:
         ObjectError: unknown gripper name.
     """
     if gripper not in GRIPPERS:
@@ -87,19 +108,18 @@ def build_scene(
     add_cell(spec, cell)
     flange = add_ur5(spec, (0.0, 0.0, cell.table_top))
     info = GRIPPERS[gripper](spec, flange)
-    _add_object(spec, (asset, *padded_with), cell)
+    add_object(spec, (asset, *padded_with), (*cell.table_centre, cell.table_top + 0.3))
     _add_sensors(spec, info)
-    try:
-        model = spec.compile()
-    except ValueError as exc:  # MuJoCo's compiler error, e.g. a degenerate mesh
-        raise ObjectError(f"{asset.name}: the scene does not compile ({exc})") from exc
-    return Scene(model=model, gripper=info, cell=cell, object_name=asset.name)
+    return spec, info
 
 
-def _add_object(spec: mujoco.MjSpec, assets: Sequence[ObjectAsset], cell: CellConfig) -> None:
-    """The object body with the hulls of ``assets[0]``; with more assets, padded for all."""
+def add_object(
+    spec: mujoco.MjSpec, assets: Sequence[ObjectAsset], position: Sequence[float]
+) -> mujoco.MjsBody:
+    """The object body at ``position`` (its free joint moves it) with the hulls of
+    ``assets[0]``; with more assets, padded for all."""
     asset = assets[0]
-    body = spec.worldbody.add_body(name=OBJECT, pos=[*cell.table_centre, cell.table_top + 0.3])
+    body = spec.worldbody.add_body(name=OBJECT, pos=list(position))
     body.explicitinertial = True
     body.mass = asset.mass
     body.ipos = [0.0, 0.0, 0.0]
@@ -141,6 +161,7 @@ def _add_object(spec: mujoco.MjSpec, assets: Sequence[ObjectAsset], cell: CellCo
         group=2,
     )
     body.add_site(name="object_com", pos=[0, 0, 0], size=[0.005, 0, 0])
+    return body
 
 
 def hull_mesh(hull: int, owner: int = 0) -> str:

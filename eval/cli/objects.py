@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 from collections.abc import Container
+from pathlib import Path
 
 
 def list_objects(_: argparse.Namespace) -> int:
@@ -23,6 +24,7 @@ def build_objects(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from eval.progress import progress
+    from mjcf.export import export_object
     from mjcf.library import expand_names, resolve
     from mjcf.objects import DecompositionParams, ObjectError
     from mjcf.scene import build_scene
@@ -41,6 +43,8 @@ def build_objects(args: argparse.Namespace) -> int:
                 item, scale=args.scale, mass=args.mass, params=params, friction=args.friction
             )
             build_scene(asset)
+            if args.export:
+                export_object(asset, Path(args.export))
         except ObjectError as exc:
             failures += 1
             tqdm.write(f"graspeval objects build: error: {exc}", file=sys.stderr)
@@ -51,6 +55,8 @@ def build_objects(args: argparse.Namespace) -> int:
             f"{asset.mass:8.3f} {asset.friction:5.2f} {seconds:8.2f}  "
             f"{'hit' if asset.cached else 'built'}"
         )
+    if args.export:
+        print(f"wrote MJCF of each object into {args.export}/")
     return 2 if failures else 0
 
 
@@ -100,5 +106,12 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
         type=int,
         default=defaults.max_hull_vertices,
         help=f"most vertices per convex part (default: {defaults.max_hull_vertices})",
+    )
+    build.add_argument(
+        "--export",
+        metavar="DIR",
+        default=None,
+        help="also write each object as MJCF (DIR/NAME.xml: its convex parts, visual mesh, "
+        "inertia and friction, loadable by mujoco.MjModel.from_xml_path)",
     )
     build.set_defaults(handler=build_objects)

@@ -32,9 +32,13 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from eval.reports.show import replay, view_live, write_sheet, write_video
+    from eval.reports.show import export_trial, replay, view_live, write_sheet, write_video
 
     folder = Path(args.folder)
+    if args.export:
+        path = export_trial(folder, args.trial, args.method, Path(args.export))
+        print(f"wrote {path}")
+        return 0
     if args.viewer:
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise UserError("--viewer needs a display; this machine has none (drop --viewer)")
@@ -107,3 +111,10 @@ def _show_flags(show: argparse.ArgumentParser) -> None:
         help="video frames per simulated second (default: 25; fewer: a smaller file)",
     )
     show.add_argument("--viewer", action="store_true", help="replay in mujoco.viewer instead")
+    show.add_argument(
+        "--export",
+        metavar="DIR",
+        default=None,
+        help="write the trial's whole cell as MJCF (its initial state the keyframe 'initial') "
+        "into DIR instead of replaying it",
+    )

@@ -8,6 +8,7 @@ the depth view, the object cloud with the chosen grasp frame, and the scene at e
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 import mujoco
@@ -16,6 +17,7 @@ import pandas as pd
 
 import graspgen
 from eval import configargs
+from eval.backends.batch import initial_state
 from eval.config import RunConfig
 from eval.errors import ShowError
 from eval.progress import progress
@@ -79,6 +81,21 @@ def _rebuild(folder: Path, trial: int, method: str | None):
     item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
     _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
     return config, spec, row, item, data, (pending[0] if pending else None)
+
+
+def export_trial(folder: Path, trial: int, method: str | None, out: Path) -> Path:
+    """Writes the trial's whole cell as MJCF (``out/trial_NNNN[_METHOD].xml``), its initial
+    state the keyframe ``initial``: a trial that ended before simulation starts as it was
+    placed, the arm at home."""
+    from mjcf.export import export_cell
+
+    config, spec, row, item, data, pending = _rebuild(folder, trial, method)
+    if pending is not None:
+        state, controls = pending.state, pending.controls
+    else:
+        state, controls = initial_state(item.built.model, data), data.ctrl[None].copy()
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"trial_{spec.trial:04d}_{row['method']}")
+    return export_cell(item.asset, config.gripper, state, controls, out / f"{name}.xml")
 
 
 def view_live(folder: Path, trial: int, method: str | None = None) -> None:

@@ -73,3 +73,12 @@ def test_run_takes_a_folder_of_meshes_in_millimetres_with_their_mass(tmp_path):
     rows = pd.read_parquet(out / "trials.parquet")
     assert rows["object"].tolist() == [str(folder / "block_mm.stl")]
     assert rows["grasp_kind"].iloc[0] in ("top", "side")  # a 6 x 3 x 2.5 cm block was seen
+
+
+def test_objects_build_exports_mjcf_that_mujoco_loads(tmp_path, capsys):
+    import mujoco
+
+    assert main(["objects", "build", "screwdriver", "--export", str(tmp_path)]) == 0
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "screwdriver.xml"))
+    assert model.body("object").mass[0] == pytest.approx(0.12)  # the built-in's mass (kg)
+    assert "wrote MJCF" in capsys.readouterr().out

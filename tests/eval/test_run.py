@@ -282,3 +282,20 @@ def test_booleans_are_flags_with_a_no_form():
         is False
     )
     assert run_config(parser.parse_args(["run"])).centroid_correction is True
+
+
+def test_show_exports_the_trials_cell_as_mjcf(tiny_run, tmp_path):
+    import mujoco
+
+    out, _ = tiny_run
+    assert (
+        main(["show", str(out), "--trial", "0", "--method", "suzuki", "--export", str(tmp_path)])
+        == 0
+    )
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "trial_0000_suzuki.xml"))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("initial").id)
+    rows = pd.read_parquet(out / "trials.parquet")
+    placed = rows[(rows["trial"] == 0) & (rows["method"] == "suzuki")].iloc[0]
+    object_xy = data.joint("object_free").qpos[:2]
+    np.testing.assert_allclose(object_xy, [placed["x"], placed["y"]], atol=1e-5)
