@@ -84,7 +84,8 @@ class RunConfig:
     objects: tuple[str, ...] = field(
         default=BUILTIN_NAMES,
         metadata=_help(
-            "objects: built-in names, mesh or URDF paths, folders of them (each file an object)"
+            "objects: built-in names, mesh or URDF paths, folders or globs of them (each file an "
+            "object)"
         ),
     )
     scale: float | None = field(

@@ -161,16 +161,24 @@ def resolve(
 
 
 def expand_names(items: tuple[str, ...] | list[str]) -> list[str]:
-    """Names and paths, each folder replaced by the mesh and URDF files in it (sorted).
+    """Names and paths, each folder replaced by the mesh and URDF files in it and each glob
+    (``meshes/*.stl``, ``ycb/**/textured.obj``) by the files it matches (sorted).
 
     Raises:
-        ObjectError: a folder that holds none.
+        ObjectError: a folder or a glob that holds none.
     """
     expanded = []
+    kinds = (*MESH_SUFFIXES, ".urdf")
     for item in items:
         path = Path(item)
-        if path.is_dir():
-            kinds = (*MESH_SUFFIXES, ".urdf")
+        if any(mark in item for mark in "*?[") and not path.exists():
+            root = Path(path.anchor or ".")
+            pattern = str(path.relative_to(root)) if path.anchor else item
+            files = sorted(p for p in root.glob(pattern) if p.suffix.lower() in kinds)
+            if not files:
+                raise ObjectError(f"{item}: the pattern matches no mesh or URDF file {kinds}")
+            expanded.extend(str(p) for p in files)
+        elif path.is_dir():
             files = sorted(p for p in path.iterdir() if p.suffix.lower() in kinds)
             if not files:
                 raise ObjectError(f"{path}: the folder holds no mesh or URDF file {kinds}")

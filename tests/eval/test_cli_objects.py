@@ -82,3 +82,17 @@ def test_objects_build_exports_mjcf_that_mujoco_loads(tmp_path, capsys):
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "screwdriver.xml"))
     assert model.body("object").mass[0] == pytest.approx(0.12)  # the built-in's mass (kg)
     assert "wrote MJCF" in capsys.readouterr().out
+
+
+def test_a_glob_names_a_ycb_style_tree_of_objects(tmp_path, capsys):
+    for name, size in (("002_can", 0.03), ("003_box", 0.05)):
+        (tmp_path / name).mkdir()
+        trimesh.creation.box([size, 0.04, 0.03]).export(tmp_path / name / "textured.obj")
+        (tmp_path / name / "texture.png").write_bytes(b"not a mesh")
+    pattern = str(tmp_path / "*" / "textured.obj")
+    assert main(["objects", "build", pattern]) == 0
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:]] == [
+        "textured", "textured",
+    ]  # fmt: skip
+    assert main(["objects", "build", str(tmp_path / "*" / "*.stl")]) == 2
+    assert "the pattern matches no mesh or URDF file" in capsys.readouterr().err
