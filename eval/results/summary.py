@@ -7,6 +7,7 @@ import pandas as pd
 
 from eval.results.stats import fisher_p, mcnemar_p, wilson_interval
 from eval.trial.protocol import OUTCOMES
+from mjcf.features import FEATURES
 
 # The paper's three failure columns; unreachable and no_grasp count as failed attempts there.
 PAPER_COLUMNS = {
@@ -83,6 +84,34 @@ def paired_tests(frame: pd.DataFrame, a: str, b: str) -> dict:
     return tests
 
 
+# The shape features rows carry (``mjcf.features``), as their columns.
+SHAPE_COLUMNS = tuple(f"object_{name}" for name in FEATURES)
+
+
+def object_shapes(frame: pd.DataFrame) -> dict[str, dict]:
+    """Per object: its shape features and each method's success with its Wilson interval
+    (empty for rows without the features)."""
+    if not set(SHAPE_COLUMNS) <= set(frame):
+        return {}
+    objects = {}
+    for name, part in frame.groupby("object", sort=False):
+        first = part.iloc[0]
+        shape = {c.removeprefix("object_"): _plain(first[c]) for c in SHAPE_COLUMNS}
+        success = {
+            method: rate_entry(int((rows["outcome"] == "success").sum()), len(rows))
+            for method, rows in part.groupby("method", sort=False)
+        }
+        objects[str(name)] = {"shape": shape, "success": success}
+    return objects
+
+
+def _plain(value):
+    """A JSON value from a frame's cell (NaN, for a feature that has none, is None)."""
+    if value is None or (isinstance(value, float) and value != value):
+        return None
+    return value.item() if hasattr(value, "item") else value
+
+
 def against_paper(method: str, entry: dict) -> dict[str, float]:
     """Fisher's exact p, per paper column and success, that our rate of ``method`` equals the
     paper's (its 75 real trials and ours are independent samples)."""
@@ -132,6 +161,7 @@ def summarise(frame: pd.DataFrame) -> dict:
         for method, entry in summary["methods"].items()
         if method in PAPER_TABLE
     }
+    summary["objects"] = object_shapes(frame)
     summary["fidelity"] = fidelity(frame)
     summary["resting_poses"] = {
         str(name): int(count) for name, count in frame.groupby("object")["pose"].nunique().items()

@@ -41,6 +41,33 @@ def fidelity_markdown(cells: list[dict]) -> list[str]:
     return lines
 
 
+def objects_markdown(objects: dict[str, dict], methods: list[str]) -> list[str]:
+    """Per object: its shape and each method's success, the worst for the first method first."""
+    if not objects:
+        return []
+    lines = [
+        "",
+        "## Per object: shape and success [95 %]",
+        "",
+        "Size (m), elongation, flatness and convexity as `mjcf/features.py` defines them.",
+        "",
+        "| object | size | elongation | flatness | convexity | hulls | mass kg | "
+        + " | ".join(methods) + " |",
+        "| --- |" + " ---: |" * (6 + len(methods)),
+    ]  # fmt: skip
+    first = methods[0]
+    for name in sorted(objects, key=lambda o: objects[o]["success"].get(first, {}).get("rate", 0)):
+        shape, success = objects[name]["shape"], objects[name]["success"]
+        cells = [
+            f"{shape['size']:.3f}", f"{shape['elongation']:.2f}", f"{shape['flatness']:.2f}",
+            "–" if shape["convexity"] is None else f"{shape['convexity']:.2f}",
+            str(shape["hulls"]), f"{shape['mass']:.3f}",
+            *(percent_cell(success[m]) if m in success else "–" for m in methods),
+        ]  # fmt: skip
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def percent_cell(entry: dict) -> str:
     """A rate entry as a table cell: the percentage and its interval."""
     low, high = entry["wilson95"]
@@ -97,6 +124,7 @@ def markdown(summary: dict) -> str:
                 for m in methods
             ]
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += objects_markdown(summary.get("objects", {}), list(summary["methods"]))
     lines += ["", *fidelity_markdown(summary.get("fidelity", []))]
     return "\n".join(lines + tests_markdown(summary)) + "\n"
 

@@ -26,6 +26,7 @@ from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
 from eval.trial.sampling import TrialSpec, sample_trials
 from mjcf import library, poses, scene
+from mjcf.features import object_features
 from mjcf.objects import ObjectAsset
 
 
@@ -131,6 +132,7 @@ class TrialPreparer:
         self.ik = ArmIK(built.model, tool.tool_site(config, built.gripper))
         self.hold = tool.hold_force(config, built.gripper)
         self.kinds = [poses.resting_kind(item.asset, pose) for pose in item.resting]
+        self.shape = {f"object_{k}": v for k, v in object_features(item.asset).items()}
         self.noise = make_noise(config.noise)
         self.grasp_config = config.grasp_config(built.gripper)
         self.gripper_index = built.model.actuator(built.gripper.actuator).id
@@ -148,7 +150,9 @@ class TrialPreparer:
             close_effort=self.config.close_effort,
             hold_force=trial.hold_force(self.hold),
         )
-        drawn = {"resting": self.kinds[trial.pose], "hold_force": gripping.hold_force}
+        drawn = {
+            "resting": self.kinds[trial.pose], "hold_force": gripping.hold_force, **self.shape,
+        }  # fmt: skip
         results: list[Pending | dict] = []
         for planner in self.planners:
             row = trial_row(trial, planner.name) | drawn

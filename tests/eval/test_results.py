@@ -152,3 +152,18 @@ def test_the_papers_rows_sit_beside_ours_with_n_and_intervals():
     assert lines[paper + 1].startswith("| denoun | ours | 4 | 0.0% [")
     assert lines[paper + 2].startswith("| suzuki | the paper | 75 | 22.7% [15–33] | 6.7% [")
     assert lines[paper + 3].startswith("| suzuki | ours | 4 |")
+
+
+def test_objects_are_listed_with_their_shape_worst_first():
+    frame = _paired({"denoun": ["success", "success", "dropped", "success"]})
+    frame["object"] = ["tube", "tube", "gloves", "gloves"]
+    shapes = {"tube": (0.2, 0.75, 0.0, 0.23, 8, 0.04), "gloves": (0.25, 0.52, 0.75, None, 2, 0.2)}
+    for i, name in enumerate(("size", "elongation", "flatness", "convexity", "hulls", "mass")):
+        frame[f"object_{name}"] = [shapes[o][i] for o in frame["object"]]
+    summary = summarise(frame)
+    assert summary["objects"]["gloves"]["shape"]["convexity"] is None
+    assert summary["objects"]["tube"]["success"]["denoun"]["count"] == 2
+    lines = markdown(summary).splitlines()
+    rows = [line for line in lines if line.startswith(("| gloves | 0.250", "| tube | 0.200"))]
+    assert rows[0].startswith("| gloves | 0.250 | 0.52 | 0.75 | – | 2 | 0.200 | 50.0% [")
+    assert rows[1].startswith("| tube | 0.200 | 0.75 | 0.00 | 0.23 | 8 | 0.040 | 100.0% [")
