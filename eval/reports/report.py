@@ -61,6 +61,14 @@ def _axis_values(values: pd.Index) -> tuple[list, bool]:
     return list(range(len(values))), False
 
 
+def _error_bars(rates, bounds) -> list[list[float]]:
+    """Error bar lengths (percent) below and above each rate from its Wilson bounds (0-1): a
+    bound can sit a rounding error past the rate (0/n, n/n), so never below 0."""
+    low = [max(0.0, r - 100 * b[0]) for r, b in zip(rates, bounds, strict=True)]
+    high = [max(0.0, 100 * b[1] - r) for r, b in zip(rates, bounds, strict=True)]
+    return [low, high]
+
+
 def _method_line(ax, part: pd.DataFrame, name: str, index: int, methods: int) -> set[int]:
     """One method's failure rate against ``name``; returns the trial counts of its points."""
     stats = part.assign(failed=_failure(part)).groupby(name)["failed"].agg(["sum", "count"])
@@ -69,11 +77,9 @@ def _method_line(ax, part: pd.DataFrame, name: str, index: int, methods: int) ->
     rate = 100 * stats["sum"] / stats["count"]
     bounds = [wilson_interval(int(k), int(n)) for k, n in zip(stats["sum"], stats["count"],
                                                               strict=True)]  # fmt: skip
-    # a Wilson bound can sit a rounding error past the rate (0/n, n/n): never below 0
-    low = [max(0.0, r - 100 * b[0]) for r, b in zip(rate, bounds, strict=True)]
-    high = [max(0.0, 100 * b[1] - r) for r, b in zip(rate, bounds, strict=True)]
     ax.errorbar(
-        [v + shift for v in x], rate, yerr=[low, high], capsize=3, label=part["method"].iloc[0],
+        [v + shift for v in x], rate, yerr=_error_bars(rate, bounds), capsize=3,
+        label=part["method"].iloc[0],
         marker=MARKERS[index % len(MARKERS)], linestyle="-" if index % 2 == 0 else "--",
     )  # fmt: skip
     if not numeric:
@@ -133,6 +139,37 @@ def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes
     return figures
 
 
+def shape_figure(objects: dict[str, dict]):
+    """Each method's success per object (Wilson intervals) against each shape feature."""
+    plt = _pyplot()
+    features = ("size", "elongation", "flatness", "convexity", "hulls", "mass")
+    units = {"size": "m", "mass": "kg"}
+    methods = list(dict.fromkeys(m for entry in objects.values() for m in entry["success"]))
+    fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), sharey=True)
+    for ax, feature in zip(axes.ravel(), features, strict=True):
+        for index, method in enumerate(methods):
+            points = [
+                (entry["shape"][feature], entry["success"][method])
+                for entry in objects.values()
+                if entry["shape"][feature] is not None and method in entry["success"]
+            ]
+            if points:
+                rate = [100 * success["rate"] for _, success in points]
+                yerr = _error_bars(rate, [success["wilson95"] for _, success in points])
+                ax.errorbar(
+                    [value for value, _ in points], rate, yerr=yerr, capsize=2, alpha=0.8,
+                    fmt=MARKERS[index % len(MARKERS)], label=method,
+                )  # fmt: skip
+        ax.set_xlabel(f"{feature} ({units[feature]})" if feature in units else feature)
+        ax.set_ylim(-4, 104)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("success (%)")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Success per object against its shape (mjcf/features.py), Wilson 95 %")
+    fig.tight_layout()
+    return fig
+
+
 def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
@@ -169,6 +206,8 @@ def build_report(folder: Path) -> tuple[Path, Path]:
         summary = summarise(frame)
         sections += [markdown(summary).replace("# Failure rates", "## Failure rates", 1)]
         figures = {"report_failure_rates": _encoded(failure_figure(summary))}
+        if len(summary.get("objects", {})) > 1:
+            figures["success_vs_shape"] = _encoded(shape_figure(summary["objects"]))
         after = []
     for name, files in figures.items():
         for kind, data in files.items():

@@ -65,6 +65,25 @@ def objects_markdown(objects: dict[str, dict], methods: list[str]) -> list[str]:
             *(percent_cell(success[m]) if m in success else "–" for m in methods),
         ]  # fmt: skip
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + _disagreement(objects, methods)
+
+
+def _disagreement(objects: dict[str, dict], methods: list[str], most: int = 5) -> list[str]:
+    """The objects on which the first two methods' success differs most."""
+    if len(methods) < 2:
+        return []
+    a, b = methods[:2]
+
+    def gap(name: str) -> float:
+        success = objects[name]["success"]
+        return abs(success[a]["rate"] - success[b]["rate"]) if a in success and b in success else 0
+
+    ranked = sorted(objects, key=gap, reverse=True)[:most]
+    lines = ["", f"Where {a} and {b} differ most:", "", f"| object | {a} | {b} |",
+             "| --- | ---: | ---: |"]  # fmt: skip
+    for name in ranked:
+        success = objects[name]["success"]
+        lines.append(f"| {name} | {percent_cell(success[a])} | {percent_cell(success[b])} |")
     return lines
 
 

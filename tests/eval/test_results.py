@@ -167,3 +167,18 @@ def test_objects_are_listed_with_their_shape_worst_first():
     rows = [line for line in lines if line.startswith(("| gloves | 0.250", "| tube | 0.200"))]
     assert rows[0].startswith("| gloves | 0.250 | 0.52 | 0.75 | – | 2 | 0.200 | 50.0% [")
     assert rows[1].startswith("| tube | 0.200 | 0.75 | 0.00 | 0.23 | 8 | 0.040 | 100.0% [")
+
+
+def test_the_objects_the_methods_disagree_on_most_come_first():
+    frame = _paired({
+        "denoun": ["success", "success", "success", "dropped"],
+        "suzuki": ["dropped", "dropped", "success", "dropped"],
+    })  # fmt: skip
+    frame["object"] = ["tube", "tube", "gloves", "gloves"] * 2
+    for name in ("size", "elongation", "flatness", "convexity", "hulls", "mass"):
+        frame[f"object_{name}"] = 1.0
+    lines = markdown(summarise(frame)).splitlines()
+    start = lines.index("Where denoun and suzuki differ most:")
+    # tube: 2/2 against 0/2 (a gap of 1); gloves: 1/2 against 1/2 (none)
+    assert lines[start + 4].startswith("| tube | 100.0% [") and "| 0.0% [" in lines[start + 4]
+    assert lines[start + 5].startswith("| gloves | 50.0% [")

@@ -243,6 +243,8 @@ def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run)
     assert page.count("data:image/png;base64,") >= 1  # the failure figure, inlined
     assert "<em>failed attempt</em>" in page and "*failed attempt*" not in page
     assert "`" not in page.split("<body>")[1]  # code spans rendered, not shown raw
+    assert (out / "success_vs_shape.svg").is_file()  # two objects: success against their shape
+    assert "Where denoun and suzuki differ most:" in (out / "report.md").read_text()
 
 
 def test_overwrite_replaces_a_run_and_its_replays(tmp_path):
