@@ -13,7 +13,7 @@ from collections.abc import Iterable
 from tqdm import tqdm
 
 LOG_INTERVAL = 10.0  # s between a log's progress lines
-_LOG_FORMAT = "{desc}: {n_fmt}/{total_fmt} {unit} [{elapsed} elapsed, {remaining} left]{postfix}\n"
+_LOG_FORMAT = "{desc}: {n_fmt}/{total_fmt} {unit} [{elapsed} elapsed, {remaining} left]{postfix}"
 
 
 def progress(

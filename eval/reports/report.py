@@ -19,7 +19,7 @@ import pandas as pd
 
 from eval.errors import ReportError
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
-from eval.results.plots import failure_figure
+from eval.results.plots import failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
 # Units of the run fields a sweep may vary, for the axes (fields not named here have none).
@@ -29,15 +29,6 @@ UNITS |= {f"crop_{axis}_{end}": "m" for axis in "xyz" for end in ("min", "max")}
 MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _encoded(fig) -> dict[str, bytes]:
     """The figure as PNG and SVG bytes."""
     files = {}
@@ -45,7 +36,7 @@ def _encoded(fig) -> dict[str, bytes]:
         buffer = io.BytesIO()
         fig.savefig(buffer, format=kind, dpi=90)
         files[kind] = buffer.getvalue()
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return files
 
 
@@ -90,7 +81,7 @@ def _method_line(ax, part: pd.DataFrame, name: str, index: int, methods: int) ->
 def line_plots(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes]]:
     """Failure rate (Wilson intervals) against each swept field, a line and marker per method,
     the methods set a little apart so that none hides another."""
-    plt = _pyplot()
+    plt = pyplot()
     figures = {}
     methods = list(dict.fromkeys(frame["method"]))
     for name in swept:
@@ -117,7 +108,7 @@ def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes
     """Failure rate over the first two swept fields, one heatmap per method."""
     if len(swept) < 2:
         return {}
-    plt = _pyplot()
+    plt = pyplot()
     a, b = swept[:2]
     figures = {}
     for method, part in frame.groupby("method", sort=False):
@@ -141,7 +132,7 @@ def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes
 
 def shape_figure(objects: dict[str, dict]):
     """Each method's success per object (Wilson intervals) against each shape feature."""
-    plt = _pyplot()
+    plt = pyplot()
     features = ("size", "elongation", "flatness", "convexity", "hulls", "mass")
     units = {"size": "m", "mass": "kg"}
     methods = list(dict.fromkeys(m for entry in objects.values() for m in entry["success"]))

@@ -8,6 +8,17 @@ from eval.results.files import write_atomic
 from eval.results.summary import PAPER_COLUMNS, paper_entry
 
 
+def pyplot():
+    """matplotlib's pyplot without a display, SVG text kept as text (editable, searchable)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["svg.fonttype"] = "none"
+    return plt
+
+
 def _bars(ax, x, entry: dict, width: float, **style) -> None:
     """One method's paper columns as bars with their Wilson intervals (never below 0)."""
     import numpy as np
@@ -21,11 +32,9 @@ def _bars(ax, x, entry: dict, width: float, **style) -> None:
 
 def failure_figure(summary: dict):
     """The figure: per paper column, a bar per method (ours solid, the paper's hatched)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    plt = pyplot()
 
     bars = []  # (label, entry, style)
     for i, (method, entry) in enumerate(summary["methods"].items()):
@@ -51,8 +60,7 @@ def failure_figure(summary: dict):
 
 def plot(summary: dict, path: Path) -> None:
     """Writes the failure figure to ``path`` (PNG) and beside it as SVG."""
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig = failure_figure(summary)
     write_atomic(path, lambda p: fig.savefig(p, format="png", dpi=100))
     write_atomic(path.with_suffix(".svg"), lambda p: fig.savefig(p, format="svg"))

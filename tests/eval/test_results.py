@@ -182,3 +182,15 @@ def test_the_objects_the_methods_disagree_on_most_come_first():
     # tube: 2/2 against 0/2 (a gap of 1); gloves: 1/2 against 1/2 (none)
     assert lines[start + 4].startswith("| tube | 100.0% [") and "| 0.0% [" in lines[start + 4]
     assert lines[start + 5].startswith("| gloves | 50.0% [")
+
+
+def test_a_swept_fields_line_plot_has_its_unit_its_n_and_a_numeric_axis():
+    from eval.reports.report import line_plots
+
+    rows = [{"point": point, "h": h, "method": method, "outcome": "success", "crop_z_max": 0.5}
+            for point, h in enumerate((0.2, 0.3)) for method in ("denoun", "suzuki")
+            for _ in range(3)]  # fmt: skip
+    svg = line_plots(pd.DataFrame(rows), ["h", "crop_z_max"])["failure_vs_h"]["svg"].decode()
+    assert "h (m)" in svg and "failure rate (%)" in svg and "n = 3 trials" in svg
+    assert "pooled over crop_z_max" in svg  # the other swept field, said
+    assert ">0.24<" in svg  # a tick between the two values: the axis is numeric, not categorical
