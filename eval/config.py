@@ -84,8 +84,9 @@ class RunConfig:
     objects: tuple[str, ...] = field(
         default=BUILTIN_NAMES,
         metadata=_help(
-            "objects: built-in names, mesh or URDF paths, folders or globs of them (each file an "
-            "object)"
+            "objects: built-in names, mesh or URDF paths, folders or globs of them, object-spec "
+            "files (.toml/.csv: path or name, scale, mass, friction, reflectivity each); "
+            "PATH#scale=S,mass=M for an object's own values"
         ),
     )
     scale: float | None = field(
@@ -246,9 +247,10 @@ class RunConfig:
     def __post_init__(self) -> None:
         if not self.objects:
             raise RunConfigError("objects: name at least one object")
-        from mjcf.library import check_name, expand_names  # meshes: imported once a run is set
+        from mjcf import objectsets  # meshes: imported once a run is set
+        from mjcf.library import check_name
 
-        object.__setattr__(self, "objects", tuple(expand_names(self.objects)))
+        object.__setattr__(self, "objects", tuple(objectsets.expand(self.objects)))
         for name in self.objects:
             check_name(name)
         for name in ("scale", "mass"):

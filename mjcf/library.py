@@ -25,6 +25,7 @@ depth drop-out of dark surfaces (``eval.trial.noise``).
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,8 +34,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from mjcf import objectsets
 from mjcf.objects import (
-    MESH_SUFFIXES,
     DecompositionParams,
     ObjectAsset,
     ObjectError,
@@ -135,6 +136,25 @@ def resolve(
     for what, value in (("scale", scale), ("mass", mass)):
         if value is not None and not value > 0:
             raise ObjectError(f"{what} must be positive, got {value}")
+    name_or_path, own = objectsets.split_entry(name_or_path)
+    scale, mass = own.get("scale", scale), own.get("mass", mass)
+    asset = _build(name_or_path, scale, mass, params, own.get("friction"), friction)
+    if "reflectivity" in own:
+        asset = dataclasses.replace(asset, reflectivity=own["reflectivity"])
+    return asset
+
+
+def _build(
+    name_or_path: str,
+    scale: float | None,
+    mass: float | None,
+    params: DecompositionParams | None,
+    own_friction: float | None,
+    friction: float,
+) -> ObjectAsset:
+    """The object of a name or path; ``own_friction`` (an entry's own) wins over a built-in's
+    material and over the run's ``friction`` for a file."""
+    friction = own_friction if own_friction is not None else friction
     if name_or_path in BUILTINS:
         item = BUILTINS[name_or_path]
         mesh = item.make()
@@ -142,7 +162,8 @@ def resolve(
             mesh.apply_scale(scale)
         mesh = prepare_mesh(mesh, name_or_path)
         return build_object(
-            mesh, name_or_path, "builtin", mass=mass or item.mass, friction=item.friction,
+            mesh, name_or_path, "builtin", mass=mass or item.mass,
+            friction=own_friction if own_friction is not None else item.friction,
             params=params, reflectivity=item.reflectivity,
         )  # fmt: skip
     if PYBULLET_PATTERN.match(name_or_path):
@@ -160,36 +181,10 @@ def resolve(
     return build_object(mesh, path.stem, str(path), mass=mass, friction=friction, params=params)
 
 
-def expand_names(items: tuple[str, ...] | list[str]) -> list[str]:
-    """Names and paths, each folder replaced by the mesh and URDF files in it and each glob
-    (``meshes/*.stl``, ``ycb/**/textured.obj``) by the files it matches (sorted).
-
-    Raises:
-        ObjectError: a folder or a glob that holds none.
-    """
-    expanded = []
-    kinds = (*MESH_SUFFIXES, ".urdf")
-    for item in items:
-        path = Path(item)
-        if any(mark in item for mark in "*?[") and not path.exists():
-            root = Path(path.anchor or ".")
-            pattern = str(path.relative_to(root)) if path.anchor else item
-            files = sorted(p for p in root.glob(pattern) if p.suffix.lower() in kinds)
-            if not files:
-                raise ObjectError(f"{item}: the pattern matches no mesh or URDF file {kinds}")
-            expanded.extend(str(p) for p in files)
-        elif path.is_dir():
-            files = sorted(p for p in path.iterdir() if p.suffix.lower() in kinds)
-            if not files:
-                raise ObjectError(f"{path}: the folder holds no mesh or URDF file {kinds}")
-            expanded.extend(str(p) for p in files)
-        else:
-            expanded.append(item)
-    return expanded
-
-
 def check_name(name_or_path: str) -> None:
-    """Refuses, before any work, a name that is no built-in, pybullet object or existing file."""
+    """Refuses, before any work, a name that is no built-in, pybullet object or existing file
+    (or an entry whose own values are bad)."""
+    name_or_path, _ = objectsets.split_entry(name_or_path)
     if name_or_path in BUILTINS or PYBULLET_PATTERN.match(name_or_path):
         return
     path = Path(name_or_path)

@@ -25,12 +25,13 @@ def build_objects(args: argparse.Namespace) -> int:
 
     from eval.progress import progress
     from mjcf.export import export_object
-    from mjcf.library import expand_names, resolve
+    from mjcf.library import resolve
     from mjcf.objects import DecompositionParams, ObjectError
+    from mjcf.objectsets import expand
     from mjcf.scene import build_scene
 
     params = DecompositionParams(max_hulls=args.max_hulls, max_hull_vertices=args.max_hull_vertices)
-    items = expand_names(args.objects)
+    items = expand(args.objects)
     failures = 0
     print(
         f"{'object':24s} {'hulls':>5s} {'max verts':>9s} {'mass kg':>8s} {'mu':>5s} "

@@ -96,3 +96,20 @@ def test_a_glob_names_a_ycb_style_tree_of_objects(tmp_path, capsys):
     ]  # fmt: skip
     assert main(["objects", "build", str(tmp_path / "*" / "*.stl")]) == 2
     assert "the pattern matches no mesh or URDF file" in capsys.readouterr().err
+
+
+def test_run_takes_an_object_spec_file_with_each_objects_own_values(tmp_path):
+    trimesh.creation.box([60.0, 30.0, 25.0]).export(tmp_path / "block_mm.stl")
+    spec = tmp_path / "dataset.toml"
+    spec.write_text('[[objects]]\npath = "block_mm.stl"\nscale = 0.001\nmass = 0.12\n'
+                    '[[objects]]\nname = "tube"\nfriction = 0.3\n')  # fmt: skip
+    out = tmp_path / "run"
+    args = ["run", "--objects", str(spec), "--poses", "1", "--reps", "1", "--methods", "denoun",
+            "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    block = f"{tmp_path / 'block_mm.stl'}#scale=0.001,mass=0.12"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["objects"] == [block, "tube#friction=0.3"]
+    rows = pd.read_parquet(out / "trials.parquet")
+    assert rows["object"].tolist() == [block, "tube#friction=0.3"]
+    assert rows["object_mass"].tolist() == [0.12, 0.04]  # the block's own mass, the tube's

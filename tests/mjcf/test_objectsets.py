@@ -1,0 +1,73 @@
+"""Object sets: spec files (TOML and CSV) with each object's own values, entries and errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from mjcf import library
+from mjcf.errors import ObjectError
+from mjcf.objectsets import expand, join_entry, split_entry
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    """A user's dataset: a block modelled in millimetres, under its own folder."""
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box([60.0, 30.0, 20.0]).export(tmp_path / "meshes" / "block.stl")
+    return tmp_path
+
+
+def _assets(entries):
+    return [library.resolve(entry) for entry in entries]
+
+
+def test_a_toml_spec_gives_each_object_its_own_values(dataset):
+    spec = dataset / "objects.toml"
+    spec.write_text(
+        '[[objects]]\npath = "meshes/block.stl"\nscale = 0.001\nmass = 0.2\nreflectivity = 0.3\n'
+        '[[objects]]\nname = "tube"\nfriction = 0.9\n'
+    )
+    entries = expand([str(spec)])
+    assert entries == [
+        f"{dataset / 'meshes' / 'block.stl'}#scale=0.001,mass=0.2,reflectivity=0.3",
+        "tube#friction=0.9",
+    ]
+    block, tube = _assets(entries)
+    np.testing.assert_allclose(np.sort(block.extents), [0.02, 0.03, 0.06], atol=1e-9)
+    assert (block.mass, block.reflectivity) == (0.2, 0.3)
+    assert tube.friction == 0.9 and library.resolve("tube").friction == 0.6  # its own wins
+
+
+def test_a_csv_spec_says_the_same(dataset):
+    spec = dataset / "objects.csv"
+    spec.write_text("path,name,scale,mass,friction,reflectivity\nmeshes/block.stl,,0.001,0.2,,\n")
+    (block,) = _assets(expand([str(spec)]))
+    assert block.mass == 0.2 and block.friction == 0.5  # no friction given: the default
+    assert block.extents.max() == pytest.approx(0.06)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('[[objects]]\npath = "meshes/block.stl"\ncolour = "red"\n', "unknown fields ['colour']"),
+        ("[[objects]]\nscale = 0.001\n", "needs a path or a name"),
+        ('[[objects]]\nname = "tube"\nmass = -1\n', "mass out of range"),
+        ("title = 'nothing'\n", "lists no object"),
+    ],
+)
+def test_a_bad_spec_is_refused_naming_the_entry(dataset, text, message):
+    spec = dataset / "bad.toml"
+    spec.write_text(text)
+    with pytest.raises(ObjectError) as error:
+        expand([str(spec)])
+    assert message in str(error.value) and str(spec) in str(error.value)
+
+
+def test_entries_round_trip_and_refuse_unknown_values():
+    entry = join_entry("tube", {"mass": 0.1, "scale": 2.0})
+    assert entry == "tube#scale=2,mass=0.1"
+    assert split_entry(entry) == ("tube", {"scale": 2.0, "mass": 0.1})
+    with pytest.raises(ObjectError, match="unknown object value 'colour'"):
+        split_entry("tube#colour=1")
