@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -32,11 +32,17 @@ from mjcf.objects import ObjectAsset
 
 @dataclass(frozen=True)
 class PreparedObject:
-    """An object's compiled scene and everything reused across its trials."""
+    """An object's compiled scene and everything reused across its trials.
+
+    Attributes:
+        shape: its shape features as row columns (``object_size``, ...; ``mjcf.features``),
+            computed once with the object, not with every shard of its trials.
+    """
 
     asset: ObjectAsset
     built: scene.Scene
     resting: list[poses.RestingPose]
+    shape: dict = field(default_factory=dict)
 
 
 def prepare_objects(
@@ -52,7 +58,9 @@ def prepare_objects(
                 name, scale=config.scale, mass=config.mass, friction=config.friction
             )
             built = scene.build_scene(asset, config.gripper)
-            prepared[name] = PreparedObject(asset, built, poses.stable_poses(asset, config.poses))
+            resting = poses.stable_poses(asset, config.poses)
+            shape = {f"object_{k}": v for k, v in object_features(asset).items()}
+            prepared[name] = PreparedObject(asset, built, resting, shape)
     return prepared
 
 
@@ -132,7 +140,6 @@ class TrialPreparer:
         self.ik = ArmIK(built.model, tool.tool_site(config, built.gripper))
         self.hold = tool.hold_force(config, built.gripper)
         self.kinds = [poses.resting_kind(item.asset, pose) for pose in item.resting]
-        self.shape = {f"object_{k}": v for k, v in object_features(item.asset).items()}
         self.noise = make_noise(config.noise)
         self.grasp_config = config.grasp_config(built.gripper)
         self.gripper_index = built.model.actuator(built.gripper.actuator).id
@@ -151,7 +158,7 @@ class TrialPreparer:
             hold_force=trial.hold_force(self.hold),
         )
         drawn = {
-            "resting": self.kinds[trial.pose], "hold_force": gripping.hold_force, **self.shape,
+            "resting": self.kinds[trial.pose], "hold_force": gripping.hold_force, **self.item.shape,
         }  # fmt: skip
         results: list[Pending | dict] = []
         for planner in self.planners:
