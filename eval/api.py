@@ -32,16 +32,6 @@ from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
 from eval.results.files import refuse_finished_run
 
-# The files a run writes, in the order they are listed.
-RUN_FILES = (
-    "trials.parquet",
-    "summary.json",
-    "summary.md",
-    "failure_rates.png",
-    "failure_rates.svg",
-    "manifest.json",
-)
-
 
 @dataclass(frozen=True)
 class RunResult:

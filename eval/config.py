@@ -31,6 +31,12 @@ MACHINE_FIELDS = (
 )
 
 
+def identity(fields: dict) -> dict:
+    """A run's fields (``dataclasses.asdict`` of its config, or a manifest's ``config``) less
+    ``MACHINE_FIELDS``, as JSON values: what its trials are."""
+    return json.loads(json.dumps({k: v for k, v in fields.items() if k not in MACHINE_FIELDS}))
+
+
 def _help(text: str, *flags: str) -> dict:
     return {"help": text, "flags": flags}
 
@@ -301,10 +307,7 @@ class RunConfig:
     def identity(self) -> dict:
         """What the run measures, as JSON values: every field but ``MACHINE_FIELDS`` (two runs
         with the same identity ran the same trials, wherever they ran)."""
-        described = dataclasses.asdict(self)
-        for machine_only in MACHINE_FIELDS:
-            described.pop(machine_only)
-        return json.loads(json.dumps(described))
+        return identity(dataclasses.asdict(self))
 
     def uncertainty(self) -> Uncertainty:
         """The per-trial physical draws of this run."""

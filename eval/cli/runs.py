@@ -11,9 +11,9 @@ from eval.cli.common import add_command, add_run_flags, out_folder, run_config
 def _run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from eval.api import RUN_FILES, evaluate
+    from eval.api import evaluate
     from eval.results import markdown
-    from eval.results.files import refuse_finished_run
+    from eval.results.files import RUN_FILES, refuse_finished_run
 
     config = run_config(args)
     out = out_folder(config, "")

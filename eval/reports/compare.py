@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eval.config import MACHINE_FIELDS
+from eval.config import identity
 from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
 from eval.results.stats import fisher_p, mcnemar_p
@@ -47,9 +47,7 @@ def _identity(folder: Path) -> dict | None:
         described = json.loads(sweep.read_text())
         config, grid = described["config"], described["grid"]
     elif manifest.is_file():
-        config, grid = json.loads(manifest.read_text())["config"], None
-        for machine_only in MACHINE_FIELDS:
-            config.pop(machine_only, None)
+        config, grid = identity(json.loads(manifest.read_text())["config"]), None
     else:
         return None
     for field in HOW_IT_RAN:

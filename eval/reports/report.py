@@ -19,6 +19,7 @@ import pandas as pd
 
 from eval.errors import ReportError
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
+from eval.results.files import RUN_REPORT_FIGURES
 from eval.results.plots import failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
@@ -196,9 +197,10 @@ def build_report(folder: Path) -> tuple[Path, Path]:
     else:
         summary = summarise(frame)
         sections += [markdown(summary).replace("# Failure rates", "## Failure rates", 1)]
-        figures = {"report_failure_rates": _encoded(failure_figure(summary))}
+        failure, shape = RUN_REPORT_FIGURES  # the names --overwrite clears
+        figures = {failure: _encoded(failure_figure(summary))}
         if len(summary.get("objects", {})) > 1:
-            figures["success_vs_shape"] = _encoded(shape_figure(summary["objects"]))
+            figures[shape] = _encoded(shape_figure(summary["objects"]))
         after = []
     for name, files in figures.items():
         for kind, data in files.items():

@@ -55,11 +55,22 @@ def trials_frame(rows: list[dict]) -> pd.DataFrame:
 RUN_MARKERS = ("manifest.json", "trials.parquet")
 
 
+# The files a run writes, in the order they are listed.
+RUN_FILES = (
+    "trials.parquet",
+    "summary.json",
+    "summary.md",
+    "failure_rates.png",
+    "failure_rates.svg",
+    "manifest.json",
+)
+# The figures the report of a run draws (``eval.reports.report``), each as PNG and SVG.
+RUN_REPORT_FIGURES = ("report_failure_rates", "success_vs_shape")
 # What a run, its report and its replays write into its folder (``--overwrite`` removes these).
 RUN_OUTPUTS = (
-    "trials.parquet", "summary.json", "summary.md", "failure_rates.png", "failure_rates.svg",
-    "manifest.json", "report.md", "report.html", "report_failure_rates.png",
-    "report_failure_rates.svg", "show", "shards",
+    *RUN_FILES, "report.md", "report.html",
+    *(f"{name}.{kind}" for name in RUN_REPORT_FIGURES for kind in ("png", "svg")),
+    "show", "shards",
 )  # fmt: skip
 
 

@@ -251,11 +251,13 @@ def test_overwrite_replaces_a_run_and_its_replays(tmp_path):
     out = tmp_path / "run"
     args = ["run", "--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
     assert main([*args, "--out", str(out)]) == 0
+    assert main(["report", str(out)]) == 0
     (out / "show").mkdir()
     (out / "show" / "trial_0000.png").write_bytes(b"an old trial's sheet")
     (out / "notes.txt").write_text("the user's own")
     assert main([*args, "--seed", "8", "--out", str(out), "--overwrite"]) == 0
     assert not (out / "show").exists() and (out / "notes.txt").exists()
+    assert not any((out / name).exists() for name in ("report.html", "report_failure_rates.svg"))
     assert json.loads((out / "manifest.json").read_text())["seed"] == 8
 
 
