@@ -28,6 +28,7 @@ MACHINE_FIELDS = (
     "mjx_contacts",
     "mjx_graph_mode",
     "mjx_streams",
+    "mjx_pool",
 )
 
 
@@ -145,6 +146,14 @@ class RunConfig:
         metadata=_help(
             "mjx native: chunks stepped side by side on the GPU, each on its own CUDA stream "
             "(a chunk starts as soon as it fills)"
+        ),
+    )
+    mjx_pool: int | None = field(
+        default=None,
+        metadata=_help(
+            "mjx native: the widest pool of worlds the trials stream into, each world taking "
+            "the next trial when its own ends; 0: chunks side by side (--mjx-streams); none: "
+            "16384 worlds on a GPU, chunks on a CPU"
         ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
@@ -275,6 +284,8 @@ class RunConfig:
                 raise RunConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
         if min(self.mjx_chunk, self.mjx_contacts, self.mjx_streams) < 1:
             raise RunConfigError("mjx_chunk, mjx_contacts and mjx_streams must be at least 1")
+        if self.mjx_pool is not None and self.mjx_pool < 0:
+            raise RunConfigError(f"mjx_pool must be 0 (no pool) or more, got {self.mjx_pool}")
         if self.workers < 0:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not self.h > 0:

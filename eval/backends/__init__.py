@@ -52,5 +52,10 @@ def make_backend(config: RunConfig) -> Backend:
 
     impl = None if config.mjx_impl == "auto" else config.mjx_impl
     return MjxBackend(
-        impl, config.mjx_chunk, config.mjx_contacts, config.mjx_graph_mode, config.mjx_streams
+        impl,
+        config.mjx_chunk,
+        config.mjx_contacts,
+        config.mjx_graph_mode,
+        config.mjx_streams,
+        config.mjx_pool,
     )

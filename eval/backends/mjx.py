@@ -22,6 +22,8 @@ import numpy as np
 
 from eval.backends.batch import Batch
 from eval.backends.mjx_device import (
+    CAPACITY_OVERFLOW,
+    CAPACITY_RETRIES,
     block_padded,
     collection_paused,
     constraint_rows,
@@ -33,6 +35,7 @@ from eval.backends.mjx_device import (
 from eval.backends.mjx_jax import JaxSteps
 from eval.backends.mjx_stats import MjxStats
 from eval.backends.warp_native import NativeWarp
+from eval.backends.warp_pool import WorldPool
 from eval.errors import BackendUnavailableError
 
 
@@ -40,11 +43,8 @@ class MjxUnavailableError(BackendUnavailableError):
     """JAX or MJX is missing, or the batch cannot run on MJX; the message says what to do."""
 
 
-# MuJoCo Warp's capacity bits (OverflowType): a world that sets one lost contacts or constraints.
-# Contact overflow is set in every world (their contacts share one buffer), constraint rows per
-# world. The solver-iteration bits (1 << 9, 1 << 10) are not capacity: the result stays valid.
-CAPACITY_OVERFLOW = (1 << 9) - 1
-CAPACITY_RETRIES = 3  # doublings of the warp buffers before an overflowing trial is given up
+POOL_WORLDS = 16384  # the widest pool on a GPU
+POOL_FEED = 256  # trials a batch handed to a pool (it takes them as they are planned)
 
 
 class MjxBackend:
@@ -66,6 +66,7 @@ class MjxBackend:
         contacts_per_world: int = 64,
         graph_mode: str | None = None,
         streams: int = 4,
+        pool: int | None = None,
     ) -> None:
         try:
             import jax
@@ -98,9 +99,13 @@ class MjxBackend:
                 f"mjx graph mode {graph_mode} captures CUDA graphs: it needs a GPU (here: auto "
                 "or none)"
             )
-        self.chunk = chunk
         self.graph_mode = graph_mode
         self._streams = streams
+        if pool is None:  # a pool pays off on a GPU; on a CPU worlds cost the same one by one
+            pool = POOL_WORLDS if graph_mode == "native" and not on_cpu else 0
+        self.pool = pool if graph_mode == "native" else 0
+        # A pool takes trials as they are planned: the host hands them on in small batches.
+        self.chunk = min(chunk, POOL_FEED) if self.pool else chunk
         self.stats = MjxStats(impl=self.impl, contacts_per_world=contacts_per_world)
         self._jax = JaxSteps(self.impl, graph_mode, self.stats)
 
@@ -139,6 +144,8 @@ class MjxBackend:
         batches as they come, rather than one chunk after another."""
         active: list[tuple[_BatchRun, np.ndarray, object]] = []
         waiting: collections.deque[tuple[_BatchRun, np.ndarray]] = collections.deque()
+        if self.pool:
+            return self._run_pool(jobs, done)
         more, start, idle = True, time.perf_counter(), 0.0
         while more or active or waiting:
             while more and len(active) + len(waiting) < self.streams:
@@ -170,19 +177,75 @@ class MjxBackend:
             active = still
         return time.perf_counter() - start - idle
 
-    def _open(self, key, batch: Batch, done) -> _BatchRun:
+    def _run_pool(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
+        """``run_queue`` on pools of worlds (``warp_pool``), one a model structure: each batch's
+        trials join their pool as the batch comes, and every pool steps a block in turn."""
+        pools: dict[int, tuple[mujoco.MjModel, WorldPool]] = {}
+        more, start, idle = True, time.perf_counter(), 0.0
+        while more or any(pool.busy for _, pool in pools.values()):
+            wait = not any(pool.busy for _, pool in pools.values())
+            while more:
+                asked = time.perf_counter()
+                try:
+                    job = jobs.get(block=wait)
+                except queue.Empty:
+                    break
+                finally:
+                    idle += (time.perf_counter() - asked) if wait else 0.0
+                wait = False
+                if job is None:
+                    more = False
+                    break
+                key, batch = job
+                opened = _BatchRun(key, batch, self._model(batch), None, done, 1, False)
+                opened.running = len(batch.controls)
+                if not opened.running:
+                    done(key, opened.out)
+                    continue
+                source = batch.shared.model if batch.shared is not None else batch.models[0]
+                if id(source) not in pools:
+                    pools[id(source)] = source, self._pool(opened.model, batch)
+                pools[id(source)][1].add(opened, range(opened.running))
+            for _, pool in pools.values():
+                if pool.busy:
+                    pool.advance()
+        self.stats.gpu_seconds += sum(pool.staging.gpu_seconds() for _, pool in pools.values())
+        return time.perf_counter() - start - idle
+
+    def _pool(self, model: mujoco.MjModel, batch: Batch) -> WorldPool:
+        """A pool of worlds for the model structure of ``batch``."""
+        fields = tuple(batch.shared.values[0]) if batch.shared is not None else ()
+        return WorldPool(
+            model,
+            fields,
+            self._device(),
+            self.stats,
+            max_width=self.pool,
+            quantum=max(1, self.pool // 16),
+            capacity_retries=CAPACITY_RETRIES,
+        )
+
+    def _devices(self) -> list:
+        """JAX's devices, the first noted in the statistics (graph mode native runs there)."""
         import jax
 
-        model = self._model(batch)
         devices = jax.devices()
         self.stats.device = str(devices[0])
         self.stats.deterministic = not (self.impl == "warp" and devices[0].platform == "gpu")
+        return devices
+
+    def _device(self) -> str:
+        """The Warp device of graph mode native: the first GPU, or the CPU."""
+        self.stats.graph_mode = "native"
+        return "cuda:0" if self._devices()[0].platform == "gpu" else "cpu"
+
+    def _open(self, key, batch: Batch, done) -> _BatchRun:
+        model = self._model(batch)
         if self.graph_mode == "native":
-            self.stats.graph_mode = "native"
-            device = "cuda:0" if devices[0].platform == "gpu" else "cpu"
-            start = NativeWarp(model, batch, device).start
+            start = NativeWarp(model, batch, self._device()).start
             multiple, pow2 = 1, False
         else:
+            devices = self._devices()
             simulate = self._jax.chunks(model, batch, devices)
             start = lambda *args: _Finished(simulate(*args))  # noqa: E731
             multiple, pow2 = len(devices), True  # every device gets the same share
@@ -198,6 +261,7 @@ class MjxBackend:
         self.stats.constraints_per_world = constraint_rows(opened.model, contacts)
         steps = int(opened.lengths[trials].max())
         self.stats.world_steps += size * block_padded(steps)
+        self.stats.trial_steps += int(opened.lengths[trials].sum())
         with collection_paused():
             return opened.start(
                 np.resize(trials, size), steps, contacts, self.stats.constraints_per_world
@@ -249,11 +313,18 @@ class _BatchRun:
     """A batch in flight: its chunks' starter and the sensors of those that have finished."""
 
     def __init__(self, key, batch: Batch, model, start, done, multiple: int, pow2: bool) -> None:
-        self.key, self.model, self.start, self.done = key, model, start, done
+        self.key, self.batch, self.model, self.start, self.done = key, batch, model, start, done
         self.multiple, self.pow2 = multiple, pow2
         self.lengths = np.array([len(c) for c in batch.controls])
         self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], model.nsensordata))
         self.running = 0
+
+    def finish(self, row: int, sensors: np.ndarray) -> None:
+        """Trial ``row`` has run (the pool's trials end one by one)."""
+        self.out[row] = sensors
+        self.running -= 1
+        if not self.running:
+            self.done(self.key, self.out)
 
     def chunks(self, size: int) -> list[np.ndarray]:
         """The batch's trials in order of length, ``size`` at a time."""

@@ -20,6 +20,12 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
 BLOCK_STEPS = 256  # physics steps per jitted call (or control upload); trials padded to it
 
+# MuJoCo Warp's capacity bits (OverflowType): a world that sets one lost contacts or constraints.
+# Contact overflow is set in every world (their contacts share one buffer), constraint rows per
+# world. The solver-iteration bits (1 << 9, 1 << 10) are not capacity: the result stays valid.
+CAPACITY_OVERFLOW = (1 << 9) - 1
+CAPACITY_RETRIES = 3  # doublings of the warp buffers before an overflowing trial is given up
+
 _PARTS = (
     mujoco.mjtState.mjSTATE_TIME,
     mujoco.mjtState.mjSTATE_QPOS,

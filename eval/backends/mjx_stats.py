@@ -15,6 +15,9 @@ class MjxStats:
     compiles: int = 0
     shapes: list[tuple[int, int]] = field(default_factory=list)
     world_steps: int = 0  # physics steps of all worlds, padding included
+    trial_steps: int = 0  # physics steps the trials asked for
+    gpu_seconds: float = 0.0  # pool: seconds the GPU spent on blocks of steps (CUDA events)
+    pool_widths: list[int] = field(default_factory=list)  # pool: each set of worlds, in turn
     precision: str = "float32"
     deterministic: bool = True
     contacts_per_world: int = 0
@@ -26,6 +29,8 @@ class MjxStats:
     def record(self) -> dict:
         """The manifest's ``backend`` entry."""
         record = asdict(self)
+        if self.trial_steps:
+            record["world_steps_per_trial_step"] = round(self.world_steps / self.trial_steps, 4)
         if self.impl == "warp":
             record["note"] = (
                 "MuJoCo Warp on a GPU sums contact forces with atomics: reruns may differ in the "

@@ -53,22 +53,27 @@ def _first_steps(batch, steps: int):
 def _noting(calls: list, function):
     """``function``, each call's arguments noted in ``calls`` first."""
 
-    def noted(*args):
+    def noted(*args, **kwargs):
         calls.append(args)
-        return function(*args)
+        return function(*args, **kwargs)
 
     return noted
 
 
-# Both ways of driving MuJoCo Warp: under JAX (MJX's step in a jitted scan) and native (Warp's
-# own arrays and kernels, one step captured as a CUDA graph on a GPU, plain launches here).
-GRAPH_MODES = [None, "native"]
+# The ways of driving MuJoCo Warp: under JAX (MJX's step in a jitted scan), and native (Warp's
+# own arrays and kernels, one step captured as a CUDA graph on a GPU, plain launches here) in
+# chunks or in a pool of one world that takes the trials in turn (``test_warp_pool``: more).
+WAYS = {
+    "jax": {"graph_mode": None},
+    "chunks": {"graph_mode": "native", "pool": 0},
+    "pool": {"graph_mode": "native", "pool": 1},
+}
 
 
-@pytest.mark.parametrize("graph_mode", GRAPH_MODES)
-def test_warp_follows_c_mujoco_through_close_and_lift(batch, graph_mode):
+@pytest.mark.parametrize("way", WAYS)
+def test_warp_follows_c_mujoco_through_close_and_lift(batch, way):
     model, trials = batch
-    backend = mjx_backend.MjxBackend(impl="warp", graph_mode=graph_mode)
+    backend = mjx_backend.MjxBackend(impl="warp", **WAYS[way])
     ours = backend.run(trials)
     reference = CpuBackend(workers=1).run(trials)
     adr = model.sensor("object_pos").adr[0]
@@ -76,7 +81,7 @@ def test_warp_follows_c_mujoco_through_close_and_lift(batch, graph_mode):
     np.testing.assert_allclose(our_pos[:, :4], ref_pos[:, :4], atol=5e-3)
     assert np.all(our_pos[:, -1, 2] > 0.07)  # both lift the bar
     assert backend.stats.overflow_retries == 0
-    assert backend.stats.compiles == (graph_mode != "native")  # native has no JAX to compile
+    assert backend.stats.compiles == (way == "jax")  # native has no JAX to compile
 
 
 def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(batch):
@@ -100,11 +105,12 @@ def test_chunks_take_trials_by_length_and_step_only_as_long_as_their_longest(bat
     assert json.loads(json.dumps(backend.record()))["world_steps"] == SHORT_BLOCK + 256
 
 
-def test_contact_overflow_is_retried_with_larger_buffers(batch):
+@pytest.mark.parametrize("way", ["jax", "pool"])
+def test_contact_overflow_is_retried_with_larger_buffers(batch, way):
     _, trials = batch
     short = _first_steps(trials, 20)
     ample = mjx_backend.MjxBackend(impl="warp").run(short)
-    cramped = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1)
+    cramped = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1, **WAYS[way])
     retried = cramped.run(short)
     assert cramped.stats.overflow_retries >= 2  # 1 -> 2 -> 4 contacts a world at least
     assert cramped.stats.contacts_per_world >= 4 and cramped.stats.overflowed_trials == 0
@@ -132,10 +138,11 @@ def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
     assert cramped.stats.world_steps == SHORT_BLOCK * (2 + 1 + 1)  # trial 0 alone ran again
 
 
-def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch):
+@pytest.mark.parametrize("way", ["jax", "pool"])
+def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch, way):
     _, trials = batch
     monkeypatch.setattr(mjx_backend, "CAPACITY_RETRIES", 0)
-    backend = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1)
+    backend = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1, **WAYS[way])
     out = backend.run(_first_steps(trials, 20))
     assert np.isnan(out).all() and backend.stats.overflowed_trials == 2
 
@@ -147,9 +154,7 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     z = state_slices(model)["qpos"].start + model.joint(scene.OBJECT_JOINT).qposadr[0] + 2
     states[:, z] += 0.05  # the bars dropped from 5 cm: another batch, other motions
     second = dataclasses.replace(first, initial_states=states)
-    alone = [
-        mjx_backend.MjxBackend(impl="warp", graph_mode="native").run(b) for b in (first, second)
-    ]
+    alone = [mjx_backend.MjxBackend(impl="warp", **WAYS["chunks"]).run(b) for b in (first, second)]
     turns = []  # the chunks themselves, kept alive: a freed chunk's id could come back
     monkeypatch.setattr(
         warp_native.ChunkRun, "advance", _noting(turns, warp_native.ChunkRun.advance)
@@ -158,7 +163,7 @@ def test_queued_batches_step_side_by_side_as_each_would_alone(batch, monkeypatch
     for item in (("first", first), ("second", second), None):
         jobs.put(item)
     results = {}
-    backend = mjx_backend.MjxBackend(impl="warp", chunk=1, graph_mode="native", streams=3)
+    backend = mjx_backend.MjxBackend(impl="warp", chunk=1, streams=3, **WAYS["chunks"])
     backend.run_queue(jobs, lambda key, sensors: results.setdefault(key, sensors))
     np.testing.assert_allclose(results["first"], alone[0], atol=1e-6)
     np.testing.assert_allclose(results["second"], alone[1], atol=1e-6)
@@ -176,16 +181,16 @@ def test_an_empty_batch_gives_no_rows(batch):
         controls=[],
         checkpoints=trials.checkpoints[:0],
     )
-    out = mjx_backend.MjxBackend(impl="warp", graph_mode="native").run(empty)
+    out = mjx_backend.MjxBackend(impl="warp", **WAYS["pool"]).run(empty)
     assert out.shape == (0, trials.checkpoints.shape[1], model.nsensordata)
 
 
 def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
     # The whole pipeline (render, plan, IK, protocol, backend, classify) on both backends, with
     # the phases shortened and the arm at its full speed, so MuJoCo Warp on a CPU gets through
-    # them in about a minute. Graph mode native, a GPU's default (no JAX to compile; the JAX
-    # path is the close-and-lift and padded-scene tests'). The two objects share one batch of
-    # their padded scene on warp; each has its own model on the cpu.
+    # them in about a minute. Graph mode native with a pool, a GPU's default (no JAX to compile;
+    # the JAX path is the close-and-lift and padded-scene tests'). The two objects share one
+    # pool of their padded scene on warp; each has its own model on the cpu.
     # A firm grasp, so the backends are compared on physics both should get right, not on a
     # marginal grasp that either may lose: the EZGripper placed by its palm and holding at full
     # effort wraps the lying duct tape roll (6 seeds of 6 hold it on the cpu backend; under the
@@ -204,17 +209,18 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
         approach_speed=0.25,
     )
     reference, _ = run_trials(dataclasses.replace(config, backend="cpu"), protocol)
-    openings = []
-    monkeypatch.setattr(mjx_backend, "NativeWarp", _noting(openings, mjx_backend.NativeWarp))
-    warp = dataclasses.replace(config, backend="mjx", mjx_impl="warp", mjx_graph_mode="native")
+    pools = []
+    monkeypatch.setattr(mjx_backend, "WorldPool", _noting(pools, mjx_backend.WorldPool))
+    warp = dataclasses.replace(
+        config, backend="mjx", mjx_impl="warp", mjx_graph_mode="native", mjx_pool=2
+    )
     ours, timer = run_trials(warp, protocol)
     assert [r["outcome"] for r in ours] == [r["outcome"] for r in reference]
     assert "success" in {r["outcome"] for r in reference}
     np.testing.assert_allclose(
         [r["object_z_moved"] for r in ours], [r["object_z_moved"] for r in reference], atol=0.01
     )
-    ((_, batch, _),) = openings
-    assert len(batch.initial_states) == 2  # one model, both objects
+    assert len(pools) == 1 and timer.backend["pool_widths"][0] == 2  # both objects together
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
     assert timer.backend["graph_mode"] == "native" and timer.backend["compiles"] == 0
 
@@ -256,13 +262,14 @@ def tumbling():
     return scenes[0].model.sensor("object_pos").adr[0] + np.arange(3), together, alone
 
 
-@pytest.mark.parametrize("graph_mode", GRAPH_MODES)
-def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, graph_mode):
-    # The same trajectory as each object alone, to float32 rounding.
+@pytest.mark.parametrize("way", WAYS)
+def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, way):
+    # The same trajectory as each object alone, to float32 rounding (in the pool, one world
+    # takes the second object after the first: its per-world fields replaced).
     pos, together, alone = tumbling
-    backend = mjx_backend.MjxBackend(impl="warp", graph_mode=graph_mode)
+    backend = mjx_backend.MjxBackend(impl="warp", **WAYS[way])
     ours = backend.run(together)
-    assert backend.stats.compiles == (graph_mode != "native")
+    assert backend.stats.compiles == (way == "jax")
     for k, reference in enumerate(alone):
         np.testing.assert_allclose(ours[k][:, pos], reference[:, pos], atol=1e-5)
         assert ours[k][-1, pos[2]] < 0.1  # it fell onto the table, not through it

@@ -1,0 +1,273 @@
+"""One refilling pool of MuJoCo Warp worlds for every trial of a model structure.
+
+Each world runs a trial of its own; when its trial ends (at the end of the block of steps it
+ends in) its checkpoint sensors are read out and the next waiting trial is loaded into it, so
+the GPU steps trials rather than the padding of chunks that run as long as their longest trial.
+Everything between two blocks (read-out, loading, the next block) is queued on the pool's CUDA
+stream without waiting for the GPU: the host waits only for the read-out of the block before
+last. The pool's width follows the work: it grows (to at most ``max_width`` worlds) while trials
+wait, and shrinks as the last trials drain, the worlds still running moved into a narrower set
+(``Worlds``), so idle worlds stay a small share of the steps.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from eval.backends import mjx_device
+from eval.backends.mjx_device import collection_paused, constraint_rows
+from eval.backends.mjx_stats import MjxStats
+from eval.backends.warp_stage import Staging
+from eval.backends.warp_worlds import Worlds, move_rows, on_stream, trial_rows
+
+GROWTH = 1.5  # a pool that grows takes at least this factor more worlds: few rebuilds
+SHRINK_BELOW = 0.75  # a pool whose work fits in this share of its worlds is narrowed
+LENGTH_QUANTUM = 1024  # trial lengths the worlds take are rounded up to this many steps
+
+
+@dataclass(frozen=True)
+class PoolTrial:
+    """A trial waiting for a world: row ``row`` of ``run`` (``mjx._BatchRun``)."""
+
+    run: object
+    row: int
+
+
+class WorldPool:
+    """The worlds of one model structure and the trials waiting for them.
+
+    Args:
+        model: the model (``mjx_device.warp_model``) every trial of the pool simulates, per-world
+            fields aside.
+        fields: the model fields trials set per world (``SharedModel.values``), if any.
+        device: a Warp device name.
+        stats: the backend's statistics, updated as the pool runs.
+        max_width: the widest the pool grows.
+        quantum: widths are multiples of it.
+        capacity_retries: contact-buffer doublings before an overflowing trial is given up.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        fields: tuple[str, ...],
+        device: str,
+        stats: MjxStats,
+        max_width: int,
+        quantum: int,
+        capacity_retries: int,
+    ) -> None:
+        import warp as wp
+        from mujoco.mjx.third_party import mujoco_warp as mjw
+
+        self._wp = wp
+        self.model, self.fields, self.stats = model, fields, stats
+        self.device = wp.get_device(device)
+        self.stream = wp.Stream(self.device) if self.device.is_cuda else None
+        self.max_width, self.quantum = max_width, min(quantum, max_width)
+        self.capacity_retries = capacity_retries
+        with on_stream(self.device, self.stream):
+            self.device_model = mjw.put_model(model)
+            self.device_model.opt.warn_overflow = 0  # the pool reads the bits and reports
+        self.staging = Staging(self.device, self.stream)
+        self.waiting: collections.deque[PoolTrial] = collections.deque()
+        self.worlds: Worlds | None = None
+        self._trial: list[PoolTrial | None] = []  # each world's trial
+        self._left = np.zeros(0, dtype=int)  # steps each world's trial still has to run
+        self._blank = np.zeros(0, dtype=bool)  # worlds that never held a trial
+        self._reading: collections.deque = collections.deque()  # read-outs on their way
+        self.checkpoints = 0
+
+    def add(self, run, rows) -> None:
+        """Queues rows ``rows`` of ``run`` (a batch of the pool's model structure)."""
+        self.checkpoints = run.batch.checkpoints.shape[1]  # the same for every trial of a run
+        self.waiting.extend(PoolTrial(run, int(r)) for r in rows)
+
+    @property
+    def busy(self) -> bool:
+        """Whether trials wait, run or have sensors on their way."""
+        return bool(self.waiting or self._reading or any(t is not None for t in self._trial))
+
+    def advance(self) -> None:
+        """Loads waiting trials into free worlds (resizing the pool if the work asks), queues a
+        block of steps and the read-out of the trials that end in it, and delivers the
+        read-out of the block before."""
+        with on_stream(self.device, self.stream), collection_paused():
+            self._resize()
+            self._load()
+            if any(t is not None for t in self._trial):
+                self._step_block()
+            self._read_out()
+        while len(self._reading) > (1 if self.waiting or self._running else 0):
+            self._deliver(self._reading.popleft())
+
+    @property
+    def _running(self) -> int:
+        return sum(t is not None for t in self._trial)
+
+    def _fit(self, trials: int) -> int:
+        """The width for ``trials`` trials: a multiple of the quantum, at most ``max_width``."""
+        return min(self.max_width, max(self.quantum, -(-trials // self.quantum) * self.quantum))
+
+    def _resize(self) -> None:
+        """A new set of worlds when the work outgrows the pool, no longer fills it, needs longer
+        trials or larger contact buffers; the running worlds move into it."""
+        demand = self._running + len(self.waiting)
+        if not demand:
+            return
+        worlds = self.worlds
+        length = max((len(t.run.batch.controls[t.row]) for t in self.waiting), default=0)
+        contacts = self.stats.contacts_per_world
+        if worlds is None:
+            width = self._fit(demand)
+        elif demand > worlds.width and worlds.width < self.max_width:
+            width = self._fit(max(demand, round(worlds.width * GROWTH)))
+        elif demand <= SHRINK_BELOW * worlds.width and worlds.width > self.quantum:
+            width = self._fit(demand)
+        elif length > worlds.length or contacts != worlds.contacts:
+            width = worlds.width
+        else:
+            return
+        if worlds is not None:
+            length = max(length, worlds.length)
+        length += -length % LENGTH_QUANTUM
+        self._rebuild(width, length, contacts)
+
+    def _rebuild(self, width: int, length: int, contacts: int) -> None:
+        """Moves the running trials into ``width`` new worlds."""
+        old, running = self.worlds, [w for w, t in enumerate(self._trial) if t is not None]
+        new = Worlds(
+            self.model,
+            self.device_model,
+            self.fields,
+            width,
+            length,
+            self.checkpoints,
+            contacts,
+            constraint_rows(self.model, contacts),
+            self.stream,
+        )
+        trials, left = [None] * width, np.zeros(width, dtype=int)
+        if old is not None:
+            src, dst = self.staging.indices(running), self.staging.indices(range(len(running)))
+            for name, rows in old.rows.items():
+                target = new.rows[name]
+                if name == "controls" and target.shape[1] != rows.shape[1]:
+                    target = _leading_columns(target, rows.shape[1])
+                move_rows(rows, src, target, dst)
+            for i, w in enumerate(running):
+                trials[i], left[i] = self._trial[w], self._left[w]
+            self.staging.keep(old)  # freed once the moves have run
+        self.worlds, self._trial, self._left = new, trials, left
+        self._blank = np.array([t is None for t in trials])
+        self.stats.pool_widths.append(width)
+        self.stats.contacts_per_world = contacts
+        self.stats.constraints_per_world = constraint_rows(self.model, contacts)
+
+    def _load(self) -> None:
+        """Waiting trials into the free worlds; worlds left blank copy a running one."""
+        worlds = self.worlds
+        if worlds is None:
+            return
+        free = [w for w, t in enumerate(self._trial) if t is None]
+        taken = [self.waiting.popleft() for _ in range(min(len(free), len(self.waiting)))]
+        for start in range(0, len(taken), self.staging.rows_per_upload):
+            part = taken[start : start + self.staging.rows_per_upload]
+            targets = free[start : start + len(part)]
+            self._write(part, targets)
+            for trial, w in zip(part, targets, strict=True):
+                self._trial[w] = trial
+                self._left[w] = len(trial.run.batch.controls[trial.row])
+                self.stats.trial_steps += int(self._left[w])
+            self._blank[targets] = False
+        running = np.flatnonzero(~self._blank)
+        if self._blank.any() and len(running):
+            blank = np.flatnonzero(self._blank)
+            src = self.staging.indices(np.full(len(blank), running[0]))
+            dst = self.staging.indices(blank)
+            for rows in worlds.rows.values():
+                move_rows(rows, src, rows, dst)
+            self._blank[:] = False
+
+    def _write(self, trials: list[PoolTrial], worlds: list[int]) -> None:
+        """Each trial's initial state, controls, checkpoints and per-world fields into its
+        world, through the staging buffers."""
+        model, target = self.model, self.worlds
+        n, k = len(trials), target.checkpoints.shape[1]
+        states = np.array([t.run.batch.initial_states[t.row] for t in trials])
+        rows = trial_rows(model, states)
+        controls = np.empty((n, target.length, model.nu), dtype=np.float32)
+        for i, t in enumerate(trials):
+            mine = t.run.batch.controls[t.row]
+            controls[i, : len(mine)], controls[i, len(mine) :] = mine, mine[-1]
+        rows["controls"] = controls
+        rows["lengths"] = np.array([len(t.run.batch.controls[t.row]) for t in trials])
+        rows["steps"] = np.zeros(n, dtype=np.int32)
+        rows["checkpoints"] = np.array([t.run.batch.checkpoints[t.row] for t in trials])
+        rows["diverged"] = np.zeros(n, dtype=np.int32)
+        rows["out"] = np.zeros((n, k, model.nsensordata), dtype=np.float32)
+        for name in self.fields:
+            rows[name] = np.array([t.run.batch.shared.values[t.row][name] for t in trials])
+        src, dst = self.staging.indices(range(n)), self.staging.indices(worlds)
+        for name, values in rows.items():
+            if name in target.rows:
+                staged = self.staging.upload(name, values.reshape(n, -1), target.rows[name].dtype)
+                move_rows(staged, src, target.rows[name], dst)
+
+    def _step_block(self) -> None:
+        """Queues a block of steps of every world, timed on the GPU."""
+        worlds, steps = self.worlds, mjx_device.BLOCK_STEPS
+        with self.staging.timed():
+            for _ in range(steps):
+                worlds.replay()
+        self.stats.world_steps += worlds.width * steps
+        running = np.array([t is not None for t in self._trial])
+        self._left[running] -= steps
+
+    def _read_out(self) -> None:
+        """Queues the read-out of the trials that have ended: their sensors and overflow bits
+        into pinned host memory; their worlds are free for the next trials."""
+        ended = [w for w, t in enumerate(self._trial) if t is not None and self._left[w] <= 0]
+        if not ended:
+            return
+        worlds = self.worlds
+        rows = self.staging.indices(ended)
+        got = {name: self.staging.download(worlds.rows[name], rows) for name in ("out", "overflow")}
+        self._reading.append((self.staging.mark(), got, [self._trial[w] for w in ended], worlds))
+        for w in ended:
+            self._trial[w] = None
+
+    def _deliver(self, reading) -> None:
+        """The sensors of a read-out into their batches; a batch complete is handed on."""
+        event, got, trials, worlds = reading
+        self.staging.wait(event)
+        sensors = got["out"].numpy().reshape(len(trials), worlds.checkpoints.shape[1], -1)
+        lost = (got["overflow"].numpy()[:, 0] & mjx_device.CAPACITY_OVERFLOW) != 0
+        for trial, trace, overflowed in zip(trials, sensors, lost, strict=True):
+            if overflowed and self.stats.overflow_retries < self.capacity_retries:
+                if worlds.contacts == self.stats.contacts_per_world:  # once per overflow
+                    self.stats.overflow_retries += 1
+                    self.stats.contacts_per_world *= 2
+                self.waiting.appendleft(trial)
+                continue
+            if overflowed:
+                trace = np.full_like(trace, np.nan)
+                self.stats.overflowed_trials += 1
+            trial.run.finish(trial.row, trace)
+
+
+def _leading_columns(rows, columns: int):
+    """The first ``columns`` columns of each row of a flat 2-D Warp array (a strided view)."""
+    import warp as wp
+
+    return wp.array(
+        ptr=rows.ptr,
+        dtype=rows.dtype,
+        shape=(rows.shape[0], columns),
+        strides=(rows.strides[0], rows.strides[1]),
+        device=rows.device,
+    )

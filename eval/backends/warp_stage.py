@@ -1,0 +1,109 @@
+"""Host rows to the GPU and back without waiting for it: pinned buffers used in turn, events
+that say when a copy has run, and GPU timing of the blocks of steps.
+
+A copy from ordinary (pageable) host memory may make the host wait until the stream is idle,
+which would leave the GPU without a next block while the host loads trials; a copy from pinned
+memory is queued like a kernel. On a CPU every copy runs at once and the events are void.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+
+import numpy as np
+
+SLOTS = 2  # pinned buffers per kind of row: one being copied, one being filled
+
+
+class Staging:
+    """The pinned buffers, events and kept-alive arrays of one CUDA stream (or of a CPU)."""
+
+    rows_per_upload = 512  # trials loaded per upload: ~150 MB of pinned controls a buffer
+
+    def __init__(self, device, stream) -> None:
+        import warp as wp
+
+        self._wp, self.device, self.stream = wp, device, stream
+        self._pinned = device.is_cuda
+        self._buffers: dict[str, collections.deque] = collections.defaultdict(collections.deque)
+        self._kept: list[tuple[int, object]] = []
+        self._marks = 0  # events recorded so far
+        self._blocks: list[tuple[object, object]] = []  # (start, end) timing events
+
+    def upload(self, name: str, values: np.ndarray, dtype):
+        """``values`` (n, columns) on the device as a (n, columns) array of ``dtype``."""
+        wp = self._wp
+        n, columns = values.shape
+        size = max(1, n * columns)
+        slots = self._buffers[name]
+        if len(slots) < SLOTS or slots[0][0].size < size:
+            host = wp.empty(size, dtype=dtype, device="cpu", pinned=self._pinned)
+            slot = [host, wp.empty(size, dtype=dtype, device=self.device), None]
+            if len(slots) == SLOTS:
+                self.keep(slots.popleft())  # its last copy may not have run yet
+        else:
+            slot = slots.popleft()
+            if slot[2] is not None:
+                wp.synchronize_event(slot[2])  # its host memory was read by the copy
+        slot[0].numpy()[: n * columns] = values.reshape(-1)
+        wp.copy(slot[1], slot[0], count=n * columns)
+        slot[2] = self.stream.record_event() if self.stream is not None else None
+        slots.append(slot)
+        return wp.array(ptr=slot[1].ptr, dtype=dtype, shape=(n, columns), device=self.device)
+
+    def download(self, rows, worlds):
+        """Rows ``worlds`` (a device index array) of the flat array ``rows``, copied into
+        pinned host memory: read it after ``wait`` on a later ``mark``."""
+        from eval.backends.warp_worlds import move_rows
+
+        wp = self._wp
+        n = worlds.shape[0]
+        compact = wp.empty((n, rows.shape[1]), dtype=rows.dtype, device=self.device)
+        move_rows(rows, worlds, compact, self.indices(np.arange(n)))
+        host = wp.empty((n, rows.shape[1]), dtype=rows.dtype, device="cpu", pinned=self._pinned)
+        wp.copy(host, compact)
+        self.keep(compact)
+        return host
+
+    def indices(self, values) -> object:
+        """``values`` as a device array of ints, kept alive until the kernels that read it ran."""
+        wp = self._wp
+        array = wp.array(np.asarray(values, dtype=np.int32), dtype=int, device=self.device)
+        self.keep(array)
+        return array
+
+    def keep(self, thing) -> None:
+        """Holds ``thing`` (device memory queued work may still read) until a later ``wait``."""
+        self._kept.append((self._marks, thing))
+
+    def mark(self):
+        """An event after everything queued so far (None on a CPU)."""
+        self._marks += 1
+        event = self.stream.record_event() if self.stream is not None else None
+        return self._marks, event
+
+    def wait(self, mark) -> None:
+        """Waits for the work queued before ``mark``; frees what it kept."""
+        number, event = mark
+        if event is not None:
+            self._wp.synchronize_event(event)
+        self._kept = [(n, thing) for n, thing in self._kept if n >= number]
+
+    @contextlib.contextmanager
+    def timed(self):
+        """Times the work queued inside on the GPU (``gpu_seconds``)."""
+        if self.stream is None:
+            yield
+            return
+        start = self._wp.Event(self.device, enable_timing=True)
+        end = self._wp.Event(self.device, enable_timing=True)
+        self.stream.record_event(start)
+        yield
+        self.stream.record_event(end)
+        self._blocks.append((start, end))
+
+    def gpu_seconds(self) -> float:
+        """Seconds the timed work ran on the GPU (waits for it)."""
+        seconds = sum(self._wp.get_event_elapsed_time(s, e) for s, e in self._blocks) / 1000
+        return float(seconds)

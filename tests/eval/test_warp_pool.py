@@ -1,0 +1,100 @@
+"""The pool of MuJoCo Warp worlds (on the CPU here): worlds that take the next trial when theirs
+ends, and trials moved into a narrower or wider set of worlds mid-way, step exactly as in a chunk
+of their own; the steps stepped are the hand-counted ones."""
+
+from __future__ import annotations
+
+import dataclasses
+import queue
+
+import numpy as np
+import pytest
+
+from eval.backends import mjx_device
+from eval.backends.mjx_device import state_slices
+from mjcf import scene
+from tests.eval.test_mjx_parity import close_and_lift_batch
+
+pytest.importorskip("warp")
+mjx_backend = pytest.importorskip("eval.backends.mjx")
+
+BLOCK = 64  # steps a block here (a GPU's 256 would make the trials one block long)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def short_blocks():
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mjx_device, "BLOCK_STEPS", BLOCK)
+        yield
+
+
+@pytest.fixture(scope="module")
+def trials():
+    """Two close-and-lift batches of two 256-step trials: the bars on the table, and dropped
+    from 5 cm (other motions); in the first, trial 0 cut to its first block."""
+    model, batch = close_and_lift_batch()
+    cut = [np.minimum(batch.checkpoints[0], BLOCK - 1), batch.checkpoints[1]]
+    first = dataclasses.replace(
+        batch, controls=[batch.controls[0][:BLOCK], batch.controls[1]], checkpoints=np.stack(cut)
+    )
+    states = batch.initial_states.copy()
+    z = state_slices(model)["qpos"].start + model.joint(scene.OBJECT_JOINT).qposadr[0] + 2
+    states[:, z] += 0.05
+    return first, dataclasses.replace(batch, initial_states=states)
+
+
+def _alone(batch) -> np.ndarray:
+    """The batch's sensors from a chunk of its own (graph mode native, no pool)."""
+    return mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=0).run(batch)
+
+
+class _Trickle(queue.Queue):
+    """Jobs that come while the pool steps: item i is handed out from get call ``at[i]`` on
+    (before it, a get finds the queue empty)."""
+
+    def __init__(self, items: list, at: list[int]) -> None:
+        super().__init__()
+        self.items, self.at, self.calls = list(items), list(at), 0
+
+    def get(self, block=True, timeout=None):
+        self.calls += 1
+        if not self.items or self.calls < self.at[0]:
+            raise queue.Empty
+        self.at.pop(0)
+        return self.items.pop(0)
+
+
+def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials):
+    first, second = trials
+    both = dataclasses.replace(
+        second,
+        controls=[*second.controls, first.controls[0]],
+        initial_states=np.concatenate([second.initial_states, first.initial_states[:1]]),
+        checkpoints=np.concatenate([second.checkpoints, first.checkpoints[:1]]),
+        models=[*second.models, first.models[0]],
+    )
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
+    ours = backend.run(both)
+    np.testing.assert_allclose(ours[:2], _alone(second), atol=1e-6)
+    np.testing.assert_allclose(ours[2:], _alone(first)[:1], atol=1e-6)
+    # Two worlds for four blocks; then the third trial alone, in a pool narrowed to one world.
+    assert backend.stats.pool_widths == [2, 1]
+    assert backend.stats.world_steps == 4 * 2 * BLOCK + BLOCK
+    assert backend.stats.trial_steps == 256 + 256 + BLOCK
+
+
+def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials):
+    # Iteration 1: the first batch in two worlds; its trial 0 ends after one block. 2: the pool
+    # narrows to one world, trial 1 moved from world 1 to 0. 3: the second batch comes, the pool
+    # widens to three worlds (trial 1 moved again). After two more blocks trial 1 ends and the
+    # pool narrows to two worlds, the second batch's trials moved from worlds 1, 2 to 0, 1.
+    first, second = trials
+    jobs = _Trickle([("first", first), ("second", second), None], at=[1, 4, 4])
+    results = {}
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=4)
+    backend.run_queue(jobs, results.__setitem__)
+    np.testing.assert_allclose(results["first"], _alone(first), atol=1e-6)
+    np.testing.assert_allclose(results["second"], _alone(second), atol=1e-6)
+    assert backend.stats.pool_widths == [2, 1, 3, 2]
+    blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
+    assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
