@@ -29,10 +29,8 @@ import numpy as np
 from tqdm import tqdm
 
 from eval.config import RunConfig
-from eval.execution.batches import Simulation
 from eval.execution.local import process_count, run_in_processes
-from eval.timer import Timer
-from eval.trial.prepare import prepare_objects, trial_specs
+from eval.execution.points import prepare_points
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -66,17 +64,15 @@ def main() -> None:
     args = parser.parse_args()
 
     config = RunConfig(poses=args.poses, reps=args.reps, workers=args.workers)
-    timer = Timer()
-    prepared = prepare_objects(config, timer)
-    trials = trial_specs(config, prepared)
     backend = InstantBackend(args.chunk)
-    simulation = Simulation.for_run(prepared, config, ProtocolConfig(), timer, backend)
-    processes = process_count(config, len(trials))
-    rows_expected = len(trials) * len(config.methods)
+    (point,) = prepare_points([config], ProtocolConfig(), backend)
+    timer = point.timer
+    processes = process_count(config, len(point.trials))
     start, cpu_start = time.perf_counter(), time.process_time()
-    with tqdm(total=rows_expected, desc="trials", unit="trial") as bar:
-        rows = run_in_processes(config, simulation, trials, bar, processes)
+    with tqdm(total=point.expected, desc="trials", unit="trial") as bar:
+        run_in_processes([point], bar, processes)
     wall = time.perf_counter() - start
+    rows, rows_expected = point.rows, point.expected
     assert len(rows) == rows_expected, (len(rows), rows_expected)
     print(
         json.dumps(

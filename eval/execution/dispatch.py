@@ -5,12 +5,14 @@ worker processes and a Ray cluster."""
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from tqdm import tqdm
 
+from eval.backends import make_backend
 from eval.config import RunConfig
-from eval.execution.batches import Simulation
+from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
 from eval.timer import Timer
 from eval.trial.prepare import prepare_objects, prepare_trials, trial_specs, warn_fewer_poses
@@ -24,45 +26,61 @@ def run_trials(
 
     With ``config.ray`` the trials run as shards on a Ray cluster, kept in ``out/shards``.
     """
+    if not config.ray:
+        (point,) = run_points([config], protocol)
+        return point.ordered(), point.timer
     config.check_planner_fields()  # refused before any object is built
     protocol = protocol or ProtocolConfig()
     timer = Timer()
     prepared = prepare_objects(config, timer)
     warn_fewer_poses(config, prepared)
     trials = trial_specs(config, prepared)
-    if config.ray:
-        from eval.execution.cluster import run_on_ray
+    from eval.execution.cluster import run_on_ray
 
-        with timer.stage("ray"):
-            rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)
-        return ordered(rows, config), timer
-    from eval.execution.local import process_count, run_in_processes
-
-    # One backend for all objects: MJX keeps its compilations.
-    simulation = Simulation.for_run(prepared, config, protocol, timer)
-    processes = process_count(config, len(trials))
-    rows: list[dict] = []
-    rows_to_make = len(trials) * len(config.methods)
-    with progress(total=rows_to_make, desc="trials", unit="trial") as bar:
-        if processes > 1:
-            rows = run_in_processes(config, simulation, trials, bar, processes)
-        else:
-            pending = []
-            for name, item in prepared.items():
-                done, ready = prepare_trials(
-                    item, [t for t in trials if t.object == name], config, protocol, timer
-                )
-                rows += done
-                bar.update(len(done))
-                pending += ready
-            rows += simulation.run(pending, bar)
-    timer.backend = simulation.backend.record()
+    with timer.stage("ray"):
+        rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)
     return ordered(rows, config), timer
 
 
-def ordered(rows: list[dict], config: RunConfig) -> list[dict]:
-    """``rows`` by trial, then in the order of ``config.methods``."""
-    return sorted(rows, key=lambda r: (r["trial"], config.methods.index(r["method"])))
+def run_points(
+    configs: list[RunConfig],
+    protocol: ProtocolConfig | None = None,
+    finished: Callable[[int, list[dict]], None] | None = None,
+) -> list[Point]:
+    """Runs the trials of several configs together (a sweep's points; their machine fields
+    are the first's): one set of workers, one backend (on MJX one pool of worlds for points
+    that share their objects). ``finished(number, rows)`` is called as each point completes."""
+    for config in configs:  # refused before any object is built
+        config.check_planner_fields()
+    protocol = protocol or ProtocolConfig()
+    from eval.execution.local import process_count, run_in_processes
+
+    backend = make_backend(configs[0])
+    points = prepare_points(configs, protocol, backend, finished)
+    trials = sum(len(p.trials) for p in points)
+    processes = process_count(configs[0], trials)
+    with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
+        if processes > 1:
+            run_in_processes(points, bar, processes)
+        else:
+            for point in points:
+                _run_here(point, bar)
+    for point in points:
+        point.timer.backend = backend.record()
+    return points
+
+
+def _run_here(point: Point, bar) -> None:
+    """A point's trials planned and simulated in this process."""
+    pending = []
+    simulation, config = point.simulation, point.config
+    for name, item in simulation.prepared.items():
+        mine = [t for t in point.trials if t.object == name]
+        done, ready = prepare_trials(item, mine, config, simulation.protocol, point.timer)
+        point.add(done)
+        bar.update(len(done))
+        pending += ready
+    point.add(simulation.run(pending, bar))
 
 
 def warn_planner_errors(rows: list[dict]) -> dict[str, int]:

@@ -24,7 +24,8 @@ from contextlib import contextmanager
 from tqdm import tqdm
 
 from eval.config import RunConfig
-from eval.execution.batches import SHARD_TRIALS, Simulation, shards
+from eval.execution.batches import SHARD_TRIALS, shards
+from eval.execution.points import Point, objects_key
 from eval.timer import Timer
 from eval.trial.prepare import Pending, open_camera, prepare_objects, prepare_trials
 from eval.trial.protocol import ProtocolConfig
@@ -42,29 +43,32 @@ def process_count(config: RunConfig, trials: int) -> int:
     return max(1, min(wanted, math.ceil(trials / SHARD_TRIALS)))
 
 
-def _start_worker(config: RunConfig, protocol: ProtocolConfig) -> None:
-    _worker.update(config=config, protocol=protocol, objects={})
+def _start_worker(configs: list[RunConfig], protocol: ProtocolConfig) -> None:
+    _worker.update(configs=configs, protocol=protocol, objects={})
 
 
-def _prepare_task(name: str, trials: list[TrialSpec]) -> tuple[list[dict], list[Pending], dict]:
-    config, protocol, objects = _worker["config"], _worker["protocol"], _worker["objects"]
+def _prepare_task(
+    point: int, name: str, trials: list[TrialSpec]
+) -> tuple[list[dict], list[Pending], dict]:
+    config, protocol, objects = _worker["configs"][point], _worker["protocol"], _worker["objects"]
     timer = Timer()
-    if name not in objects:
+    key = objects_key(config), name  # points that share their objects build them once
+    if key not in objects:
         one = dataclasses.replace(config, objects=(name,))
-        objects[name] = prepare_objects(one, timer, show_progress=False)[name]
-    done, pending = prepare_trials(objects[name], trials, config, protocol, timer, _camera(name))
+        objects[key] = prepare_objects(one, timer, show_progress=False)[name]
+    done, pending = prepare_trials(objects[key], trials, config, protocol, timer, _camera(key))
     return done, pending, dict(timer.seconds)
 
 
-def _camera(name: str) -> DepthCamera:
-    """The worker's camera on object ``name``'s scene, kept open for the next task (tasks come
-    object by object; opening an OpenGL context costs ~70 ms). One at a time: with several open,
-    rendering took 40 % longer on a CPU (Mesa)."""
+def _camera(key: tuple) -> DepthCamera:
+    """The worker's camera on the scene of object ``key``, kept open for the next task (tasks
+    come object by object; opening an OpenGL context costs ~70 ms). One at a time: with several
+    open, rendering took 40 % longer on a CPU (Mesa)."""
     current = _worker.get("camera")
-    if current is None or current[0] != name:
+    if current is None or current[0] != key:
         if current is not None:
             current[1].close()
-        _worker["camera"] = name, open_camera(_worker["objects"][name])
+        _worker["camera"] = key, open_camera(_worker["objects"][key])
     return _worker["camera"][1]
 
 
@@ -118,25 +122,22 @@ class _Simulator:
             raise self.error
 
 
-def run_in_processes(
-    config: RunConfig,
-    simulation: Simulation,
-    trials: list[TrialSpec],
-    bar: tqdm,
-    processes: int,
-) -> list[dict]:
-    """Every trial's row: host stages in ``processes`` workers, physics on the simulation's
-    backend here.
+def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
+    """Every row of every point, into its ``Point``: host stages in ``processes`` workers,
+    physics on the points' one backend here.
 
-    Batches hold one object's trials, or any objects' on a padded scene. The simulation's
-    timer gets the workers' summed seconds per stage (process time, not wall time), the wall
-    time until the last trial was planned (``host_wall``) and the physics wall time.
+    Batches hold one object's trials of one point, or any objects' of a point on a padded
+    scene. Each point's timer gets the workers' summed seconds per stage of its trials (process
+    time, not wall time); every timer the wall time until the last trial was planned
+    (``host_wall``) and the physics wall time.
     """
-    rows: list[dict] = []
-    batches = _Batcher(simulation, bar, rows)
-    tasks = shards(tuple(simulation.prepared), trials)
-    batches.expect(name for name, _ in tasks)
-    timer = simulation.timer
+    batches = _Batcher(points, bar)
+    tasks = [
+        (number, name, shard)
+        for number, point in enumerate(points)
+        for name, shard in shards(tuple(point.simulation.prepared), point.trials)
+    ]
+    batches.expect((number, name) for number, name, _ in tasks)
     start = time.perf_counter()
     try:
         with (
@@ -145,71 +146,81 @@ def run_in_processes(
                 processes,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_start_worker,
-                initargs=(config, simulation.protocol),
+                initargs=([p.config for p in points], points[0].simulation.protocol),
             ) as pool,
         ):
-            futures = {pool.submit(_prepare_task, name, shard): name for name, shard in tasks}
+            futures = {pool.submit(_prepare_task, *task): task[:2] for task in tasks}
             # the workers start and build their scenes before the first trial is counted
             bar.set_postfix_str(f"{processes} workers starting")
             planned = 0
             for future in as_completed(futures):
                 done, pending, seconds = future.result()
-                rows.extend(done)
+                number, name = futures[future]
+                points[number].add(done)
                 planned += len(done) + len(pending)
                 bar.set_postfix_str(f"planned {planned}", refresh=False)
                 bar.update(len(done))
                 for stage, value in seconds.items():
-                    timer.seconds[stage] += value
-                batches.add(futures[future], pending)
-        timer.seconds["host_wall"] += time.perf_counter() - start
+                    points[number].timer.seconds[stage] += value
+                batches.add(number, name, pending)
+        for point in points:
+            point.timer.seconds["host_wall"] += time.perf_counter() - start
     finally:
         batches.close()
-    return rows
 
 
 class _Batcher:
     """Fills the backend's batches as the workers' shards come back, and hands each full one
-    (or an object's last, once all its shards are in) to the simulation thread."""
+    (or a group's last, once all its shards are in) to the simulation thread. A group is a
+    point's trials of one object, or of all its objects on a padded scene."""
 
-    def __init__(self, simulation: Simulation, bar: tqdm, rows: list[dict]) -> None:
-        self.simulation = simulation
-        self.ready: dict[str | None, list[Pending]] = defaultdict(list)
+    def __init__(self, points: list[Point], bar: tqdm) -> None:
+        self.points = points
+        self.ready: dict[tuple, list[Pending]] = defaultdict(list)
         self.shards_left: Counter = Counter()
-        backend = simulation.backend
+        backend = points[0].simulation.backend
         self._queued = backend.takes_queue
 
         def one_by_one(jobs: queue.Queue) -> None:
-            while (pending := jobs.get()) is not None:
-                rows.extend(simulation.run(pending, bar))
+            while (job := jobs.get()) is not None:
+                number, pending = job
+                points[number].add(points[number].simulation.run(pending, bar))
 
         def as_they_come(jobs: queue.Queue) -> None:
-            def done(group: list[Pending], traces) -> None:
-                rows.extend(simulation.record(group, traces, bar))
+            def done(key: tuple, traces) -> None:
+                number, group = key
+                points[number].add(points[number].simulation.record(group, traces, bar))
 
-            simulation.timer.seconds["physics"] += backend.run_queue(jobs, done)
+            seconds = backend.run_queue(jobs, done)
+            for point in points:
+                point.timer.seconds["physics"] += seconds
 
         self._simulator = _Simulator(as_they_come if self._queued else one_by_one)
 
-    def _group(self, name: str) -> str | None:
-        """The batch a trial of object ``name`` joins: any object's on a padded scene."""
-        return None if self.simulation.padded else name
+    def _group(self, number: int, name: str) -> tuple:
+        """The batch a trial of object ``name`` of point ``number`` joins."""
+        return number, (None if self.points[number].simulation.padded else name)
 
-    def expect(self, names) -> None:
-        """Counts the shards each batch group waits for."""
-        self.shards_left.update(self._group(name) for name in names)
+    def expect(self, tasks) -> None:
+        """Counts the shards each batch group waits for (``tasks``: point number, object)."""
+        self.shards_left.update(self._group(number, name) for number, name in tasks)
 
-    def add(self, name: str, pending: list[Pending]) -> None:
-        """A shard of object ``name`` is back with ``pending`` trials."""
-        key = self._group(name)
+    def add(self, number: int, name: str, pending: list[Pending]) -> None:
+        """A shard of object ``name`` of point ``number`` is back with ``pending`` trials."""
+        key = self._group(number, name)
         self.ready[key].extend(pending)
         self.shards_left[key] -= 1
-        for batch in take_full_batches(self.ready[key], self.simulation.backend.chunk):
-            self._submit(batch)
+        chunk = self.points[number].simulation.backend.chunk
+        for batch in take_full_batches(self.ready[key], chunk):
+            self._submit(number, batch)
         if self.ready[key] and not self.shards_left[key]:
-            self._submit(self.ready.pop(key))
+            self._submit(number, self.ready.pop(key))
 
-    def _submit(self, pending: list[Pending]) -> None:
-        job = (pending, self.simulation.batch(pending)) if self._queued else pending
+    def _submit(self, number: int, pending: list[Pending]) -> None:
+        if self._queued:
+            job = (number, pending), self.points[number].simulation.batch(pending)
+        else:
+            job = number, pending
         self._simulator.jobs.put(job)
 
     def close(self) -> None:

@@ -60,8 +60,12 @@ def _describe(base: RunConfig, grid: dict[str, list]) -> dict:
 def run_sweep(
     base: RunConfig, grid: dict[str, list], out: Path, protocol: ProtocolConfig | None = None
 ) -> pd.DataFrame:
-    """Runs (or resumes) the sweep in ``out``; returns every row, one column per swept field."""
-    from eval.execution.dispatch import run_trials
+    """Runs (or resumes) the sweep in ``out``; returns every row, one column per swept field.
+
+    The points not yet done run together (``run_points``: one set of workers, one backend, on
+    MJX one pool of worlds), each point's rows written as soon as the point is complete; on Ray
+    they run one after another."""
+    from eval.execution.dispatch import run_points, run_trials
 
     configs = points(base, grid)
     for config in configs:  # every point refused now, not after the first has run
@@ -76,15 +80,19 @@ def run_sweep(
             )
     else:
         write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))
-    frames = []
-    for number, config in enumerate(progress(configs, desc="points", unit="point")):
-        path = out / "points" / f"{number:04d}.parquet"
-        if not path.exists():
-            rows, _ = run_trials(config, protocol)
-            frame = trials_frame(rows).assign(point=number, **_values(config, grid))
-            write_atomic(path, lambda p, f=frame: f.to_parquet(p, index=False))
-        frames.append(pd.read_parquet(path))
-    combined = pd.concat(frames, ignore_index=True)
+    paths = [out / "points" / f"{number:04d}.parquet" for number in range(len(configs))]
+    todo = [number for number, path in enumerate(paths) if not path.exists()]
+
+    def write(number: int, rows: list[dict]) -> None:
+        frame = trials_frame(rows).assign(point=number, **_values(configs[number], grid))
+        write_atomic(paths[number], lambda p: frame.to_parquet(p, index=False))
+
+    if base.ray:
+        for number in progress(todo, desc="points", unit="point"):
+            write(number, run_trials(configs[number], protocol)[0])
+    elif todo:
+        run_points([configs[n] for n in todo], protocol, lambda i, rows: write(todo[i], rows))
+    combined = pd.concat([pd.read_parquet(path) for path in paths], ignore_index=True)
     write_atomic(out / "trials.parquet", lambda p: combined.to_parquet(p, index=False))
     return combined
 

@@ -14,7 +14,7 @@ import pytest
 
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
-from eval.execution import batches
+from eval.execution import dispatch
 from eval.trial.protocol import OUTCOMES
 
 TINY = ["--objects", "tube,duct_tape", "--poses", "1", "--reps", "1", "--seed", "3"]
@@ -106,7 +106,7 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
 ):
     backend = _QueueTakingBackend(workers=1)
     backend.chunk = 4  # batches of 4 as the two tasks' trials come, the rest at the end
-    monkeypatch.setattr(batches, "make_backend", lambda config: backend)
+    monkeypatch.setattr(dispatch, "make_backend", lambda config: backend)
     assert main([*TEN, "--out", str(tmp_path / "queued"), "--workers", "2"]) == 0
     rows = pd.read_parquet(tmp_path / "queued" / "trials.parquet")
     pandas.testing.assert_frame_equal(one_process_rows, rows)

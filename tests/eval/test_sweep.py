@@ -12,7 +12,9 @@ import pandas as pd
 import pandas.testing
 import pytest
 
+from eval.backends.cpu import CpuBackend
 from eval.cli import main
+from eval.execution import dispatch
 
 SWEEP = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "2", "--grid", "h=0.2,0.25,0.3"]
 
@@ -49,6 +51,42 @@ def test_killed_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
         lambda f: tuple(map(tuple, f.values))
     )
     assert placements.nunique() == 1
+
+
+class _OnePool(CpuBackend):
+    """The cpu backend taking its batches from a queue on one padded structure, as MJX does;
+    it notes each ``run_queue`` call, the points and the model structures of its batches."""
+
+    pads_objects = takes_queue = True
+
+    def __init__(self) -> None:
+        super().__init__(workers=1)
+        self.calls, self.points, self.structures = 0, set(), set()
+
+    def run_queue(self, jobs, done) -> float:
+        self.calls += 1
+        while (job := jobs.get()) is not None:
+            (point, group), batch = job
+            self.points.add(point)
+            self.structures.add(id(batch.shared.model))
+            done((point, group), self.run(batch))
+        return 0.0
+
+
+def test_a_sweep_simulates_all_its_points_in_one_queue_of_one_structure(tmp_path, monkeypatch):
+    alone, together = tmp_path / "alone", tmp_path / "together"
+    sweep = [*SWEEP, "--reps", "5"]  # 15 trials: shards for two workers
+    assert main([*sweep, "--out", str(alone), "--workers", "1"]) == 0  # point after point
+    backend = _OnePool()
+    monkeypatch.setattr(dispatch, "make_backend", lambda config: backend)
+    assert main([*sweep, "--out", str(together), "--workers", "2"]) == 0
+    assert backend.calls == 1 and backend.points == {0, 1, 2} and len(backend.structures) == 1
+    pandas.testing.assert_frame_equal(
+        _sorted(alone / "trials.parquet"), _sorted(together / "trials.parquet")
+    )
+    assert sorted(p.name for p in (together / "points").iterdir()) == [
+        f"000{n}.parquet" for n in range(3)
+    ]
 
 
 def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):

@@ -1,0 +1,96 @@
+"""Runs executed together: each a ``Point`` (a sweep's point, or a run on its own) with its
+config, simulation and rows, all sharing one backend, so a sweep on MJX plans every point's
+trials in one set of workers and simulates them in one pool of worlds (one model structure for
+points that share their objects), each point's rows handed on as soon as they are complete."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from eval.backends import Backend
+from eval.config import RunConfig
+from eval.execution.batches import Simulation
+from eval.timer import Timer
+from eval.trial.prepare import PreparedObject, prepare_objects, trial_specs, warn_fewer_poses
+from eval.trial.protocol import ProtocolConfig
+from eval.trial.sampling import TrialSpec
+from mjcf.padded import PaddedScene
+
+
+@dataclass
+class Point:
+    """One run of several executed together.
+
+    Attributes:
+        config: the run's fields.
+        simulation: its objects, protocol, the shared backend and its timer.
+        trials: its trials.
+        finished: called once with the point's rows (ordered) when the last one is in.
+        rows: the rows so far.
+    """
+
+    config: RunConfig
+    simulation: Simulation
+    trials: list[TrialSpec]
+    finished: Callable[[list[dict]], None] | None = None
+    rows: list[dict] = field(default_factory=list)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    @property
+    def expected(self) -> int:
+        """Rows the point makes: one a trial and method."""
+        return len(self.trials) * len(self.config.methods)
+
+    @property
+    def timer(self) -> Timer:
+        return self.simulation.timer
+
+    def add(self, rows: list[dict]) -> None:
+        """Rows of the point (from the main process or the simulation thread)."""
+        with self._lock:
+            self.rows.extend(rows)
+            complete = rows and len(self.rows) == self.expected
+        if complete and self.finished is not None:
+            self.finished(self.ordered())
+
+    def ordered(self) -> list[dict]:
+        """The rows by trial, then in the order of the methods."""
+        return ordered(self.rows, self.config)
+
+
+def ordered(rows: list[dict], config: RunConfig) -> list[dict]:
+    """``rows`` by trial, then in the order of ``config.methods``."""
+    return sorted(rows, key=lambda r: (r["trial"], config.methods.index(r["method"])))
+
+
+def objects_key(config: RunConfig) -> tuple:
+    """The fields the objects and their scenes are built from: points equal in them share their
+    objects and, where the backend pads objects, one padded scene (one model structure)."""
+    return config.objects, config.scale, config.mass, config.friction, config.gripper, config.poses
+
+
+def prepare_points(
+    configs: list[RunConfig],
+    protocol: ProtocolConfig,
+    backend: Backend,
+    finished: Callable[[int, list[dict]], None] | None = None,
+) -> list[Point]:
+    """The points of ``configs`` on ``backend``, objects built once per ``objects_key``;
+    ``finished(number, rows)`` is called as each point completes."""
+    built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScene | None]] = {}
+    points = []
+    for number, config in enumerate(configs):
+        timer = Timer()
+        key = objects_key(config)
+        if key not in built:
+            prepared = prepare_objects(config, timer)
+            warn_fewer_poses(config, prepared)
+            simulation = Simulation.for_run(prepared, config, protocol, timer, backend)
+            built[key] = prepared, simulation.padded
+        prepared, padded = built[key]
+        simulation = Simulation(prepared, protocol, backend, padded, timer)
+        done = None if finished is None else (lambda rows, n=number: finished(n, rows))
+        points.append(Point(config, simulation, trial_specs(config, prepared), done))
+    return points
