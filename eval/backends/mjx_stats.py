@@ -18,6 +18,7 @@ class MjxStats:
     trial_steps: int = 0  # physics steps the trials asked for
     gpu_seconds: float = 0.0  # pool: seconds the GPU spent on blocks of steps (CUDA events)
     pool_widths: list[int] = field(default_factory=list)  # pool: each set of worlds, in turn
+    rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
     precision: str = "float32"
     deterministic: bool = True
     contacts_per_world: int = 0

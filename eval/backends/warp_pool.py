@@ -13,6 +13,7 @@ wait, and shrinks as the last trials drain, the worlds still running moved into 
 from __future__ import annotations
 
 import collections
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -135,7 +136,9 @@ class WorldPool:
         if worlds is not None:
             length = max(length, worlds.length)
         length += -length % LENGTH_QUANTUM
+        began = time.perf_counter()
         self._rebuild(width, length, contacts)
+        self.stats.rebuild_seconds += time.perf_counter() - began
 
     def _rebuild(self, width: int, length: int, contacts: int) -> None:
         """Moves the running trials into ``width`` new worlds."""

@@ -133,9 +133,8 @@ class Worlds:
         self.stream = stream
         self.model = copy.copy(device_model)
         for name in fields:  # each world its own row, the model's value until a trial sets it
-            like = getattr(device_model, name)
-            rows = np.repeat(like.numpy()[:1], width, axis=0)
-            setattr(self.model, name, wp.array(rows, dtype=like.dtype))
+            rows = np.repeat(getattr(model, name)[None], width, axis=0)  # not read back: no wait
+            setattr(self.model, name, wp.array(rows, dtype=getattr(device_model, name).dtype))
         self.data = mjw.make_data(
             model, nworld=width, naconmax=width * contacts, njmax=constraint_rows
         )
