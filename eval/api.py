@@ -90,12 +90,16 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
             "backend": timer.backend,
             "planners": {m: graspgen.resolve(m).record() for m in config.methods},
             "planner_errors": planner_errors,
+            "skipped_objects": timer.skipped,
             "started": started,
             "finished": _now(),
             "command": sys.argv,
         },
     )
-    return RunResult(config, frame, summarise(frame), record)
+    summary = summarise(frame)
+    if timer.skipped:
+        summary["skipped_objects"] = timer.skipped
+    return RunResult(config, frame, summary, record)
 
 
 def _config(config: RunConfig | None, fields: dict[str, Any]) -> RunConfig:

@@ -265,7 +265,8 @@ class RunConfig:
         from mjcf import objectsets  # meshes: imported once a run is set
         from mjcf.library import check_name
 
-        object.__setattr__(self, "objects", tuple(objectsets.expand(self.objects)))
+        objects = tuple(objectsets.expand(self.objects, self.seed))
+        object.__setattr__(self, "objects", objects)
         for name in self.objects:
             check_name(name)
         for name in ("scale", "mass"):

@@ -11,10 +11,12 @@ from dataclasses import dataclass, field
 
 @dataclass
 class Timer:
-    """Seconds spent per stage of the pipeline, and what the backend reported."""
+    """Seconds spent per stage of the pipeline, what the backend reported, and the objects the
+    run went on without (each with the reason it could not be built)."""
 
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     backend: dict = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
     _inner: list[float] = field(default_factory=list, repr=False)  # per open stage
 
     @contextmanager

@@ -26,7 +26,6 @@ depth drop-out of dark surfaces (``eval.trial.noise``).
 from __future__ import annotations
 
 import dataclasses
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +43,6 @@ from mjcf.objects import (
     prepare_mesh,
 )
 
-PYBULLET_PATTERN = re.compile(r"^random_(\d{3})$")
 
 
 @dataclass(frozen=True)
@@ -108,16 +106,6 @@ BUILTINS: dict[str, Builtin] = {
 }
 
 
-def pybullet_objects() -> dict[str, Path]:
-    """``random_NNN`` URDFs of the installed ``pybullet`` wheel's data, or nothing."""
-    try:
-        import pybullet_data  # type: ignore[import-not-found]
-    except ImportError:
-        return {}
-    root = Path(pybullet_data.getDataPath()) / "random_urdfs"
-    return {f"random_{p.stem}": p for p in sorted(root.glob("*/*.urdf"))} if root.is_dir() else {}
-
-
 def resolve(
     name_or_path: str,
     scale: float | None = None,
@@ -166,11 +154,12 @@ def _build(
             friction=own_friction if own_friction is not None else item.friction,
             params=params, reflectivity=item.reflectivity,
         )  # fmt: skip
-    if PYBULLET_PATTERN.match(name_or_path):
-        urdfs = pybullet_objects()
+    if objectsets.PYBULLET_NAME.match(name_or_path):
+        urdfs = objectsets.pybullet_objects()
         if name_or_path not in urdfs:
             raise ObjectError(
-                f"{name_or_path}: pybullet objects need the pybullet wheel (pip install pybullet)"
+                f"{name_or_path}: pybullet objects need the pybullet wheel: "
+                "pip install 'graspeval[objects]'"
             )
         return load_urdf(urdfs[name_or_path], name_or_path, scale, mass, params, friction)
     check_name(name_or_path)
@@ -185,7 +174,7 @@ def check_name(name_or_path: str) -> None:
     """Refuses, before any work, a name that is no built-in, pybullet object or existing file
     (or an entry whose own values are bad)."""
     name_or_path, _ = objectsets.split_entry(name_or_path)
-    if name_or_path in BUILTINS or PYBULLET_PATTERN.match(name_or_path):
+    if name_or_path in BUILTINS or objectsets.PYBULLET_NAME.match(name_or_path):
         return
     path = Path(name_or_path)
     if path.suffix and not path.exists():
@@ -231,7 +220,7 @@ def load_urdf(
 def catalogue() -> list[tuple[str, str]]:
     """(name, description) of every object that can be named."""
     items = [(name, b.description) for name, b in BUILTINS.items()]
-    urdfs = pybullet_objects()
+    urdfs = objectsets.pybullet_objects()
     if urdfs:
         items.append((f"random_000 .. random_{len(urdfs) - 1:03d}", "pybullet random objects"))
     return items

@@ -3,7 +3,11 @@
 Wherever objects are named (``run``, ``sweep``, ``tune``, ``objects build``), each item is
 
 - a built-in name (``tube``) or a mesh or URDF file;
-- a folder (every mesh and URDF in it) or a glob (``ycb/*/textured.obj``; ``**`` recurses);
+- a folder (every mesh and URDF in it and its subfolders; other files are ignored) or a glob
+  (``ycb/*/textured.obj``; ``**`` recurses);
+- ``pybullet:N``, N of the 1,000 random objects the ``pybullet`` wheel ships (``pip install
+  'graspeval[objects]'``), drawn by the run's seed (the same seed, the same N), or
+  ``pybullet:all``; one of them by name: ``random_NNN``;
 - an object-spec file, ``.toml`` (``[[objects]]`` tables) or ``.csv`` (a header row), one object
   per entry: ``path`` (relative to the spec file) or ``name``, and optionally ``scale``,
   ``mass`` (kg), ``friction`` and ``reflectivity`` (near-infrared, 0-1), for a dataset of one's
@@ -17,6 +21,8 @@ run-wide ``--scale``, ``--mass`` and ``--friction``.
 from __future__ import annotations
 
 import csv
+import random
+import re
 import tomllib
 from pathlib import Path
 
@@ -26,6 +32,35 @@ from mjcf.objects import MESH_SUFFIXES
 OVERRIDES = ("scale", "mass", "friction", "reflectivity")
 SPEC_SUFFIXES = (".toml", ".csv")
 MODEL_SUFFIXES = (*MESH_SUFFIXES, ".urdf")
+PYBULLET_NAME = re.compile(r"^random_(\d{3})$")
+PYBULLET_SAMPLE = re.compile(r"^pybullet:(\d+|all)$")
+
+
+def pybullet_objects() -> dict[str, Path]:
+    """``random_NNN`` URDFs of the installed ``pybullet`` wheel's data, or nothing."""
+    try:
+        import pybullet_data  # type: ignore[import-not-found]
+    except ImportError:
+        return {}
+    root = Path(pybullet_data.getDataPath()) / "random_urdfs"
+    return {f"random_{p.stem}": p for p in sorted(root.glob("*/*.urdf"))} if root.is_dir() else {}
+
+
+def pybullet_sample(item: str, seed: int) -> list[str]:
+    """The names ``pybullet:N`` (N drawn by ``seed``, in name order) or ``pybullet:all`` stand for.
+
+    Raises:
+        ObjectError: pybullet is not installed, or N is 0 or more than it has.
+    """
+    names = sorted(pybullet_objects())
+    if not names:
+        raise ObjectError(f"{item}: needs the pybullet wheel: pip install 'graspeval[objects]'")
+    count = PYBULLET_SAMPLE.match(item).group(1)
+    if count == "all":
+        return names
+    if not 1 <= int(count) <= len(names):
+        raise ObjectError(f"{item}: pybullet has {len(names)} objects; ask for 1 to {len(names)}")
+    return sorted(random.Random(seed).sample(names, int(count)))
 
 
 def split_entry(entry: str) -> tuple[str, dict[str, float]]:
@@ -94,22 +129,25 @@ def read_spec(path: Path) -> list[str]:
     return entries
 
 
-def expand(items: tuple[str, ...] | list[str]) -> list[str]:
-    """Every object of ``items``: folders, globs and spec files replaced by what they name.
+def expand(items: tuple[str, ...] | list[str], seed: int = 0) -> list[str]:
+    """Every object of ``items``: folders, globs, spec files and pybullet samples (drawn by
+    ``seed``) replaced by what they name.
 
     Raises:
-        ObjectError: a folder, glob or spec file that names no object.
+        ObjectError: a folder, glob or spec file that names no object; a bad pybullet sample.
     """
     expanded = []
     for item in items:
         base, _ = split_entry(item)
         path = Path(base)
-        if path.suffix.lower() in SPEC_SUFFIXES and path.is_file():
+        if PYBULLET_SAMPLE.match(item):
+            expanded.extend(pybullet_sample(item, seed))
+        elif path.suffix.lower() in SPEC_SUFFIXES and path.is_file():
             expanded.extend(read_spec(path))
         elif any(mark in base for mark in "*?[") and not path.exists():
             expanded.extend(_glob(base))
         elif path.is_dir():
-            files = sorted(p for p in path.iterdir() if p.suffix.lower() in MODEL_SUFFIXES)
+            files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MODEL_SUFFIXES)
             if not files:
                 raise ObjectError(f"{path}: the folder holds no mesh or URDF file {MODEL_SUFFIXES}")
             expanded.extend(str(p) for p in files)

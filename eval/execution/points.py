@@ -12,8 +12,15 @@ from dataclasses import dataclass, field
 from eval.backends import Backend
 from eval.config import RunConfig
 from eval.execution.batches import Simulation
+from eval.execution.decompose import decompose_in_workers
 from eval.timer import Timer
-from eval.trial.prepare import PreparedObject, prepare_objects, trial_specs, warn_fewer_poses
+from eval.trial.prepare import (
+    PreparedObject,
+    prepare_objects,
+    trial_specs,
+    warn_fewer_poses,
+    warn_skipped,
+)
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from mjcf.padded import PaddedScene
@@ -79,17 +86,20 @@ def prepare_points(
 ) -> list[Point]:
     """The points of ``configs`` on ``backend``, objects built once per ``objects_key``;
     ``finished(number, rows)`` is called as each point completes."""
-    built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScene | None]] = {}
+    built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScene | None, dict]] = {}
     points = []
     for number, config in enumerate(configs):
         timer = Timer()
         key = objects_key(config)
         if key not in built:
-            prepared = prepare_objects(config, timer)
+            skipped = decompose_in_workers(config)
+            prepared = prepare_objects(config, timer, skipped=skipped)
+            warn_skipped(skipped)
             warn_fewer_poses(config, prepared)
             simulation = Simulation.for_run(prepared, config, protocol, timer, backend)
-            built[key] = prepared, simulation.padded
-        prepared, padded = built[key]
+            built[key] = prepared, simulation.padded, skipped
+        prepared, padded, skipped = built[key]
+        timer.skipped = dict(skipped)
         simulation = Simulation(prepared, protocol, backend, padded, timer)
         done = None if finished is None else (lambda rows, n=number: finished(n, rows))
         points.append(Point(config, simulation, trial_specs(config, prepared), done))

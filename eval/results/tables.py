@@ -122,6 +122,10 @@ def markdown(summary: dict) -> str:
             "",
             *_p_table("method", summary["vs_paper"], [*PAPER_COLUMNS, "success"]),
         ]
+    if summary.get("skipped_objects"):
+        lines += ["", "## Objects left out (they could not be built)", ""]
+        lines += ["| object | reason |", "| --- | --- |"]
+        lines += [f"| {name} | {why} |" for name, why in summary["skipped_objects"].items()]
     lines += ["", "## Outcome counts", "", "| method | " + " | ".join(OUTCOMES) + " |"]
     lines.append("| --- |" + " ---: |" * len(OUTCOMES))
     for method, entry in summary["methods"].items():

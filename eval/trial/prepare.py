@@ -26,6 +26,7 @@ from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
 from eval.trial.sampling import TrialSpec, sample_trials
 from mjcf import library, poses, scene
+from mjcf.errors import ObjectError
 from mjcf.features import object_features
 from mjcf.objects import ObjectAsset
 
@@ -46,22 +47,53 @@ class PreparedObject:
 
 
 def prepare_objects(
-    config: RunConfig, timer: Timer, show_progress: bool = True
+    config: RunConfig,
+    timer: Timer,
+    show_progress: bool = True,
+    skipped: dict[str, str] | None = None,
 ) -> dict[str, PreparedObject]:
     """Builds (or loads from the cache) every object of the run and its scene (a worker
-    process passes ``show_progress`` false: its bar would cut into the run's)."""
+    process passes ``show_progress`` false: its bar would cut into the run's).
+
+    With ``skipped`` (object -> reason), the objects in it are left out, and so is an object
+    that cannot be built, its reason added; without it such an object raises.
+
+    Raises:
+        ObjectError: an object cannot be built (without ``skipped``), or none can.
+    """
     prepared = {}
-    names = progress(config.objects, desc="objects", unit="obj", leave=False, enabled=show_progress)
-    for name in names:
-        with timer.stage("build"):
-            asset = library.resolve(
-                name, scale=config.scale, mass=config.mass, friction=config.friction
-            )
-            built = scene.build_scene(asset, config.gripper)
-            resting = poses.stable_poses(asset, config.poses)
-            shape = {f"object_{k}": v for k, v in object_features(asset).items()}
-            prepared[name] = PreparedObject(asset, built, resting, shape)
+    names = [n for n in config.objects if skipped is None or n not in skipped]
+    for name in progress(names, desc="objects", unit="obj", leave=False, enabled=show_progress):
+        try:
+            with timer.stage("build"):
+                prepared[name] = _prepare_object(name, config)
+        except ValueError as exc:  # ObjectError, or MuJoCo refusing the model
+            if skipped is None:
+                raise
+            skipped[name] = skip_reason(name, exc)
+    if not prepared:
+        reasons = "; ".join(f"{n}: {r}" for n, r in (skipped or {}).items())
+        raise ObjectError(f"no object of the run could be built ({reasons})")
     return prepared
+
+
+def _prepare_object(name: str, config: RunConfig) -> PreparedObject:
+    asset = library.resolve(name, scale=config.scale, mass=config.mass, friction=config.friction)
+    built = scene.build_scene(asset, config.gripper)
+    resting = poses.stable_poses(asset, config.poses)
+    shape = {f"object_{k}": v for k, v in object_features(asset).items()}
+    return PreparedObject(asset, built, resting, shape)
+
+
+def skip_reason(name: str, error: Exception) -> str:
+    """The one-line reason object ``name`` was left out (without the name itself)."""
+    return str(error).splitlines()[0].removeprefix(f"{name}: ")
+
+
+def warn_skipped(skipped: dict[str, str]) -> None:
+    """One stderr line per object the run goes on without, with its reason."""
+    for name, reason in skipped.items():
+        tqdm.write(f"graspeval: left out {name}: {reason}", file=sys.stderr)
 
 
 def warn_fewer_poses(config: RunConfig, prepared: dict[str, PreparedObject]) -> None:

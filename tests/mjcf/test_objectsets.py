@@ -71,3 +71,23 @@ def test_entries_round_trip_and_refuse_unknown_values():
     assert split_entry(entry) == ("tube", {"scale": 2.0, "mass": 0.1})
     with pytest.raises(ObjectError, match="unknown object value 'colour'"):
         split_entry("tube#colour=1")
+
+
+def test_a_folder_is_read_with_its_subfolders_and_other_files_ignored(dataset):
+    (dataset / "meshes" / "more").mkdir()
+    trimesh.creation.icosphere().export(dataset / "meshes" / "more" / "ball.obj")
+    (dataset / "meshes" / "README.txt").write_text("not a mesh")
+    found = expand([str(dataset / "meshes")])
+    assert found == [str(dataset / "meshes" / "block.stl"), str(dataset / "meshes/more/ball.obj")]
+
+
+def test_a_pybullet_sample_is_drawn_by_the_seed():
+    pytest.importorskip("pybullet_data")
+    twenty = expand(["pybullet:20"], seed=3)
+    assert twenty == expand(["pybullet:20"], seed=3) != expand(["pybullet:20"], seed=4)
+    assert len(set(twenty)) == 20 and twenty == sorted(twenty)
+    assert all(library.objectsets.PYBULLET_NAME.match(name) for name in twenty)
+    everything = expand(["pybullet:all"])
+    assert len(everything) == 1000 and set(twenty) <= set(everything)
+    with pytest.raises(ObjectError, match="ask for 1 to 1000"):
+        expand(["pybullet:1001"])

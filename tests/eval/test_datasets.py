@@ -1,0 +1,46 @@
+"""Runs over datasets: a folder of real meshes with a broken file and a text file beside them,
+and a seeded sample of the pybullet wheel's objects; the objects that cannot be built are left
+out with their reasons and the run goes on."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pandas as pd
+import pytest
+
+from eval.cli import main
+from mjcf.objectsets import MODEL_SUFFIXES, expand
+
+
+def test_a_folder_of_real_meshes_runs_every_buildable_object(shared_objects, tmp_path, capsys):
+    folder = tmp_path / "dataset"
+    shutil.copytree(shared_objects, folder)
+    (folder / "broken.obj").write_text("v 0 0 0\nf 1 1 1\nnot a mesh\n")  # no triangle
+    (folder / "notes.txt").write_text("a file a dataset carries: not an object")
+    out = tmp_path / "run"
+    # The random objects are in mesh units of 1.5 cm (their URDFs' scale); the mug is not.
+    run = ["run", "--objects", str(folder), "--scale", "0.015", "--poses", "1", "--reps", "1"]
+    assert main([*run, "--methods", "denoun", "--workers", "2", "--out", str(out)]) == 0
+    skipped = json.loads((out / "manifest.json").read_text())["skipped_objects"]
+    assert skipped[str(folder / "broken.obj")] == "degenerate mesh (0 usable triangles)"
+    assert "m across" in skipped[str(folder / "mug.obj")]  # 1.8 mm at this scale
+    ran = set(pd.read_parquet(out / "trials.parquet")["object"])
+    models = {str(p) for p in folder.iterdir() if p.suffix in MODEL_SUFFIXES}
+    assert ran | set(skipped) == models and not ran & set(skipped)
+    assert len(ran) >= 30  # every other object of the 32
+    assert f"left out {folder / 'broken.obj'}: degenerate mesh" in capsys.readouterr().err
+    summary = (out / "summary.md").read_text()
+    assert "## Objects left out" in summary and "| " + str(folder / "mug.obj") in summary
+
+
+def test_a_pybullet_sample_runs_on_the_objects_its_seed_draws(tmp_path):
+    pytest.importorskip("pybullet_data")
+    out = tmp_path / "run"
+    flags = ["--objects", "pybullet:20", "--poses", "1", "--reps", "1", "--seed", "5"]
+    assert main(["run", *flags, "--methods", "denoun", "--out", str(out)]) == 0
+    ran = sorted(set(pd.read_parquet(out / "trials.parquet")["object"]))
+    assert ran == expand(["pybullet:20"], seed=5) and len(ran) == 20
+    recorded = json.loads((out / "manifest.json").read_text())["config"]["objects"]
+    assert recorded == ran  # the manifest names the objects: a rerun from it needs no seed
