@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 from collections.abc import Container
 from pathlib import Path
 
@@ -15,7 +14,9 @@ from eval.cli.common import UserError, add_command
 def _report(args: argparse.Namespace) -> int:
     from eval.reports.report import build_report
 
-    md_path, html_path = build_report(Path(args.folder))
+    if args.worst < 0:
+        raise UserError(f"--worst must be 0 or more (got {args.worst})")
+    md_path, html_path = build_report(Path(args.folder), args.worst)
     print(f"wrote {md_path} and {html_path}")
     return 0
 
@@ -33,6 +34,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from eval.reports.show import export_trial, replay, view_live, write_sheet, write_video
+    from eval.results.files import file_safe
 
     folder = Path(args.folder)
     if args.export:
@@ -47,7 +49,7 @@ def _show(args: argparse.Namespace) -> int:
     if args.fps < 1:
         raise UserError(f"--fps must be at least 1 (got {args.fps})")
     result = replay(folder, args.trial, args.method, args.fps)
-    method = re.sub(r"[^A-Za-z0-9_.-]+", "_", args.method or "")  # a plug-in's name: a:b.c
+    method = file_safe(args.method or "")  # a plug-in's name: a:b.c
     stem = f"trial_{args.trial:04d}" + (f"_{method}" if method else "")
     video = write_video(result.frames, folder / "show" / f"{stem}.{args.format}", args.fps)
     sheet = write_sheet(result, folder / "show" / f"{stem}.png")
@@ -69,6 +71,13 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
     )
     if "report" in flags_for:
         report.add_argument("folder", help="a folder written by graspeval run or sweep")
+        report.add_argument(
+            "--worst",
+            type=int,
+            default=3,
+            help="a run over several objects: replay one failed trial of each method's N "
+            "worst objects into DIR/worst/ (0: none; default: 3)",
+        )
     compare = add_command(
         commands,
         "compare",

@@ -18,8 +18,9 @@ from pathlib import Path
 import pandas as pd
 
 from eval.errors import ReportError
+from eval.reports.worst import write_worst
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
-from eval.results.files import RUN_REPORT_FIGURES
+from eval.results.files import RUN_REPORT_FIGURES, file_safe
 from eval.results.plots import failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
@@ -127,7 +128,7 @@ def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes
         ax.set_title(f"{method}: failure rate (%)")
         fig.colorbar(image, ax=ax, label="failure rate (%)")
         fig.tight_layout()
-        figures[f"heatmap_{_safe(method)}"] = _encoded(fig)
+        figures[f"heatmap_{file_safe(method)}"] = _encoded(fig)
     return figures
 
 
@@ -162,10 +163,6 @@ def shape_figure(objects: dict[str, dict]):
     return fig
 
 
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
-
-
 def _demoted(text: str) -> str:
     """A summary's Markdown one heading level down, to sit under a point's heading."""
     return re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 2) + " ", text, flags=re.M)
@@ -179,9 +176,10 @@ def _points_sections(frame: pd.DataFrame, swept: list[str]) -> list[str]:
     return sections
 
 
-def build_report(folder: Path) -> tuple[Path, Path]:
+def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
     """Writes report.md (with PNG and SVG figures beside it) and report.html (the PNGs
-    inlined) into ``folder``."""
+    inlined) into ``folder``; for a run over several objects, the sheets of each method's
+    ``worst`` objects (``worst/``)."""
     trials = folder / "trials.parquet"
     if not trials.is_file():
         raise ReportError(f"{folder}: no trials.parquet; give a folder written by run or sweep")
@@ -201,7 +199,7 @@ def build_report(folder: Path) -> tuple[Path, Path]:
         figures = {failure: _encoded(failure_figure(summary))}
         if len(summary.get("objects", {})) > 1:
             figures[shape] = _encoded(shape_figure(summary["objects"]))
-        after = []
+        after = write_worst(folder, frame, worst)
     for name, files in figures.items():
         for kind, data in files.items():
             (folder / f"{name}.{kind}").write_bytes(data)

@@ -8,7 +8,6 @@ the depth view, the object cloud with the chosen grasp frame, and the scene at e
 from __future__ import annotations
 
 import dataclasses
-import re
 from pathlib import Path
 
 import mujoco
@@ -21,6 +20,7 @@ from eval.backends.batch import initial_state
 from eval.config import RunConfig
 from eval.errors import ShowError
 from eval.progress import progress
+from eval.results.files import file_safe
 from eval.timer import Timer
 from eval.trial.noise import make_noise
 from eval.trial.prepare import open_camera, prepare_objects, prepare_trials
@@ -94,7 +94,7 @@ def export_trial(folder: Path, trial: int, method: str | None, out: Path) -> Pat
         state, controls = pending.state, pending.controls
     else:
         state, controls = initial_state(item.built.model, data), data.ctrl[None].copy()
-    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"trial_{spec.trial:04d}_{row['method']}")
+    name = file_safe(f"trial_{spec.trial:04d}_{row['method']}")
     return export_cell(item.asset, config.gripper, state, controls, out / f"{name}.xml")
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -44,6 +45,11 @@ def write_atomic(path: Path, write) -> None:
         temp.unlink(missing_ok=True)
 
 
+def file_safe(name: str) -> str:
+    """``name`` (a method such as ``package.module:plan``, an object path) as a file name."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
 def trials_frame(rows: list[dict]) -> pd.DataFrame:
     """The rows as a frame, contract columns first."""
     frame = pd.DataFrame(rows)
@@ -70,7 +76,7 @@ RUN_REPORT_FIGURES = ("report_failure_rates", "success_vs_shape")
 RUN_OUTPUTS = (
     *RUN_FILES, "report.md", "report.html",
     *(f"{name}.{kind}" for name in RUN_REPORT_FIGURES for kind in ("png", "svg")),
-    "show", "shards",
+    "show", "worst", "shards",
 )  # fmt: skip
 
 

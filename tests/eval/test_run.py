@@ -238,13 +238,35 @@ def test_a_run_into_a_folder_holding_a_run_is_refused_before_any_work(tiny_run, 
 
 def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run):
     out, _ = tiny_run
-    assert main(["report", str(out)]) == 0
+    assert main(["report", str(out), "--worst", "1"]) == 0
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 1  # the failure figure, inlined
     assert "<em>failed attempt</em>" in page and "*failed attempt*" not in page
     assert "`" not in page.split("<body>")[1]  # code spans rendered, not shown raw
     assert (out / "success_vs_shape.svg").is_file()  # two objects: success against their shape
     assert "Where denoun and suzuki differ most:" in (out / "report.md").read_text()
+    rows = pd.read_parquet(out / "trials.parquet")
+    for method in ("denoun", "suzuki"):  # its worst object's failed trial, replayed
+        mine = rows[rows["method"] == method]
+        rates = mine.groupby("object")["outcome"].apply(lambda o: (o == "success").mean())
+        worst = rates.sort_values(kind="stable").index[0]
+        if (mine.loc[mine["object"] == worst, "outcome"] != "success").any():
+            assert (out / "worst" / f"{method}_{worst}.png").is_file()
+            assert f"](worst/{method}_{worst}.png)" in (out / "report.md").read_text()
+
+
+def test_the_worst_objects_are_the_lowest_rates_more_trials_first():
+    from eval.reports.worst import worst_objects
+
+    outcomes = {"a": "ssf", "b": "sf", "c": "fff", "d": "f", "e": "s"}  # s: success
+    frame = pd.DataFrame(
+        [
+            {"object": name, "method": "m", "outcome": "success" if o == "s" else "dropped"}
+            for name, text in outcomes.items()
+            for o in text
+        ]
+    )
+    assert worst_objects(frame, "m", 3) == [("c", 0, 3), ("d", 0, 1), ("b", 1, 2)]
 
 
 def test_overwrite_replaces_a_run_and_its_replays(tmp_path):

@@ -1,0 +1,56 @@
+"""The objects each method fails on most, each with the sheet of one of its failed trials
+(``graspeval show``'s sheet: depth view, object cloud and grasp, the scene at each checkpoint),
+for the report of a run over several objects."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from eval.results.files import file_safe
+from eval.results.stats import wilson_interval
+
+
+def worst_objects(frame: pd.DataFrame, method: str, count: int) -> list[tuple[str, int, int]]:
+    """(object, successes, trials) of the ``count`` objects with the lowest success rate of
+    ``method`` (more trials first among equal rates, then by name)."""
+    mine = frame[frame["method"] == method]
+    tally = mine.groupby("object")["outcome"].agg(
+        successes=lambda o: int((o == "success").sum()), trials="size"
+    )
+    tally["rate"] = tally["successes"] / tally["trials"]
+    tally = tally.reset_index().sort_values(["rate", "trials", "object"], ascending=[1, 0, 1])
+    rows = tally.head(count).itertuples()
+    return [(str(r.object), int(r.successes), int(r.trials)) for r in rows]
+
+
+def write_worst(folder: Path, frame: pd.DataFrame, count: int) -> list[str]:
+    """Replays one failed trial of each method's ``count`` worst objects into
+    ``folder/worst/`` and returns the report's section (empty for one object or ``count`` 0)."""
+    from eval.reports.show import replay, write_sheet
+
+    if count < 1 or frame["object"].nunique() < 2:
+        return []
+    lines = ["## The objects each method fails on most", ""]
+    lines += ["One failed trial of each, replayed as `graspeval show` does.", ""]
+    for method in frame["method"].unique():
+        lines += [f"### {method}", ""]
+        for name, successes, trials in worst_objects(frame, method, count):
+            low, high = wilson_interval(successes, trials)
+            rate = f"{successes}/{trials} succeeded [{100 * low:.0f}–{100 * high:.0f} %]"
+            failed = frame[
+                (frame["method"] == method)
+                & (frame["object"] == name)
+                & (frame["outcome"] != "success")
+            ]
+            if failed.empty:
+                lines += [f"- {name}: {rate}", ""]
+                continue
+            trial = int(failed["trial"].iloc[0])
+            sheet = folder / "worst" / f"{file_safe(method)}_{file_safe(Path(name).stem)}.png"
+            write_sheet(replay(folder, trial, method, fps=1), sheet)
+            outcome = failed["outcome"].iloc[0]
+            lines += [f"- {name}: {rate}; trial {trial} ({outcome}):", ""]
+            lines += [f"![{method} {name}](worst/{sheet.name})", ""]
+    return lines
