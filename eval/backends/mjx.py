@@ -142,29 +142,20 @@ class MjxBackend:
         Up to ``streams`` chunks step side by side, and a batch that arrives joins them at the
         next block of steps: physics starts with the first chunk and keeps pace with the
         batches as they come, rather than one chunk after another."""
-        active: list[tuple[_BatchRun, np.ndarray, object]] = []
-        waiting: collections.deque[tuple[_BatchRun, np.ndarray]] = collections.deque()
         if self.pool:
             return self._run_pool(jobs, done)
-        more, start, idle = True, time.perf_counter(), 0.0
-        while more or active or waiting:
-            while more and len(active) + len(waiting) < self.streams:
-                wait = not (active or waiting)
-                asked = time.perf_counter()
-                try:
-                    job = jobs.get(block=wait)
-                except queue.Empty:
-                    break
-                finally:
-                    idle += (time.perf_counter() - asked) if wait else 0.0
-                if job is None:
-                    more = False
-                else:
-                    opened = self._open(*job, done)
-                    chunks = opened.chunks(self.chunk)
-                    waiting.extend((opened, trials) for trials in chunks)
-                    if not chunks:  # an empty batch is done as it comes
-                        done(opened.key, opened.out)
+        active: list[tuple[_BatchRun, np.ndarray, object]] = []
+        waiting: collections.deque[tuple[_BatchRun, np.ndarray]] = collections.deque()
+        feed, start = _Feed(jobs), time.perf_counter()
+        while feed.more or active or waiting:
+            while len(active) + len(waiting) < self.streams and (
+                job := feed.take(wait=not (active or waiting))
+            ):
+                opened = self._open(*job, done)
+                chunks = opened.chunks(self.chunk)
+                waiting.extend((opened, trials) for trials in chunks)
+                if not chunks:  # an empty batch is done as it comes
+                    done(opened.key, opened.out)
             while waiting and len(active) < self.streams:
                 opened, trials = waiting.popleft()
                 active.append((opened, trials, self._start(opened, trials)))
@@ -175,27 +166,17 @@ class MjxBackend:
                 else:
                     waiting.extendleft(self._finish(opened, trials, chunk))
             active = still
-        return time.perf_counter() - start - idle
+        return time.perf_counter() - start - feed.idle
 
     def _run_pool(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
         """``run_queue`` on pools of worlds (``warp_pool``), one a model structure: each batch's
         trials join their pool as the batch comes, and every pool steps a block in turn."""
         pools: dict[int, tuple[mujoco.MjModel, WorldPool]] = {}
-        more, start, idle = True, time.perf_counter(), 0.0
-        while more or any(pool.busy for _, pool in pools.values()):
+        feed, start = _Feed(jobs), time.perf_counter()
+        while feed.more or any(pool.busy for _, pool in pools.values()):
             wait = not any(pool.busy for _, pool in pools.values())
-            while more:
-                asked = time.perf_counter()
-                try:
-                    job = jobs.get(block=wait)
-                except queue.Empty:
-                    break
-                finally:
-                    idle += (time.perf_counter() - asked) if wait else 0.0
+            while job := feed.take(wait):
                 wait = False
-                if job is None:
-                    more = False
-                    break
                 key, batch = job
                 opened = _BatchRun(key, batch, self._model(batch), None, done, 1, False)
                 opened.running = len(batch.controls)
@@ -210,7 +191,7 @@ class MjxBackend:
                 if pool.busy:
                     pool.advance()
         self.stats.gpu_seconds += sum(pool.staging.gpu_seconds() for _, pool in pools.values())
-        return time.perf_counter() - start - idle
+        return time.perf_counter() - start - feed.idle
 
     def _pool(self, model: mujoco.MjModel, batch: Batch) -> WorldPool:
         """A pool of worlds for the model structure of ``batch``."""
@@ -307,6 +288,29 @@ class MjxBackend:
                 "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
             )
         return warp_model(model) if self.impl == "warp" else model
+
+
+class _Feed:
+    """The queue of ``(key, batch)`` jobs, whether it has ended, and the seconds spent waiting
+    on it (time not spent simulating)."""
+
+    def __init__(self, jobs: queue.Queue) -> None:
+        self.jobs, self.more, self.idle = jobs, True, 0.0
+
+    def take(self, wait: bool):
+        """The next job; None when none is there yet (``wait`` false) or the queue has ended."""
+        if not self.more:
+            return None
+        asked = time.perf_counter()
+        try:
+            job = self.jobs.get(block=wait)
+        except queue.Empty:
+            return None
+        finally:
+            if wait:
+                self.idle += time.perf_counter() - asked
+        self.more = job is not None
+        return job
 
 
 class _BatchRun:
