@@ -33,6 +33,9 @@ def main() -> None:
     parser.add_argument("--poses", type=int, default=2, help="resting poses per object")
     parser.add_argument("--reps", type=int, default=1, help="repetitions per pose")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trials")
+    parser.add_argument(
+        "--graph-mode", default="auto", help="mjx graph mode (native: MuJoCo Warp without JAX)"
+    )
     args = parser.parse_args()
     config = RunConfig(
         objects=tuple(args.objects.split(",")), poses=args.poses, reps=args.reps, seed=args.seed
@@ -40,7 +43,11 @@ def main() -> None:
     results, seconds = {}, {}
     for backend in ("cpu", "mjx"):
         start = time.perf_counter()
-        rows, timer = run_trials(dataclasses.replace(config, backend=backend, mjx_impl=args.impl))
+        rows, timer = run_trials(
+            dataclasses.replace(
+                config, backend=backend, mjx_impl=args.impl, mjx_graph_mode=args.graph_mode
+            )
+        )
         seconds[backend] = round(time.perf_counter() - start, 1)
         results[backend] = (rows, timer.backend)
     reference, ours = results["cpu"][0], results["mjx"][0]

@@ -1,0 +1,35 @@
+"""The row on which MuJoCo Warp and C MuJoCo disagreed on one host (a 2-core CPU, rendering and
+plan identical: ``scripts/parity_backends.py --graph-mode native``, trial 3 of the five objects,
+one pose, seed 0: duct tape, denoun; C MuJoCo failed attempt, Warp unstable) is at a bifurcation
+of the physics: C MuJoCo itself gives both outcomes from starts a float32 rounding apart."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eval.config import RunConfig
+from eval.studies.marginal import RELATIVE_NOISE, marginal_outcomes, perturbed, summarise_marginal
+
+FIVE = ("tube", "screwdriver", "gloves", "duct_tape", "adversarial")
+
+
+def test_perturbed_starts_differ_by_float32_rounding_only():
+    from eval.trial.prepare import Pending
+
+    state = np.linspace(-2.0, 3.0, 40)
+    pending = Pending({}, None, state, np.zeros((5, 2)), np.zeros(2, dtype=int))
+    copies = perturbed(pending, 200, np.random.default_rng(1))
+    relative = np.array([c.state / state - 1 for c in copies])
+    assert 0.8 * RELATIVE_NOISE < relative.std() < 1.2 * RELATIVE_NOISE
+    assert all(c.controls is pending.controls for c in copies)
+
+
+def test_the_row_the_backends_disagreed_on_flips_in_c_mujoco_itself():
+    config = RunConfig(objects=FIVE, poses=1, reps=1, methods=("denoun",), seed=0)
+    frame = marginal_outcomes(config, repeats=80, trials={3})  # 2 of these 80 flip
+    (row,) = frame.itertuples()
+    assert row.object == "duct_tape" and row.outcome == "failed_attempt"  # as the cpu ran it
+    assert "unstable" in row.perturbed  # Warp's outcome, from a start 1e-7 away
+    summary = summarise_marginal(frame)["denoun"]
+    assert summary["rows_changed_by_any_start"] == 1.0
+    assert 0 < summary["starts_that_changed_the_outcome"] < 1
