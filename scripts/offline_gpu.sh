@@ -15,7 +15,9 @@
 #                                      a warm-up run (Warp builds its kernels), a 10,020-row
 #                                      `graspeval run --backend mjx` for each flag set in
 #                                      RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
-#                                      runs two; default "defaults"), and bench_backends.py (not
+#                                      runs two; default "defaults"; "--mjx-pool 0" the chunks
+#                                      before the pool), a 4-point sweep (SWEEP=1),
+#                                      bench_padded.py (PADDED=1) and bench_backends.py (not
 #                                      with BACKENDS=0)
 #
 # Each timed program is stopped after RUN_TIMEOUT (240) s; logs and manifests go to LOGS ($OUT).
@@ -143,6 +145,14 @@ bench() {
     # shellcheck disable=SC2086  # the flags split into words
     run "run10k${flags:+$(echo " $flags" | tr -d '-' | tr ' ' '_')}" --reps 334 $flags
   done
+  if [[ ${SWEEP:-0} != 0 ]]; then  # 4 points of 2,520 rows: one pool, one kernel build
+    timed sweep4 python3 -m eval.cli sweep --backend mjx --workers "$workers" --reps 84 \
+      --grid h=0.2,0.25,0.3,0.35 --out /tmp/sweep4
+    cp /tmp/sweep4/trials.parquet "$logs/sweep4.trials.parquet" 2>/dev/null || true
+  fi
+  if [[ ${PADDED:-0} != 0 ]]; then
+    timed bench_padded python3 scripts/bench_padded.py --worlds 8192 --steps 512
+  fi
   if [[ ${BACKENDS:-1} != 0 ]]; then
     timed bench_backends python3 scripts/bench_backends.py --run "$parts/tube" --impls warp \
       --sizes 4096,16384 --steps 1792
