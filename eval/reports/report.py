@@ -139,6 +139,8 @@ def shape_figure(objects: dict[str, dict]):
     units = {"size": "m", "mass": "kg"}
     methods = list(dict.fromkeys(m for entry in objects.values() for m in entry["success"]))
     fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), sharey=True)
+    crowded = len(objects) > 20  # faint bars, or a hundred intervals hide the points
+    bars = {"elinewidth": 0.5, "capsize": 0, "ecolor": "0.75"} if crowded else {"capsize": 2}
     for ax, feature in zip(axes.ravel(), features, strict=True):
         for index, method in enumerate(methods):
             points = [
@@ -150,8 +152,8 @@ def shape_figure(objects: dict[str, dict]):
                 rate = [100 * success["rate"] for _, success in points]
                 yerr = _error_bars(rate, [success["wilson95"] for _, success in points])
                 ax.errorbar(
-                    [value for value, _ in points], rate, yerr=yerr, capsize=2, alpha=0.8,
-                    fmt=MARKERS[index % len(MARKERS)], label=method,
+                    [value for value, _ in points], rate, yerr=yerr, alpha=0.8,
+                    fmt=MARKERS[index % len(MARKERS)], label=method, **bars,
                 )  # fmt: skip
         ax.set_xlabel(f"{feature} ({units[feature]})" if feature in units else feature)
         ax.set_ylim(-4, 104)

@@ -78,7 +78,9 @@ def _disagreement(objects: dict[str, dict], methods: list[str], most: int = 5) -
         success = objects[name]["success"]
         return abs(success[a]["rate"] - success[b]["rate"]) if a in success and b in success else 0
 
-    ranked = sorted(objects, key=gap, reverse=True)[:most]
+    ranked = [name for name in sorted(objects, key=gap, reverse=True)[:most] if gap(name) > 0]
+    if not ranked:
+        return ["", f"{a} and {b} succeed equally often on every object."]
     lines = ["", f"Where {a} and {b} differ most:", "", f"| object | {a} | {b} |",
              "| --- | ---: | ---: |"]  # fmt: skip
     for name in ranked:

@@ -179,9 +179,13 @@ def test_the_objects_the_methods_disagree_on_most_come_first():
         frame[f"object_{name}"] = 1.0
     lines = markdown(summarise(frame)).splitlines()
     start = lines.index("Where denoun and suzuki differ most:")
-    # tube: 2/2 against 0/2 (a gap of 1); gloves: 1/2 against 1/2 (none)
+    # tube: 2/2 against 0/2 (a gap of 1); gloves: 1/2 against 1/2, no gap: not listed
     assert lines[start + 4].startswith("| tube | 100.0% [") and "| 0.0% [" in lines[start + 4]
-    assert lines[start + 5].startswith("| gloves | 50.0% [")
+    assert not lines[start + 5].startswith("| gloves")
+    frame.loc[frame["object"] == "tube", "outcome"] = "dropped"  # now equal on both objects
+    lines = markdown(summarise(frame)).splitlines()
+    assert "denoun and suzuki succeed equally often on every object." in lines
+    assert "Where denoun and suzuki differ most:" not in lines
 
 
 def test_a_swept_fields_line_plot_has_its_unit_its_n_and_a_numeric_axis():
