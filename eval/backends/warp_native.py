@@ -18,45 +18,27 @@ import numpy as np
 from eval.backends import mjx_device
 from eval.backends.batch import Batch
 from eval.backends.mjx_device import control_blocks, state_slices
+from eval.backends.warp_worlds import kernels as worlds_kernels
 
 QUEUED_BLOCKS = 2  # blocks of steps a chunk may have queued on the GPU
 
 
 @functools.cache
-def _kernels():
-    """(load, record, tick): Warp kernels, built on first use (warp is an optional extra)."""
+def _load():
+    """The kernel that sets each world's controls from the block of its chunk (built on first
+    use: warp is an optional extra); the sensors are recorded by ``warp_worlds``' kernel."""
     import warp as wp
 
     @wp.kernel
     def load(
-        step: wp.array(dtype=int), controls: wp.array3d(dtype=float), ctrl: wp.array2d(dtype=float)
+        steps: wp.array(dtype=int),
+        controls: wp.array3d(dtype=float),
+        ctrl: wp.array2d(dtype=float),
     ):
         world, actuator = wp.tid()
-        ctrl[world, actuator] = controls[step[0] % controls.shape[0], world, actuator]
+        ctrl[world, actuator] = controls[steps[world] % controls.shape[0], world, actuator]
 
-    @wp.kernel
-    def record(
-        step: wp.array(dtype=int),
-        checkpoints: wp.array2d(dtype=int),
-        qpos: wp.array2d(dtype=float),
-        sensordata: wp.array2d(dtype=float),
-        diverged: wp.array(dtype=int),
-        out: wp.array3d(dtype=float),
-    ):
-        world = wp.tid()
-        for i in range(qpos.shape[1]):
-            if not wp.isfinite(qpos[world, i]):
-                diverged[world] = 1
-        for j in range(checkpoints.shape[1]):
-            if checkpoints[world, j] == step[0]:
-                for s in range(sensordata.shape[1]):
-                    out[world, j, s] = wp.where(diverged[world] != 0, wp.nan, sensordata[world, s])
-
-    @wp.kernel
-    def tick(step: wp.array(dtype=int)):
-        step[0] = step[0] + 1
-
-    return load, record, tick
+    return load
 
 
 def worlds_at(model: mujoco.MjModel, states: np.ndarray, contacts: int, constraint_rows: int):
@@ -114,7 +96,7 @@ class ChunkRun:
             self._model = _with_world_values(engine.device_model, batch, rows)
             self._data = worlds_at(model, batch.initial_states[rows], contacts, constraint_rows)
             mjw.forward(self._model, self._data)
-            self._step = wp.zeros(1, dtype=int)
+            self._steps = wp.zeros(n, dtype=int)  # the same in every world of a chunk
             self._checkpoints = wp.array(batch.checkpoints[rows].astype(np.int32), dtype=int)
             self._diverged = wp.zeros(n, dtype=int)
             self._out = wp.zeros((n, batch.checkpoints.shape[1], model.nsensordata), dtype=float)
@@ -156,10 +138,10 @@ class ChunkRun:
     def _step_function(self):
         """One step of every world as a callable: a CUDA graph launch, or launches on a CPU."""
         wp, mjw, data = self._wp, self._mjw, self._data
-        load, record, tick = _kernels()
+        load, record = _load(), worlds_kernels()[1]
         n, nu = data.ctrl.shape
         record_inputs = [
-            self._step,
+            self._steps,
             self._checkpoints,
             data.qpos,
             data.sensordata,
@@ -168,10 +150,9 @@ class ChunkRun:
         ]
 
         def one_step() -> None:
-            wp.launch(load, dim=(n, nu), inputs=[self._step, self._block, data.ctrl])
+            wp.launch(load, dim=(n, nu), inputs=[self._steps, self._block, data.ctrl])
             mjw.step(self._model, data)
-            wp.launch(record, dim=n, inputs=record_inputs)
-            wp.launch(tick, dim=1, inputs=[self._step])
+            wp.launch(record, dim=n, inputs=record_inputs)  # and steps on the counters
 
         if not self.device.is_cuda:
             return one_step

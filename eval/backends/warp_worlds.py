@@ -26,7 +26,7 @@ TRIAL_ROWS = ("controls", "lengths", "steps", "checkpoints", "diverged", "out")
 
 
 @functools.cache
-def _kernels():
+def kernels():
     """(load, record, move_rows): Warp kernels, built on first use (warp is an optional extra)."""
     import warp as wp
 
@@ -91,7 +91,7 @@ def move_rows(src, src_rows, dst, dst_rows) -> None:
 
     if len(src_rows) and src.shape[1]:
         wp.launch(
-            _kernels()[2],
+            kernels()[2],
             dim=(len(src_rows), src.shape[1]),
             inputs=[src, src_rows, dst, dst_rows],
         )
@@ -157,7 +157,7 @@ class Worlds:
     def _step_function(self):
         """One step of every world as a callable: a CUDA graph launch, or launches on a CPU."""
         wp, mjw, data = self._wp, self._mjw, self.data
-        load, record, _ = _kernels()
+        load, record, _ = kernels()
         width, nu = data.ctrl.shape
 
         def one_step() -> None:

@@ -70,7 +70,7 @@ WAYS = {
 }
 
 
-@pytest.mark.parametrize("way", WAYS)
+@pytest.mark.parametrize("way", ["jax", "chunks"])  # the pool against chunks: test_warp_pool
 def test_warp_follows_c_mujoco_through_close_and_lift(batch, way):
     model, trials = batch
     backend = mjx_backend.MjxBackend(impl="warp", **WAYS[way])

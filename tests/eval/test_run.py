@@ -244,8 +244,11 @@ def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run)
     assert "<em>failed attempt</em>" in page and "*failed attempt*" not in page
     assert "`" not in page.split("<body>")[1]  # code spans rendered, not shown raw
     assert (out / "success_vs_shape.svg").is_file()  # two objects: success against their shape
-    assert "Where denoun and suzuki differ most:" in (out / "report.md").read_text()
     rows = pd.read_parquet(out / "trials.parquet")
+    rates = rows.groupby(["object", "method"])["outcome"].apply(lambda o: (o == "success").mean())
+    differ = (rates.unstack()["denoun"] != rates.unstack()["suzuki"]).any()
+    said = "Where denoun and suzuki differ most:" if differ else "succeed equally often"
+    assert said in (out / "report.md").read_text()
     for method in ("denoun", "suzuki"):  # its worst object's failed trial, replayed
         mine = rows[rows["method"] == method]
         rates = mine.groupby("object")["outcome"].apply(lambda o: (o == "success").mean())

@@ -10,7 +10,6 @@ import queue
 import numpy as np
 import pytest
 
-from eval.backends import mjx_device
 from eval.backends.mjx_device import state_slices
 from mjcf import scene
 from tests.eval.test_mjx_parity import close_and_lift_batch
@@ -18,14 +17,10 @@ from tests.eval.test_mjx_parity import close_and_lift_batch
 pytest.importorskip("warp")
 mjx_backend = pytest.importorskip("eval.backends.mjx")
 
-BLOCK = 64  # steps a block here (a GPU's 256 would make the trials one block long)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def short_blocks():
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(mjx_device, "BLOCK_STEPS", BLOCK)
-        yield
+# Blocks of 64 steps here, as in test_mjx_warp (a GPU's 256 would make a trial one block long);
+# its autouse fixture, imported, shortens this module's blocks too.
+from tests.eval.test_mjx_warp import SHORT_BLOCK as BLOCK  # noqa: E402
+from tests.eval.test_mjx_warp import short_blocks  # noqa: E402, F401
 
 
 @pytest.fixture(scope="module")
