@@ -30,6 +30,24 @@ SHRINK_BELOW = 0.75  # a pool whose work fits in this share of its worlds is nar
 LENGTH_QUANTUM = 1024  # trial lengths the worlds take are rounded up to this many steps
 
 
+def next_width(width: int | None, demand: int, quantum: int, widest: int) -> int:
+    """The pool's width for ``demand`` trials (running and waiting) when it has ``width``
+    worlds (None: none yet): widened by ``GROWTH`` at least while the work outgrows it, narrowed
+    to fit once the work fills at most ``SHRINK_BELOW`` of it, else kept; a multiple of
+    ``quantum``, at most ``widest``."""
+
+    def fit(trials: int) -> int:
+        return min(widest, max(quantum, -(-trials // quantum) * quantum))
+
+    if width is None:
+        return fit(demand)
+    if demand > width:
+        return fit(max(demand, round(width * GROWTH)))
+    if demand <= SHRINK_BELOW * width:
+        return fit(demand)
+    return width
+
+
 @dataclass(frozen=True)
 class PoolTrial:
     """A trial waiting for a world: row ``row`` of ``run`` (``mjx._BatchRun``)."""
@@ -110,10 +128,6 @@ class WorldPool:
     def _running(self) -> int:
         return sum(t is not None for t in self._trial)
 
-    def _fit(self, trials: int) -> int:
-        """The width for ``trials`` trials: a multiple of the quantum, at most ``max_width``."""
-        return min(self.max_width, max(self.quantum, -(-trials // self.quantum) * self.quantum))
-
     def _resize(self) -> None:
         """A new set of worlds when the work outgrows the pool, no longer fills it, needs longer
         trials or larger contact buffers; the running worlds move into it."""
@@ -123,18 +137,12 @@ class WorldPool:
         worlds = self.worlds
         length = max((len(t.run.batch.controls[t.row]) for t in self.waiting), default=0)
         contacts = self.stats.contacts_per_world
-        if worlds is None:
-            width = self._fit(demand)
-        elif demand > worlds.width and worlds.width < self.max_width:
-            width = self._fit(max(demand, round(worlds.width * GROWTH)))
-        elif demand <= SHRINK_BELOW * worlds.width and worlds.width > self.quantum:
-            width = self._fit(demand)
-        elif length > worlds.length or contacts != worlds.contacts:
-            width = worlds.width
-        else:
-            return
+        current = None if worlds is None else worlds.width
+        width = next_width(current, demand, self.quantum, self.max_width)
         if worlds is not None:
             length = max(length, worlds.length)
+            if (width, contacts, length) == (worlds.width, worlds.contacts, worlds.length):
+                return  # the worlds as they are serve
         length += -length % LENGTH_QUANTUM
         began = time.perf_counter()
         self._rebuild(width, length, contacts)

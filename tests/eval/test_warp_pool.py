@@ -93,3 +93,18 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials)
     assert backend.stats.pool_widths == [2, 1, 3, 2]
     blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
+
+
+def test_the_width_widens_by_half_at_least_narrows_to_fit_and_else_stays():
+    from eval.backends.warp_pool import next_width
+
+    quantum, widest = 1024, 16384
+    assert next_width(None, 256, quantum, widest) == 1024  # the first batch: one quantum
+    assert next_width(1024, 1100, quantum, widest) == 2048  # 1.5 x 1024 = 1536, rounded up
+    assert next_width(2048, 9000, quantum, widest) == 9216  # the demand itself, rounded up
+    assert next_width(9216, 40000, quantum, widest) == 16384  # never past the widest
+    assert next_width(16384, 40000, quantum, widest) == 16384
+    assert next_width(2048, 1600, quantum, widest) == 2048  # fills more than 3/4: kept
+    assert next_width(2048, 1500, quantum, widest) == 2048  # fits in 3/4, but needs all 2048
+    assert next_width(4096, 1500, quantum, widest) == 2048  # the drain: narrowed to fit
+    assert next_width(1024, 10, quantum, widest) == 1024  # never below one quantum
