@@ -44,7 +44,6 @@ from mjcf.objects import (
 )
 
 
-
 @dataclass(frozen=True)
 class Builtin:
     """A procedural object: mesh maker, mass, friction, reflectivity and one line about it."""
