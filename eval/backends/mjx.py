@@ -178,14 +178,14 @@ class MjxBackend:
             while job := feed.take(wait):
                 wait = False
                 key, batch = job
-                opened = _BatchRun(key, batch, self._model(batch), None, done, 1, False)
+                source = self._source(batch)  # checked per batch, copied once per pool
+                opened = _BatchRun(key, batch, source, None, done, 1, False)
                 opened.running = len(batch.controls)
                 if not opened.running:
                     done(key, opened.out)
                     continue
-                source = batch.shared.model if batch.shared is not None else batch.models[0]
                 if id(source) not in pools:
-                    pools[id(source)] = source, self._pool(opened.model, batch)
+                    pools[id(source)] = source, self._pool(self._model(batch), batch)
                 pools[id(source)][1].add(opened, range(opened.running))
             for _, pool in pools.values():
                 if pool.busy:
@@ -273,21 +273,32 @@ class MjxBackend:
         return self.impl == "warp"
 
     def _model(self, batch: Batch) -> mujoco.MjModel:
-        """The one model the batch's trials are simulated on (per-world values aside)."""
+        """The one model the batch's trials are simulated on (per-world values aside), as the
+        implementation takes it."""
+        source = self._source(batch)
+        return warp_model(source) if self.impl == "warp" else source
+
+    def _source(self, batch: Batch) -> mujoco.MjModel:
+        """The model all the batch's trials share: its padded scene's, or its one model.
+
+        Raises:
+            MjxUnavailableError: trials of several models that this implementation cannot
+                batch.
+        """
         if batch.shared is not None:
             if not self.pads_objects:
                 raise MjxUnavailableError(
                     "trials of several objects, or with mass/friction jitter, share a batch "
                     "only under MuJoCo Warp: --mjx-impl warp, or the cpu backend"
                 )
-            return warp_model(batch.shared.model)
+            return batch.shared.model
         model = batch.models[0]
         if any(m is not model for m in batch.models):
             raise MjxUnavailableError(
                 "the mjx backend runs one model per batch unless its trials come padded to one "
                 "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
             )
-        return warp_model(model) if self.impl == "warp" else model
+        return model
 
 
 class _Feed:
