@@ -8,7 +8,6 @@ same kernels run as plain launches (for tests).
 """
 
 import collections
-import contextlib
 import copy
 import functools  # no postponed annotations here: Warp reads the kernels' at definition
 
@@ -19,6 +18,7 @@ from eval.backends import mjx_device
 from eval.backends.batch import Batch
 from eval.backends.mjx_device import control_blocks, state_slices
 from eval.backends.warp_worlds import kernels as worlds_kernels
+from eval.backends.warp_worlds import on_stream
 
 QUEUED_BLOCKS = 2  # blocks of steps a chunk may have queued on the GPU
 
@@ -92,7 +92,7 @@ class ChunkRun:
         self.stream = wp.Stream(self.device) if self.device.is_cuda else None
         batch, model = engine.batch, engine.model
         n = len(rows)
-        with self._on_stream():
+        with on_stream(self.device, self.stream):
             self._model = _with_world_values(engine.device_model, batch, rows)
             self._data = worlds_at(model, batch.initial_states[rows], contacts, constraint_rows)
             mjw.forward(self._model, self._data)
@@ -105,20 +105,12 @@ class ChunkRun:
         self._blocks = control_blocks(batch, rows, steps)
         self._queued: collections.deque = collections.deque()
 
-    def _on_stream(self):
-        """This chunk's device and stream as Warp's current ones (no wait on other streams)."""
-        wp = self._wp
-        scope = contextlib.ExitStack()
-        scope.enter_context(wp.ScopedDevice(self.device))
-        scope.enter_context(wp.ScopedStream(self.stream, sync_enter=False))
-        return scope
-
     def advance(self) -> bool:
         """Queues the next block of steps; False when every block was queued already."""
         controls = next(self._blocks, None)
         if controls is None:
             return False
-        with self._on_stream():
+        with on_stream(self.device, self.stream):
             self._wp.copy(self._block, self._wp.array(controls[1], dtype=float))
             for _ in range(len(controls[1])):
                 self._replay()
@@ -132,7 +124,7 @@ class ChunkRun:
 
     def result(self) -> tuple[np.ndarray, np.ndarray]:
         """Waits for the chunk; its checkpoint sensors and Warp's overflow bits."""
-        with self._on_stream():
+        with on_stream(self.device, self.stream):
             return self._out.numpy().astype(float), self._data.overflow.numpy().astype(int)
 
     def _step_function(self):

@@ -109,7 +109,7 @@ class WorldPool:
     @property
     def busy(self) -> bool:
         """Whether trials wait, run or have sensors on their way."""
-        return bool(self.waiting or self._reading or any(t is not None for t in self._trial))
+        return bool(self.waiting or self._reading or self._running)
 
     def advance(self) -> None:
         """Loads waiting trials into free worlds (resizing the pool if the work asks), queues a
@@ -118,7 +118,7 @@ class WorldPool:
         with on_stream(self.device, self.stream), collection_paused():
             self._resize()
             self._load()
-            if any(t is not None for t in self._trial):
+            if self._running:
                 self._step_block()
             self._read_out()
         while len(self._reading) > (1 if self.waiting or self._running else 0):

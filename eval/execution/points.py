@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from eval.backends import Backend
 from eval.config import RunConfig
-from eval.execution.batches import Simulation
+from eval.execution.batches import Simulation, padded_scene
 from eval.execution.decompose import decompose_in_workers
 from eval.timer import Timer
 from eval.trial.prepare import (
@@ -96,8 +96,7 @@ def prepare_points(
             prepared = prepare_objects(config, timer, skipped=skipped)
             warn_skipped(skipped)
             warn_fewer_poses(config, prepared)
-            simulation = Simulation.for_run(prepared, config, protocol, timer, backend)
-            built[key] = prepared, simulation.padded, skipped
+            built[key] = prepared, padded_scene(prepared, config, backend), skipped
         prepared, padded, skipped = built[key]
         timer.skipped = dict(skipped)
         simulation = Simulation(prepared, protocol, backend, padded, timer)
