@@ -42,6 +42,8 @@ def synthetic_object(k: int, rng: np.random.Generator):
     union = trimesh.util.concatenate(boxes).convex_hull
     union.apply_translation(-union.center_mass)
     hulls = tuple(np.asarray(b.vertices) - union.center_mass for b in boxes)
+    # Mass and friction of a plausible small object: the benchmark times steps and judges no
+    # grasp, so no result depends on them.
     return ObjectAsset(
         name=f"synthetic_{k:03d}",
         vertices=np.asarray(union.vertices),
