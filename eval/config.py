@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Literal
 
 import graspgen
 from eval.errors import RunConfigError
-from mjcf import BUILTIN_NAMES
+from mjcf import BUILTIN_NAMES, COACD_TIMEOUT
 from mjcf.cell import CellConfig
 
 if TYPE_CHECKING:
@@ -29,6 +29,7 @@ MACHINE_FIELDS = (
     "mjx_graph_mode",
     "mjx_streams",
     "mjx_pool",
+    "decompose_timeout",
 )
 
 
@@ -162,6 +163,10 @@ class RunConfig:
         default=0,
         metadata=_help("processes for render, plan and IK; cpu simulation threads (0: every core)"),
     )
+    decompose_timeout: float = field(
+        default=COACD_TIMEOUT,
+        metadata=_help("seconds CoACD may take on one object before it is left out"),
+    )
     ray: str | None = field(
         default=None,
         metadata=_help("run shards on Ray: 'local' (a cluster here), 'auto' or an address"),
@@ -291,6 +296,10 @@ class RunConfig:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not self.h > 0:
             raise RunConfigError(f"h must be positive, got {self.h}")
+        if not self.decompose_timeout > 0:
+            raise RunConfigError(
+                f"decompose_timeout must be positive seconds, got {self.decompose_timeout}"
+            )
         if not (self.friction_scale > 0 and self.friction > 0):
             raise RunConfigError(
                 f"friction and friction_scale must be positive, got {self.friction} and "

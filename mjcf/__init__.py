@@ -8,3 +8,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # The built-in objects' names, in their order (``mjcf.library.BUILTINS`` builds them): here, so
 # that naming them needs no mesh library.
 BUILTIN_NAMES = ("tube", "screwdriver", "gloves", "duct_tape", "adversarial")
+
+# Seconds CoACD may take on one object before the object is left out (``mjcf.objects``; a run's
+# --decompose-timeout): ~30 times the ~4 s it usually takes here. Here, for the same reason.
+COACD_TIMEOUT = 120.0

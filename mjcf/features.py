@@ -31,6 +31,33 @@ def principal_extents(vertices: np.ndarray) -> np.ndarray:
     return np.sort(spans)[::-1]
 
 
+def narrowest_width(points: np.ndarray, fits: float | None = None) -> float:
+    """The least width of the convex hull of ``points``: the narrowest slot it passes through.
+
+    It is the width along a facet normal or along the cross product of two edges; the facets
+    are tried first, and the edge pairs only when the narrowest facet width exceeds ``fits``
+    (they can only be narrower: a regular tetrahedron's edge-to-edge width is 0.87 of its
+    facet one).
+    """
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(points)
+    points = points[hull.vertices]
+    width = float(np.ptp(points @ hull.equations[:, :3].T, axis=0).min())
+    if fits is not None and width <= fits:
+        return width
+    triangles = hull.simplices
+    sides = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [0, 2]]])
+    edges = np.unique(np.sort(sides, axis=1), axis=0)
+    vectors = hull.points[edges[:, 1]] - hull.points[edges[:, 0]]
+    for start in range(0, len(vectors), 256):  # 256 x E directions at a time: bounded memory
+        normals = np.cross(vectors[start : start + 256, None], vectors[None]).reshape(-1, 3)
+        length = np.linalg.norm(normals, axis=1)
+        normals = normals[length > 1e-12] / length[length > 1e-12, None]
+        width = min(width, float(np.ptp(points @ normals.T, axis=0).min()))
+    return width
+
+
 def object_features(asset: ObjectAsset) -> dict[str, float | int | None]:
     """The features of ``asset`` (see the module docstring)."""
     first, second, third = principal_extents(asset.vertices)

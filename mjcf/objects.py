@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import os
 import tempfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+from mjcf import COACD_TIMEOUT
 from mjcf.errors import ObjectError
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
@@ -36,6 +38,13 @@ class DecompositionParams:
     mcts_max_depth: int = 2
     preprocess_resolution: int = 20
     seed: int = 0
+    timeout: float = field(
+        default=COACD_TIMEOUT,
+        metadata={
+            "help": "seconds CoACD may take on one object before it is left out",
+            "cache_key": False,  # how long one may wait does not change the parts
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.max_hulls < 1 or self.max_hull_vertices < 4:
@@ -43,6 +52,8 @@ class DecompositionParams:
                 f"max_hulls must be >= 1 and max_hull_vertices >= 4, got {self.max_hulls} and "
                 f"{self.max_hull_vertices}"
             )
+        if not self.timeout > 0:
+            raise ObjectError(f"the decomposition timeout must be positive, got {self.timeout}")
 
 
 @dataclass(frozen=True)
@@ -79,10 +90,20 @@ class ObjectAsset:
         return self.vertices.max(axis=0) - self.vertices.min(axis=0)
 
 
-def cache_dir() -> Path:
-    """Where decompositions are cached: $GRASPEVAL_CACHE, else ~/.cache/graspeval."""
+def cache_dir(kind: str = "hulls") -> Path:
+    """Where results of ``kind`` (``hulls``: decompositions, ``poses``: resting poses) are
+    cached: $GRASPEVAL_CACHE, else ~/.cache/graspeval."""
     root = os.environ.get("GRASPEVAL_CACHE") or Path.home() / ".cache" / "graspeval"
-    return Path(root) / "hulls"
+    return Path(root) / kind
+
+
+def write_cached(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Writes ``arrays`` to the cache file ``path`` by rename: two runs filling the cache at
+    once each leave a whole file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
+        np.savez(tmp, **arrays)
+    os.replace(tmp.name, path)
 
 
 def load_mesh(path: str | Path, scale: float | tuple[float, float, float] = 1.0) -> trimesh.Trimesh:
@@ -148,9 +169,48 @@ def decompose(mesh: trimesh.Trimesh, params: DecompositionParams) -> tuple[list[
     if path.is_file():
         with np.load(path) as stored:
             return [stored[f"hull_{i}"] for i in range(len(stored.files))], True
+    parts = _coacd_with_timeout(np.asarray(mesh.vertices), np.asarray(mesh.faces), params)
+    hulls = [_capped_hull(np.asarray(v), params.max_hull_vertices) for v, _ in parts]
+    hulls = [h for h in hulls if h is not None][: params.max_hulls]
+    if not hulls:
+        raise ObjectError("CoACD produced no usable convex part; check the mesh")
+    write_cached(path, {f"hull_{i}": h for i, h in enumerate(hulls)})
+    return hulls, False
+
+
+def _coacd_with_timeout(
+    vertices: np.ndarray, faces: np.ndarray, params: DecompositionParams
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """CoACD's parts of the mesh, computed in a child process that is killed after
+    ``params.timeout`` seconds (CoACD cannot be interrupted in the process that runs it).
+
+    The child forks from a fork server (safe beside threads, ~30 ms a child once it runs).
+
+    Raises:
+        ObjectError: CoACD took longer than the timeout, or failed.
+    """
+    context = multiprocessing.get_context("forkserver")
+    with context.Pool(1) as pool:
+        result = pool.apply_async(_coacd, (vertices, faces, params))
+        try:
+            return result.get(params.timeout)
+        except multiprocessing.TimeoutError:
+            raise ObjectError(
+                f"CoACD took more than {params.timeout:g} s; raise --decompose-timeout or "
+                "simplify the mesh"
+            ) from None
+        except Exception as exc:  # CoACD's own errors come back pickled from the child
+            raise ObjectError(f"CoACD failed ({type(exc).__name__}: {exc})") from exc
+
+
+def _coacd(
+    vertices: np.ndarray, faces: np.ndarray, params: DecompositionParams
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    import coacd
+
     coacd.set_log_level("error")
     parts = coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)),
+        coacd.Mesh(vertices, faces),
         threshold=params.threshold,
         max_convex_hull=params.max_hulls,
         max_ch_vertex=params.max_hull_vertices,
@@ -162,15 +222,7 @@ def decompose(mesh: trimesh.Trimesh, params: DecompositionParams) -> tuple[list[
         preprocess_resolution=params.preprocess_resolution,
         seed=params.seed,
     )
-    hulls = [_capped_hull(np.asarray(v), params.max_hull_vertices) for v, _ in parts]
-    hulls = [h for h in hulls if h is not None][: params.max_hulls]
-    if not hulls:
-        raise ObjectError("CoACD produced no usable convex part; check the mesh")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
-        np.savez(tmp, **{f"hull_{i}": h for i, h in enumerate(hulls)})
-    os.replace(tmp.name, path)
-    return hulls, False
+    return [(np.asarray(v), np.asarray(f)) for v, f in parts]
 
 
 def _capped_hull(vertices: np.ndarray, cap: int) -> np.ndarray | None:
@@ -196,7 +248,10 @@ def _cache_key(mesh: trimesh.Trimesh, params: DecompositionParams, coacd_version
     digest = hashlib.sha256()
     digest.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).round(9).tobytes())
     digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    digest.update(json.dumps({**asdict(params), "coacd": coacd_version}, sort_keys=True).encode())
+    keyed = {
+        f.name: getattr(params, f.name) for f in fields(params) if f.metadata.get("cache_key", True)
+    }
+    digest.update(json.dumps({**keyed, "coacd": coacd_version}, sort_keys=True).encode())
     return digest.hexdigest()[:32]
 
 

@@ -21,6 +21,7 @@ run-wide ``--scale``, ``--mass`` and ``--friction``.
 from __future__ import annotations
 
 import csv
+import functools
 import random
 import re
 import tomllib
@@ -36,8 +37,10 @@ PYBULLET_NAME = re.compile(r"^random_(\d{3})$")
 PYBULLET_SAMPLE = re.compile(r"^pybullet:(\d+|all)$")
 
 
+@functools.cache  # the wheel's files do not change in a process, and globbing 1,000 folders costs
 def pybullet_objects() -> dict[str, Path]:
-    """``random_NNN`` URDFs of the installed ``pybullet`` wheel's data, or nothing."""
+    """``random_NNN`` URDFs of the installed ``pybullet`` wheel's data, or nothing (one dict
+    shared by all callers: read it, do not change it)."""
     try:
         import pybullet_data  # type: ignore[import-not-found]
     except ImportError:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
-from mjcf.objects import ObjectAsset, ObjectError
+from mjcf.objects import ObjectAsset, ObjectError, cache_dir, write_cached
 
 MIN_PROBABILITY = 0.005  # rarer poses balance on an edge or tip and topple at a touch
 MIN_MARGIN = 0.003  # m: the centre of mass must project this far inside the support polygon
@@ -46,7 +47,37 @@ def stable_poses(asset: ObjectAsset, count: int | None = None) -> list[RestingPo
     are one pose, their probabilities summed. Poses rarer than MIN_PROBABILITY are dropped, and
     so are unlikely ones (below LIKELY) whose centre of mass lies within MIN_MARGIN of the
     support polygon's edge: they topple at a touch, or in simulation on the contacts' softness.
+
+    The poses are cached on disk by the hulls (trimesh's analysis takes ~60 ms an object: a
+    minute for a thousand).
     """
+    path = cache_dir("poses") / f"{_cache_key(asset)}.npz"
+    if path.is_file():
+        with np.load(path) as stored:
+            rotations, heights, probabilities = (stored[k] for k in ("rotation", "height", "p"))
+    else:
+        rotations, heights, probabilities = _resting(asset)
+        write_cached(path, {"rotation": rotations, "height": heights, "p": probabilities})
+    poses = [
+        RestingPose(i, rotation, float(height), float(probability))
+        for i, (rotation, height, probability) in enumerate(
+            zip(rotations, heights, probabilities, strict=True)
+        )
+    ]
+    return poses[:count] if count else poses
+
+
+def _cache_key(asset: ObjectAsset) -> str:
+    digest = hashlib.sha256()
+    for hull in asset.hulls:
+        digest.update(np.ascontiguousarray(hull, dtype=np.float64).tobytes())
+    rules = (MIN_PROBABILITY, MIN_MARGIN, LIKELY, trimesh.__version__)
+    digest.update(repr(rules).encode())
+    return digest.hexdigest()[:32]
+
+
+def _resting(asset: ObjectAsset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every firm resting pose, most probable first: rotations, heights, probabilities."""
     # The simulated body rests on its collision hulls, so their joint convex hull decides.
     support = np.vstack(asset.hulls)
     mesh = trimesh.Trimesh(support).convex_hull
@@ -85,10 +116,11 @@ def stable_poses(asset: ObjectAsset, count: int | None = None) -> list[RestingPo
     if not firm:  # nothing rests firmly: keep the steadiest pose
         firm = [max(classes, key=lambda c: c["margin"])]
     firm.sort(key=lambda c: -c["probability"])
-    selected = firm[:count] if count else firm
-    return [
-        RestingPose(i, c["rotation"], c["height"], c["probability"]) for i, c in enumerate(selected)
-    ]
+    return (
+        np.array([c["rotation"] for c in firm]),
+        np.array([c["height"] for c in firm]),
+        np.array([c["probability"] for c in firm]),
+    )
 
 
 STANDING = 0.9  # height over the longest footprint side from which a resting object stands

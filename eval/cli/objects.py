@@ -30,7 +30,11 @@ def build_objects(args: argparse.Namespace) -> int:
     from mjcf.objectsets import expand
     from mjcf.scene import build_scene
 
-    params = DecompositionParams(max_hulls=args.max_hulls, max_hull_vertices=args.max_hull_vertices)
+    params = DecompositionParams(
+        max_hulls=args.max_hulls,
+        max_hull_vertices=args.max_hull_vertices,
+        timeout=args.decompose_timeout,
+    )
     items = expand(args.objects)
     failures = 0
     print(
@@ -107,6 +111,12 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
         type=int,
         default=defaults.max_hull_vertices,
         help=f"most vertices per convex part (default: {defaults.max_hull_vertices})",
+    )
+    build.add_argument(
+        "--decompose-timeout",
+        type=float,
+        default=defaults.timeout,
+        help=f"seconds CoACD may take on one object (default: {defaults.timeout:g})",
     )
     build.add_argument(
         "--export",

@@ -1,10 +1,10 @@
 """Render, plan and IK in worker processes while the backend simulates the trials already planned.
 
 The main process keeps the one backend (its compilations, the GPU); each worker builds the scenes
-it needs once (objects come from the decomposition cache) and returns the rows that ended before
-simulation, the trials ready to simulate and its seconds per stage. A simulation thread takes
-batches as they fill (one object's, or any objects' on a padded scene), so physics overlaps the
-host work of the next trials.
+it needs once (objects come from the decomposition and pose caches) and returns the rows that
+ended before simulation, the trials ready to simulate and its seconds per stage. A simulation
+thread takes batches as they fill (one object's, or any objects' on a padded scene), so physics
+overlaps the host work of the next trials.
 """
 
 from __future__ import annotations

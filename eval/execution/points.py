@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from eval.backends import Backend
 from eval.config import RunConfig
 from eval.execution.batches import Simulation, padded_scene
-from eval.execution.decompose import decompose_in_workers
+from eval.execution.object_workers import build_in_workers
 from eval.timer import Timer
 from eval.trial.prepare import (
     PreparedObject,
@@ -92,8 +92,8 @@ def prepare_points(
         timer = Timer()
         key = objects_key(config)
         if key not in built:
-            skipped = decompose_in_workers(config)
-            prepared = prepare_objects(config, timer, skipped=skipped)
+            parts, skipped = build_in_workers(config)
+            prepared = prepare_objects(config, timer, skipped=skipped, parts=parts)
             warn_skipped(skipped)
             warn_fewer_poses(config, prepared)
             built[key] = prepared, padded_scene(prepared, config, backend), skipped

@@ -9,6 +9,7 @@ import shutil
 
 import pandas as pd
 import pytest
+import trimesh
 
 from eval.cli import main
 from mjcf.objectsets import MODEL_SUFFIXES, expand
@@ -19,6 +20,8 @@ def test_a_folder_of_real_meshes_runs_every_buildable_object(shared_objects, tmp
     shutil.copytree(shared_objects, folder)
     (folder / "broken.obj").write_text("v 0 0 0\nf 1 1 1\nnot a mesh\n")  # no triangle
     (folder / "notes.txt").write_text("a file a dataset carries: not an object")
+    # 30 x 20 x 16 cm at the run's scale: wider than the EZGripper's 14.25 cm every way
+    trimesh.creation.box([20, 40 / 3, 32 / 3]).export(folder / "crate.obj")
     out = tmp_path / "run"
     # The random objects are in mesh units of 1.5 cm (their URDFs' scale); the mug is not.
     run = ["run", "--objects", str(folder), "--scale", "0.015", "--poses", "1", "--reps", "1"]
@@ -26,6 +29,9 @@ def test_a_folder_of_real_meshes_runs_every_buildable_object(shared_objects, tmp
     skipped = json.loads((out / "manifest.json").read_text())["skipped_objects"]
     assert skipped[str(folder / "broken.obj")] == "degenerate mesh (0 usable triangles)"
     assert "m across" in skipped[str(folder / "mug.obj")]  # 1.8 mm at this scale
+    assert skipped[str(folder / "crate.obj")] == (
+        "too big for the ezgripper gripper: 16.0 cm across where narrowest, and it opens 14.25 cm"
+    )
     ran = set(pd.read_parquet(out / "trials.parquet")["object"])
     models = {str(p) for p in folder.iterdir() if p.suffix in MODEL_SUFFIXES}
     assert ran | set(skipped) == models and not ran & set(skipped)

@@ -128,6 +128,7 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
         (["--backend", "mjx", "--mjx-impl", "jax", "--mass-jitter", "0.1"], "warp"),
         (["--friction-scale", "0"], "friction_scale must be positive"),
         (["--friction-scale", "-0.5"], "friction_scale must be positive"),
+        (["--decompose-timeout", "0"], "decompose_timeout must be positive"),
         (["--noise", "kinect_v1"], "invalid choice|must be one of"),
         (["--tool-point", "wrist"], "invalid choice|must be one of"),
         (["--camera-jitter", "2"], "camera_jitter needs 2"),

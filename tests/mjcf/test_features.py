@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from mjcf.features import object_features
+from mjcf.features import narrowest_width, object_features
 from mjcf.objects import ObjectAsset
 
 
@@ -39,3 +39,17 @@ def test_a_hollow_tube_is_as_convex_as_its_wall_is_thick():
 def test_an_open_surface_has_no_convexity():
     sheet = trimesh.Trimesh([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], [[0, 1, 2]], process=False)
     assert object_features(_asset(sheet))["convexity"] is None
+
+
+def test_the_narrowest_width_of_a_turned_box_is_its_shortest_side():
+    box = trimesh.creation.box([0.3, 0.2, 0.16])
+    box.apply_transform(trimesh.transformations.euler_matrix(0.4, 0.9, -0.3))
+    assert narrowest_width(np.asarray(box.vertices)) == pytest.approx(0.16, rel=1e-9)
+
+
+def test_a_tetrahedron_is_narrowest_between_two_edges_not_over_a_facet():
+    # Regular, edge 2 sqrt(2): 2 between opposite edges, 4 / sqrt(3) from a facet to its apex.
+    tetrahedron = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
+    assert narrowest_width(tetrahedron) == pytest.approx(2.0, rel=1e-9)
+    assert narrowest_width(tetrahedron, fits=3.0) == pytest.approx(4 / np.sqrt(3), rel=1e-9)
+    assert narrowest_width(tetrahedron, fits=1.0) == pytest.approx(2.0, rel=1e-9)

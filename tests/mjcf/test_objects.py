@@ -101,6 +101,32 @@ def test_second_build_comes_from_the_cache(tmp_path, monkeypatch):
     assert not other.cached and len(other.hulls) <= 3
 
 
+def test_a_decomposition_past_its_timeout_leaves_the_object_out(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
+    hasty = objects.DecompositionParams(timeout=0.05)  # CoACD takes seconds on this roll
+    with pytest.raises(objects.ObjectError, match=r"CoACD took more than 0.05 s"):
+        library.resolve("duct_tape", params=hasty)
+    assert not list(tmp_path.rglob("*.npz"))  # nothing half-made is cached
+    patient = library.resolve("duct_tape", params=objects.DecompositionParams(timeout=300))
+    assert library.resolve("duct_tape", params=hasty).cached  # the timeout is not in the key
+    assert len(patient.hulls) >= 1
+
+
+def test_resting_poses_come_back_from_the_cache_unchanged(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
+    box = objects.prepare_mesh(trimesh.creation.box([0.08, 0.06, 0.04]), "box")
+    asset = objects.build_object(box, "box", "test", mass=0.2)
+    computed = poses.stable_poses(asset)
+    assert len(list((tmp_path / "poses").glob("*.npz"))) == 1
+    again, first_two = poses.stable_poses(asset), poses.stable_poses(asset, 2)
+    assert [p.index for p in first_two] == [0, 1]
+    for a, b in zip(computed, again, strict=True):
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+        assert (a.height, a.probability) == (b.height, b.probability)
+    for a, b in zip(computed, first_two, strict=False):
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+
+
 def test_mass_from_density_when_not_given(tmp_path):
     path = tmp_path / "cube.stl"
     trimesh.creation.box([0.05, 0.05, 0.05]).export(path)

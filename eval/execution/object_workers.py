@@ -1,0 +1,53 @@
+"""A dataset's objects built on every core before a run compiles their scenes: CoACD takes
+seconds an object and the resting-pose analysis tens of milliseconds, so a thousand objects one
+after another would hold the run for most of an hour cold, and minutes warm.
+
+Each worker builds objects through the same ``object_parts`` a run uses, which leaves the
+convex parts and resting poses in their disk caches (keyed by mesh, hulls and parameters,
+written by rename, so two runs filling them at once each write whole files), and sends the
+parts back; the run only compiles each object's scene. An object that cannot be built comes
+back as its reason, and the run goes on without it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from eval.config import RunConfig
+from eval.progress import progress
+from eval.trial.prepare import ObjectParts, object_parts, skip_reason
+
+# Objects from which a run builds them in worker processes: for a handful (the five built-ins,
+# all cached after a first run), starting the processes costs more than it saves.
+DATASET_OBJECTS = 8
+
+
+def _build(name: str, config: RunConfig) -> ObjectParts | str:
+    """One object's parts, or the reason it cannot be built."""
+    try:
+        return object_parts(name, config)
+    except ValueError as exc:  # ObjectError, or MuJoCo or trimesh refusing the mesh
+        return skip_reason(name, exc)
+
+
+def build_in_workers(config: RunConfig) -> tuple[dict[str, ObjectParts], dict[str, str]]:
+    """The parts of the objects of ``config``, built in its workers (0: every core; one
+    progress bar) when it names a dataset (more than ``DATASET_OBJECTS``; else nothing), and
+    object -> reason for those that could not be built."""
+    processes = config.workers or os.cpu_count() or 1
+    if processes < 2 or len(config.objects) <= DATASET_OBJECTS:
+        return {}, {}
+    parts, reasons = {}, {}
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(min(processes, len(config.objects)), mp_context=context) as pool:
+        futures = {pool.submit(_build, name, config): name for name in config.objects}
+        done = as_completed(futures)
+        for future in progress(done, total=len(futures), desc="objects", unit="obj"):
+            result, name = future.result(), futures[future]
+            if isinstance(result, str):
+                reasons[name] = result
+            else:
+                parts[name] = result
+    return parts, reasons
