@@ -16,6 +16,11 @@ if TYPE_CHECKING:
     from mjcf.grippers import GripperInfo
 
 _WORKSPACE = CellConfig().workspace
+# Objects padded into one model structure under MuJoCo Warp. The issue's rule: as many as keep
+# the step rate >= 80 % of five objects'. scripts/bench_padded.py on this 2-core VM's CPU (Warp's
+# CPU kernels, 64 worlds): 25 objects 1.04x, 50 0.79x, 100 0.75x, 250 0.61x. Not yet measured on
+# a GPU, where the answer may differ.
+OBJECTS_PER_STRUCTURE = 25
 
 
 # Fields that say where and how a run executes, not what it measures: a sweep's identity leaves
@@ -29,6 +34,7 @@ MACHINE_FIELDS = (
     "mjx_graph_mode",
     "mjx_streams",
     "mjx_pool",
+    "mjx_objects_per_structure",
     "decompose_timeout",
 )
 
@@ -155,6 +161,13 @@ class RunConfig:
             "mjx native: the widest pool of worlds the trials stream into, each world taking "
             "the next trial when its own ends; 0: chunks side by side (--mjx-streams); none: "
             "16384 worlds on a GPU, chunks on a CPU"
+        ),
+    )
+    mjx_objects_per_structure: int = field(
+        default=OBJECTS_PER_STRUCTURE,
+        metadata=_help(
+            "mjx warp: most objects padded into one model structure (one compilation, one "
+            "pool of worlds each); a structure's step slows with the hulls it carries"
         ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
@@ -292,6 +305,11 @@ class RunConfig:
             raise RunConfigError("mjx_chunk, mjx_contacts and mjx_streams must be at least 1")
         if self.mjx_pool is not None and self.mjx_pool < 0:
             raise RunConfigError(f"mjx_pool must be 0 (no pool) or more, got {self.mjx_pool}")
+        if self.mjx_objects_per_structure < 1:
+            raise RunConfigError(
+                "mjx_objects_per_structure must be at least 1, got "
+                f"{self.mjx_objects_per_structure}"
+            )
         if self.workers < 0:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not self.h > 0:

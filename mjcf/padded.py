@@ -13,8 +13,9 @@ scene.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -99,3 +100,44 @@ def pad_scenes(
     """The padded scene of ``assets`` (their own scenes built with the same gripper and cell)."""
     model = build_scene(assets[0], gripper, cell, padded_with=tuple(assets[1:])).model
     return PaddedScene(model, tuple(a.name for a in assets), tuple(len(a.hulls) for a in assets))
+
+
+@dataclass(frozen=True)
+class PaddedScenes:
+    """Objects padded in groups, one model structure a group: a structure's cost per step grows
+    with the hulls it carries, so a dataset is split into structures of a bounded size."""
+
+    scenes: tuple[PaddedScene, ...]
+    _numbers: dict[str, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        numbers = {name: n for n, padded in enumerate(self.scenes) for name in padded.names}
+        object.__setattr__(self, "_numbers", numbers)
+
+    def index(self, name: str) -> int:
+        """The number of the structure that pads object ``name``.
+
+        Raises:
+            PaddingError: no structure pads it.
+        """
+        if name not in self._numbers:
+            raise PaddingError(f"{name!r} is not one of the padded objects")
+        return self._numbers[name]
+
+    def of(self, name: str) -> PaddedScene:
+        """The structure that pads object ``name``."""
+        return self.scenes[self.index(name)]
+
+
+def pad_in_groups(
+    assets: Sequence[ObjectAsset],
+    per_structure: int,
+    gripper: str = "ezgripper",
+    cell: CellConfig | None = None,
+) -> PaddedScenes:
+    """``assets`` in order, padded into as few structures of at most ``per_structure`` objects
+    as hold them, of sizes that differ by one at most."""
+    count = -(-len(assets) // per_structure)
+    cuts = np.linspace(0, len(assets), count + 1).round().astype(int)
+    groups = [assets[a:b] for a, b in itertools.pairwise(cuts)]
+    return PaddedScenes(tuple(pad_scenes(group, gripper, cell) for group in groups))

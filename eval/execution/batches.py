@@ -18,7 +18,7 @@ from eval.trial.prepare import Pending, PreparedObject
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig, classify, read_checkpoints
 from eval.trial.sampling import TrialSpec
 from mjcf import scene
-from mjcf.padded import PaddedScene, pad_scenes
+from mjcf.padded import PaddedScenes, pad_in_groups
 
 # Trials per shard of host work (a worker task, a Ray task): small enough to spread over the
 # workers, large enough to amortise a camera.
@@ -34,13 +34,15 @@ def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str,
     return cut
 
 
-def padded_scene(
+def padded_scenes(
     prepared: dict[str, PreparedObject], config: RunConfig, backend: Backend
-) -> PaddedScene | None:
-    """The objects padded to one model structure, for a backend that batches them together."""
+) -> PaddedScenes | None:
+    """The objects padded to model structures of at most ``config.mjx_objects_per_structure``
+    each, for a backend that batches them together."""
     if not backend.pads_objects:
         return None
-    return pad_scenes([item.asset for item in prepared.values()], config.gripper)
+    assets = [item.asset for item in prepared.values()]
+    return pad_in_groups(assets, config.mjx_objects_per_structure, config.gripper)
 
 
 def trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:
@@ -62,13 +64,13 @@ def trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:
 @dataclass
 class Simulation:
     """What simulating planned trials needs: the objects, the protocol, the backend (one for
-    the run: MJX keeps its compilations), the padded scene if it pads objects, and the timer.
+    the run: MJX keeps its compilations), the padded scenes if it pads objects, and the timer.
     """
 
     prepared: dict[str, PreparedObject]
     protocol: ProtocolConfig
     backend: Backend
-    padded: PaddedScene | None
+    padded: PaddedScenes | None
     timer: Timer
 
     @classmethod
@@ -81,26 +83,30 @@ class Simulation:
         backend: Backend | None = None,
     ) -> Simulation:
         """The simulation of a run: its backend (default: the configured one) and, where the
-        backend pads objects, the padded scene of ``prepared``."""
+        backend pads objects, the padded scenes of ``prepared``."""
         backend = backend or make_backend(config)
-        return cls(prepared, protocol, backend, padded_scene(prepared, config, backend), timer)
+        return cls(prepared, protocol, backend, padded_scenes(prepared, config, backend), timer)
+
+    def structure(self, name: str) -> int | str:
+        """The batch a trial of object ``name`` joins: its padded structure's number, or (not
+        padded) the object."""
+        return name if self.padded is None else self.padded.index(name)
 
     def run(self, pending: list[Pending], bar: tqdm | None = None) -> list[dict]:
-        """The rows of ``pending``: one batch of all objects on the padded scene, else a
-        batch per object."""
-        if self.padded is None:
-            groups = [[p for p in pending if p.trial.object == name] for name in self.prepared]
-        else:
-            groups = [pending]
+        """The rows of ``pending``: a batch per padded structure, else per object."""
+        groups: dict[int | str, list[Pending]] = {}
+        for p in pending:
+            groups.setdefault(self.structure(p.trial.object), []).append(p)
         rows = []
-        for group in filter(None, groups):
+        for group in groups.values():
             with self.timer.stage("physics"):
                 traces = self.backend.run(self.batch(group))
             rows += self.record(group, traces, bar)
         return rows
 
     def batch(self, group: list[Pending]) -> Batch:
-        """The backend's batch of ``group``'s trials (on the padded scene if there is one)."""
+        """The backend's batch of ``group``'s trials (on their padded scene if there is one:
+        they share it)."""
         models = [trial_model(self.prepared[p.trial.object], p.trial) for p in group]
         return Batch(
             models=models,
@@ -126,8 +132,9 @@ class Simulation:
     def _shared(self, group: list[Pending], models: list[mujoco.MjModel]) -> SharedModel:
         """The padded model and each trial's values (computed once per distinct model)."""
         assert self.padded is not None
+        padded = self.padded.of(group[0].trial.object)
         values: dict[int, dict] = {}
         for p, model in zip(group, models, strict=True):
             if id(model) not in values:
-                values[id(model)] = self.padded.values(p.trial.object, model)
-        return SharedModel(self.padded.model, [values[id(model)] for model in models])
+                values[id(model)] = padded.values(p.trial.object, model)
+        return SharedModel(padded.model, [values[id(model)] for model in models])

@@ -3,8 +3,8 @@
 The main process keeps the one backend (its compilations, the GPU); each worker builds the scenes
 it needs once (objects come from the decomposition and pose caches) and returns the rows that
 ended before simulation, the trials ready to simulate and its seconds per stage. A simulation
-thread takes batches as they fill (one object's, or any objects' on a padded scene), so physics
-overlaps the host work of the next trials.
+thread takes batches as they fill (one object's, or those of objects padded into one
+structure), so physics overlaps the host work of the next trials.
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
     """Every row of every point, into its ``Point``: host stages in ``processes`` workers,
     physics on the points' one backend here.
 
-    Batches hold one object's trials of one point, or any objects' of a point on a padded
+    Batches hold one object's trials of one point, or those of a point's objects on one padded
     scene. Each point's timer gets the workers' summed seconds per stage of its trials (process
     time, not wall time); every timer the wall time until the last trial was planned
     (``host_wall``) and the physics wall time.
@@ -172,7 +172,7 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
 class _Batcher:
     """Fills the backend's batches as the workers' shards come back, and hands each full one
     (or a group's last, once all its shards are in) to the simulation thread. A group is a
-    point's trials of one object, or of all its objects on a padded scene."""
+    point's trials of one object, or of the objects that share a padded structure."""
 
     def __init__(self, points: list[Point], bar: tqdm) -> None:
         self.points = points
@@ -199,7 +199,7 @@ class _Batcher:
 
     def _group(self, number: int, name: str) -> tuple:
         """The batch a trial of object ``name`` of point ``number`` joins."""
-        return number, (None if self.points[number].simulation.padded else name)
+        return number, self.points[number].simulation.structure(name)
 
     def expect(self, tasks) -> None:
         """Counts the shards each batch group waits for (``tasks``: point number, object)."""

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from eval.backends import Backend
 from eval.config import RunConfig
-from eval.execution.batches import Simulation, padded_scene
+from eval.execution.batches import Simulation, padded_scenes
 from eval.execution.object_workers import build_in_workers
 from eval.timer import Timer
 from eval.trial.prepare import (
@@ -23,7 +23,7 @@ from eval.trial.prepare import (
 )
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
-from mjcf.padded import PaddedScene
+from mjcf.padded import PaddedScenes
 
 
 @dataclass
@@ -74,7 +74,7 @@ def ordered(rows: list[dict], config: RunConfig) -> list[dict]:
 
 def objects_key(config: RunConfig) -> tuple:
     """The fields the objects and their scenes are built from: points equal in them share their
-    objects and, where the backend pads objects, one padded scene (one model structure)."""
+    objects and, where the backend pads objects, their padded structures."""
     return config.objects, config.scale, config.mass, config.friction, config.gripper, config.poses
 
 
@@ -86,7 +86,7 @@ def prepare_points(
 ) -> list[Point]:
     """The points of ``configs`` on ``backend``, objects built once per ``objects_key``;
     ``finished(number, rows)`` is called as each point completes."""
-    built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScene | None, dict]] = {}
+    built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScenes | None, dict]] = {}
     points = []
     for number, config in enumerate(configs):
         timer = Timer()
@@ -96,7 +96,7 @@ def prepare_points(
             prepared = prepare_objects(config, timer, skipped=skipped, parts=parts)
             warn_skipped(skipped)
             warn_fewer_poses(config, prepared)
-            built[key] = prepared, padded_scene(prepared, config, backend), skipped
+            built[key] = prepared, padded_scenes(prepared, config, backend), skipped
         prepared, padded, skipped = built[key]
         timer.skipped = dict(skipped)
         simulation = Simulation(prepared, protocol, backend, padded, timer)

@@ -7,11 +7,14 @@ import shutil
 import signal
 import subprocess
 import time
+from collections import defaultdict
 
+import numpy as np
 import pandas as pd
 import pandas.testing
 import pytest
 
+from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
 from eval.execution import dispatch
@@ -54,23 +57,53 @@ def test_killed_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
 
 
 class _OnePool(CpuBackend):
-    """The cpu backend taking its batches from a queue on one padded structure, as MJX does;
-    it notes each ``run_queue`` call, the points and the model structures of its batches."""
+    """The cpu backend taking its batches from a queue on padded structures, as MJX does; it
+    notes each ``run_queue`` call, the points of its batches and the objects of the trials of
+    each model structure."""
 
     pads_objects = takes_queue = True
 
     def __init__(self) -> None:
         super().__init__(workers=1)
-        self.calls, self.points, self.structures = 0, set(), set()
+        self.calls, self.points, self.structures = 0, set(), defaultdict(set)
 
     def run_queue(self, jobs, done) -> float:
         self.calls += 1
         while (job := jobs.get()) is not None:
             (point, group), batch = job
             self.points.add(point)
-            self.structures.add(id(batch.shared.model))
-            done((point, group), self.run(batch))
+            self.structures[id(batch.shared.model)] |= {p.trial.object for p in group}
+            done((point, group), self._each_model(batch))
         return 0.0
+
+    def _each_model(self, batch: Batch) -> np.ndarray:
+        """C MuJoCo's rollout takes one object's models at a time."""
+        out = np.empty((len(batch.models), batch.checkpoints.shape[1], batch.models[0].nsensordata))
+        for model in {id(m): m for m in batch.models}.values():
+            rows = [i for i, m in enumerate(batch.models) if m is model]
+            controls = [batch.controls[i] for i in rows]
+            part = Batch(
+                [model] * len(rows), batch.initial_states[rows], controls, batch.checkpoints[rows]
+            )
+            out[rows] = self.run(part)
+        return out
+
+
+def test_objects_are_padded_in_structures_of_at_most_the_size_asked(tmp_path, monkeypatch):
+    objects = ["--objects", "tube,gloves,screwdriver", "--methods", "denoun"]
+    run = ["run", *objects, "--poses", "1", "--reps", "3"]  # 9 trials: two workers
+    alone, grouped = tmp_path / "alone", tmp_path / "grouped"
+    assert main([*run, "--workers", "1", "--out", str(alone)]) == 0
+    backend = _OnePool()
+    monkeypatch.setattr(dispatch, "make_backend", lambda config: backend)
+    flags = ["--mjx-objects-per-structure", "2", "--workers", "2", "--out", str(grouped)]
+    assert main([*run, *flags]) == 0
+    assert sorted(map(sorted, backend.structures.values())) == [
+        ["gloves", "tube"], ["screwdriver"]
+    ]  # fmt: skip
+    pandas.testing.assert_frame_equal(
+        pd.read_parquet(alone / "trials.parquet"), pd.read_parquet(grouped / "trials.parquet")
+    )
 
 
 def test_a_sweep_simulates_all_its_points_in_one_queue_of_one_structure(tmp_path, monkeypatch):

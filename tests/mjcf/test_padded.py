@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjcf import library, scene
-from mjcf.padded import MASS_FIELDS, PaddingError, pad_scenes
+from mjcf.padded import MASS_FIELDS, PaddingError, pad_in_groups, pad_scenes
 
 
 @pytest.fixture(scope="module")
@@ -57,3 +57,18 @@ def test_a_model_of_another_object_is_refused(objects):
         padded.values("gloves", own["tube"])
     with pytest.raises(PaddingError, match="fewer hulls"):
         padded.values("tube", own["gloves"])  # 2 hulls where the tube was padded with 8
+
+
+def test_objects_padded_in_groups_fill_as_few_structures_of_near_equal_size(objects):
+    assets, own, _ = objects
+    five = [*assets, *assets[:2]]  # names repeat: each structure holds its own group
+    sizes = [len(p.names) for p in pad_in_groups(five, 2).scenes]
+    assert sizes == [2, 1, 2]  # 3 structures of at most 2, not 2 + 2 + 1
+    groups = pad_in_groups(assets, 2)
+    assert [p.names for p in groups.scenes] == [("tube", "gloves"), ("screwdriver",)]
+    assert groups.index("tube") == groups.index("gloves") == 0
+    values = groups.of("screwdriver").values("screwdriver", own["screwdriver"])
+    np.testing.assert_array_equal(values["body_mass"], own["screwdriver"].body_mass)
+    assert [p.names for p in pad_in_groups(assets, 3).scenes] == [("tube", "gloves", "screwdriver")]
+    with pytest.raises(PaddingError, match="not one of the padded objects"):
+        groups.index("duct_tape")
