@@ -1,8 +1,19 @@
-"""The reference backend: C MuJoCo through ``mujoco.rollout``, multithreaded."""
+"""The reference backend: C MuJoCo through ``mujoco.rollout``, on a pool of threads.
+
+A batch holds one object's trials (C MuJoCo takes one model's data at a time), and a dataset run
+has few trials an object: a batch of two trials would keep two of sixteen cores busy. So every
+batch is cut into pieces of a few trials, and the pieces of all the batches that have come are
+simulated side by side on ``workers`` threads (``rollout`` releases the GIL), one thread a piece:
+the cores stay busy whatever the number of objects.
+"""
 
 from __future__ import annotations
 
 import os
+import queue
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 
 import mujoco
 import numpy as np
@@ -10,13 +21,20 @@ from mujoco import rollout
 
 from eval.backends.batch import Batch
 
+# Most trials in a piece (a piece is one thread's work): a trial takes ~0.2 s here, a piece's
+# set-up (its MjData, the rollout call) about a millisecond.
+PIECE_TRIALS = 4
+POLL_SECONDS = 0.05  # how often the loop looks for new batches while pieces run
+
+Done = Callable[[object, np.ndarray], None]  # called with a batch's key and its sensors
+
 
 class CpuBackend:
     """Runs batches with ``mujoco.rollout`` on ``workers`` threads (0: every core)."""
 
     name = "cpu"
     pads_objects = False  # a batch of one object's trials: C MuJoCo takes a model per trial
-    takes_queue = False
+    takes_queue = True
 
     def __init__(self, workers: int = 0, chunk: int = 32) -> None:
         self.workers = workers or os.cpu_count() or 1
@@ -28,22 +46,77 @@ class CpuBackend:
 
     def run(self, batch: Batch) -> np.ndarray:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on."""
-        model = batch.models[0]
-        datas = [mujoco.MjData(model) for _ in range(self.workers)]
-        n = len(batch.controls)
-        out = np.empty((n, batch.checkpoints.shape[1], model.nsensordata))
-        for start in range(0, n, self.chunk):
-            stop = min(start + self.chunk, n)
-            states, sensors = rollout.rollout(
-                batch.models[start:stop],
-                datas,
-                batch.initial_states[start:stop],
-                batch.padded_controls(np.arange(start, stop)),
-                control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-            )
-            # Sensors are not recomputed from a NaN state: blank them once the state diverged.
-            diverged = np.logical_or.accumulate(~np.isfinite(states).all(axis=-1), axis=1)
-            sensors[diverged] = np.nan
-            rows = np.arange(stop - start)[:, None]
-            out[start:stop] = sensors[rows, batch.checkpoints[start:stop]]
-        return out
+        jobs: queue.Queue = queue.Queue()
+        jobs.put((None, batch))
+        jobs.put(None)
+        results: dict = {}
+        self._simulate_jobs(jobs, results.__setitem__)
+        return results[None]
+
+    def run_queue(self, jobs: queue.Queue, done: Done) -> float:
+        """Simulates the batches put on ``jobs`` as ``(key, batch)`` until a ``None``, calling
+        ``done(key, sensors)`` (``run``'s result) in this thread as each batch completes.
+        Returns the seconds spent simulating (not waiting for batches)."""
+        return self._simulate_jobs(jobs, done)
+
+    def _simulate_jobs(self, jobs: queue.Queue, done: Done) -> float:
+        running: dict[Future, tuple[_Pending, np.ndarray]] = {}
+        more, idle, start = True, 0.0, time.perf_counter()
+        with ThreadPoolExecutor(self.workers, thread_name_prefix="rollout") as threads:
+            while more or running:
+                while more:
+                    waited = time.perf_counter()
+                    try:
+                        job = jobs.get(block=not running, timeout=None if not running else 0)
+                    except queue.Empty:
+                        break
+                    if not running:
+                        idle += time.perf_counter() - waited
+                    if job is None:
+                        more = False
+                        break
+                    pending, pieces = _Pending(*job), self._pieces(len(job[1].controls))
+                    pending.left = len(pieces)
+                    if not pieces:  # an empty batch is done as it comes
+                        done(pending.key, pending.out)
+                    for rows in pieces:
+                        running[threads.submit(_simulate, pending.batch, rows)] = pending, rows
+                finished, _ = wait(running, timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    pending, rows = running.pop(future)
+                    pending.out[rows] = future.result()
+                    pending.left -= 1
+                    if pending.left == 0:
+                        done(pending.key, pending.out)
+        return time.perf_counter() - start - idle
+
+    def _pieces(self, trials: int) -> list[np.ndarray]:
+        """The trials' rows cut into pieces of at most ``PIECE_TRIALS``, as many as the threads
+        where there are fewer trials than that."""
+        size = max(1, min(PIECE_TRIALS, trials // self.workers))
+        return [np.arange(i, min(i + size, trials)) for i in range(0, trials, size)]
+
+
+class _Pending:
+    """A batch whose pieces are being simulated: its key, its sensors so far, pieces left."""
+
+    def __init__(self, key: object, batch: Batch) -> None:
+        self.key, self.batch, self.left = key, batch, 0
+        width = batch.models[0].nsensordata if batch.models else 0
+        self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], width))
+
+
+def _simulate(batch: Batch, rows: np.ndarray) -> np.ndarray:
+    """The checkpoint sensors of trials ``rows`` of ``batch``, on one thread."""
+    model = batch.models[rows[0]]
+    states, sensors = rollout.rollout(
+        [batch.models[i] for i in rows],
+        mujoco.MjData(model),
+        batch.initial_states[rows],
+        batch.padded_controls(rows),
+        control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+    )
+    # Sensors are not recomputed from a NaN state: blank them once the state diverged.
+    diverged = np.logical_or.accumulate(~np.isfinite(states).all(axis=-1), axis=1)
+    sensors[diverged] = np.nan
+    return sensors[np.arange(len(rows))[:, None], batch.checkpoints[rows]]

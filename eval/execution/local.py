@@ -110,10 +110,19 @@ class _Simulator:
     def _run(self) -> None:
         try:
             self._loop(self.jobs)
-        except BaseException as exc:  # re-raised in the main thread by close()
+        except BaseException as exc:  # re-raised in the main thread by close() or put()
             self.error = exc
-            while self.jobs.get() is not None:  # let the producer finish
-                pass
+
+    def put(self, job: object) -> None:
+        """Queues a job (the queue is unbounded: the producer never waits).
+
+        Raises:
+            BaseException: the simulation thread's error, once it has failed: planning more
+                trials would be for nothing.
+        """
+        if self.error is not None:
+            raise self.error
+        self.jobs.put(job)
 
     def close(self) -> None:
         self.jobs.put(None)
@@ -221,7 +230,7 @@ class _Batcher:
             job = (number, pending), self.points[number].simulation.batch(pending)
         else:
             job = number, pending
-        self._simulator.jobs.put(job)
+        self._simulator.put(job)
 
     def close(self) -> None:
         """Waits for the simulation thread (re-raising its error)."""
