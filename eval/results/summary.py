@@ -44,7 +44,7 @@ def outcome_counts(frame: pd.DataFrame) -> dict[str, int]:
 def rate_entry(hits: int, n: int) -> dict:
     """A proportion as the results write it: count, rate and Wilson 95 % interval."""
     low, high = wilson_interval(hits, n)
-    return {"count": hits, "rate": hits / n if n else 0.0, "wilson95": [low, high]}
+    return {"count": hits, "n": n, "rate": hits / n if n else 0.0, "wilson95": [low, high]}
 
 
 def paper_rates(counts: dict[str, int], n: int) -> dict[str, dict]:

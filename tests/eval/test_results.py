@@ -198,3 +198,19 @@ def test_a_swept_fields_line_plot_has_its_unit_its_n_and_a_numeric_axis():
     assert "h (m)" in svg and "failure rate (%)" in svg and "n = 3 trials" in svg
     assert "pooled over crop_z_max" in svg  # the other swept field, said
     assert ">0.24<" in svg  # a tick between the two values: the axis is numeric, not categorical
+
+
+def test_pooled_shape_bins_sum_their_objects_trials():
+    from eval.reports.report import FEATURE_BINS, _pooled_bins
+    from eval.results.stats import wilson_interval
+    from eval.results.summary import rate_entry
+
+    # 16 objects of sizes 1 to 16, object k with k % 3 successes in 4 trials
+    points = [(float(k), rate_entry(k % 3, 4)) for k in range(16, 0, -1)]
+    x, rate, bounds = _pooled_bins(points)
+    assert FEATURE_BINS == 8 and x == [1.5 + 2 * b for b in range(8)]  # pairs of objects
+    hits = [(k % 3) + ((k + 1) % 3) for k in range(1, 17, 2)]
+    assert rate == [100 * h / 8 for h in hits]
+    assert bounds[0] == list(wilson_interval(hits[0], 8))
+    same = [(8.0, rate_entry(1, 2)) for _ in range(30)]  # one value: one bin of all
+    assert _pooled_bins(same) == ([8.0], [50.0], [list(wilson_interval(30, 60))])
