@@ -15,21 +15,20 @@ import json
 import re
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from eval.errors import ReportError
+from eval.reports.shapes import shape_figure
 from eval.reports.worst import write_worst
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
 from eval.results.files import RUN_REPORT_FIGURES, file_safe
-from eval.results.plots import failure_figure, pyplot
+from eval.results.plots import MARKERS, error_bars, failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
 # Units of the run fields a sweep may vary, for the axes (fields not named here have none).
 UNITS = {"h": "m", "friction": "μ", "close_effort": "share of TORQUE_MAX",
          "hold_force": "share of TORQUE_MAX", "camera_jitter": "mm, deg"}  # fmt: skip
 UNITS |= {f"crop_{axis}_{end}": "m" for axis in "xyz" for end in ("min", "max")}
-MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
 def _encoded(fig) -> dict[str, bytes]:
@@ -55,14 +54,6 @@ def _axis_values(values: pd.Index) -> tuple[list, bool]:
     return list(range(len(values))), False
 
 
-def _error_bars(rates, bounds) -> list[list[float]]:
-    """Error bar lengths (percent) below and above each rate from its Wilson bounds (0-1): a
-    bound can sit a rounding error past the rate (0/n, n/n), so never below 0."""
-    low = [max(0.0, r - 100 * b[0]) for r, b in zip(rates, bounds, strict=True)]
-    high = [max(0.0, 100 * b[1] - r) for r, b in zip(rates, bounds, strict=True)]
-    return [low, high]
-
-
 def _method_line(ax, part: pd.DataFrame, name: str, index: int, methods: int) -> set[int]:
     """One method's failure rate against ``name``; returns the trial counts of its points."""
     stats = part.assign(failed=_failure(part)).groupby(name)["failed"].agg(["sum", "count"])
@@ -72,7 +63,7 @@ def _method_line(ax, part: pd.DataFrame, name: str, index: int, methods: int) ->
     bounds = [wilson_interval(int(k), int(n)) for k, n in zip(stats["sum"], stats["count"],
                                                               strict=True)]  # fmt: skip
     ax.errorbar(
-        [v + shift for v in x], rate, yerr=_error_bars(rate, bounds), capsize=3,
+        [v + shift for v in x], rate, yerr=error_bars(rate, bounds), capsize=3,
         label=part["method"].iloc[0],
         marker=MARKERS[index % len(MARKERS)], linestyle="-" if index % 2 == 0 else "--",
     )  # fmt: skip
@@ -131,75 +122,6 @@ def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes
         fig.tight_layout()
         figures[f"heatmap_{file_safe(method)}"] = _encoded(fig)
     return figures
-
-
-# Objects from which the shape figure pools them into bins of each feature: with one or two
-# trials an object, each object's own rate is 0 or 100 % and its interval spans nearly all.
-POOLED_OBJECTS = 50
-FEATURE_BINS = 8
-
-
-def shape_figure(objects: dict[str, dict]):
-    """Each method's success per object (Wilson intervals) against each shape feature; over
-    ``POOLED_OBJECTS`` objects, the trials pooled in bins of equal object count (Wilson
-    intervals of the pooled counts) drawn over the objects' faint points."""
-    plt = pyplot()
-    features = ("size", "elongation", "flatness", "convexity", "hulls", "mass")
-    units = {"size": "m", "mass": "kg"}
-    methods = list(dict.fromkeys(m for entry in objects.values() for m in entry["success"]))
-    fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), sharey=True)
-    crowded = len(objects) > 20  # faint bars, or a hundred intervals hide the points
-    pooled = len(objects) > POOLED_OBJECTS
-    bars = {"elinewidth": 0.5, "capsize": 0, "ecolor": "0.75"} if crowded else {"capsize": 2}
-    for ax, feature in zip(axes.ravel(), features, strict=True):
-        for index, method in enumerate(methods):
-            points = [
-                (entry["shape"][feature], entry["success"][method])
-                for entry in objects.values()
-                if entry["shape"][feature] is not None and method in entry["success"]
-            ]
-            if not points:
-                continue
-            marker, colour = MARKERS[index % len(MARKERS)], f"C{index}"
-            rate = [100 * success["rate"] for _, success in points]
-            yerr = _error_bars(rate, [success["wilson95"] for _, success in points])
-            ax.errorbar(
-                [value for value, _ in points], rate, yerr=None if pooled else yerr,
-                alpha=0.15 if pooled else 0.8, fmt=marker, markersize=3 if pooled else 6,
-                color=colour, label=None if pooled else method, **bars,
-            )  # fmt: skip
-            if pooled:
-                x, rate, bounds = _pooled_bins(points)
-                ax.errorbar(
-                    x, rate, yerr=_error_bars(rate, bounds), fmt=f"{marker}-", capsize=3,
-                    color=colour, label=f"{method} (pooled)",
-                )  # fmt: skip
-        ax.set_xlabel(f"{feature} ({units[feature]})" if feature in units else feature)
-        ax.set_ylim(-4, 104)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("success (%)")
-    axes[0, 0].legend(fontsize=7)
-    how = f"trials pooled in {FEATURE_BINS} bins of objects" if pooled else "per object"
-    fig.suptitle(f"Success against object shape (mjcf/features.py), {how}, Wilson 95 %")
-    fig.tight_layout()
-    return fig
-
-
-def _pooled_bins(points: list[tuple[float, dict]]) -> tuple[list, list, list]:
-    """The objects in up to ``FEATURE_BINS`` bins of equal count by the feature (objects of
-    equal value in one bin): each bin's mean feature, pooled success rate (%) and interval."""
-    points = sorted(points, key=lambda point: point[0])
-    values = np.array([value for value, _ in points], dtype=float)
-    cuts = np.unique(np.quantile(values, np.linspace(0, 1, FEATURE_BINS + 1))[1:-1])
-    bins = np.searchsorted(cuts, values, side="right")
-    x, rate, bounds = [], [], []
-    for number in np.unique(bins):
-        members = [success for (_, success), b in zip(points, bins, strict=True) if b == number]
-        hits, n = sum(m["count"] for m in members), sum(m["n"] for m in members)
-        x.append(float(values[bins == number].mean()))
-        rate.append(100 * hits / n if n else 0.0)
-        bounds.append(list(wilson_interval(hits, n)))
-    return x, rate, bounds
 
 
 def _demoted(text: str) -> str:

@@ -19,6 +19,17 @@ def pyplot():
     return plt
 
 
+MARKERS = ("o", "s", "^", "D", "v", "P")  # one a method, in order
+
+
+def error_bars(rates, bounds) -> list[list[float]]:
+    """Error bar lengths (percent) below and above each rate from its Wilson bounds (0-1): a
+    bound can sit a rounding error past the rate (0/n, n/n), so never below 0."""
+    low = [max(0.0, r - 100 * b[0]) for r, b in zip(rates, bounds, strict=True)]
+    high = [max(0.0, 100 * b[1] - r) for r, b in zip(rates, bounds, strict=True)]
+    return [low, high]
+
+
 def _bars(ax, x, entry: dict, width: float, **style) -> None:
     """One method's paper columns as bars with their Wilson intervals (never below 0)."""
     import numpy as np

@@ -201,7 +201,7 @@ def test_a_swept_fields_line_plot_has_its_unit_its_n_and_a_numeric_axis():
 
 
 def test_pooled_shape_bins_sum_their_objects_trials():
-    from eval.reports.report import FEATURE_BINS, _pooled_bins
+    from eval.reports.shapes import FEATURE_BINS, _pooled_bins
     from eval.results.stats import wilson_interval
     from eval.results.summary import rate_entry
 
