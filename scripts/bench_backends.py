@@ -31,7 +31,8 @@ from eval.backends import Batch
 def prepare(folder: Path, trials: int, keep_steps: int = 2000) -> None:
     from eval.config import RunConfig
     from eval.timer import Timer
-    from eval.trial.prepare import prepare_objects, prepare_trials
+    from eval.trial.objects import prepare_objects
+    from eval.trial.prepare import prepare_trials
     from eval.trial.protocol import ProtocolConfig
     from eval.trial.sampling import sample_trials
 

@@ -45,7 +45,7 @@ def main() -> None:
     from eval.backends.cpu import CpuBackend
     from eval.config import RunConfig
     from eval.timer import Timer
-    from eval.trial.prepare import prepare_objects
+    from eval.trial.objects import prepare_objects
     from mjcf.objectsets import expand
 
     names = tuple(expand([args.objects])[: args.trials])

@@ -38,7 +38,7 @@ def main() -> None:
     from eval.config import RunConfig
     from eval.execution.object_workers import build_in_workers
     from eval.timer import Timer
-    from eval.trial.prepare import prepare_objects
+    from eval.trial.objects import prepare_objects
     from mjcf.objectsets import expand
 
     config = RunConfig(objects=tuple(expand([args.objects])), workers=args.workers)

@@ -26,7 +26,8 @@ from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
 from eval.execution.dispatch import run_trials
 from eval.timer import Timer
-from eval.trial.prepare import prepare_objects, prepare_trials
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import sample_trials
 

@@ -26,7 +26,8 @@ import numpy as np  # noqa: E402
 
 from eval.config import RunConfig  # noqa: E402
 from eval.timer import Timer  # noqa: E402
-from eval.trial.prepare import prepare_objects, prepare_trials, trial_specs  # noqa: E402
+from eval.trial.objects import prepare_objects  # noqa: E402
+from eval.trial.prepare import prepare_trials, trial_specs  # noqa: E402
 from eval.trial.protocol import ProtocolConfig  # noqa: E402
 
 # Seconds after the gripper starts closing at which a frame is drawn.

@@ -14,7 +14,8 @@ from tqdm import tqdm
 from eval.backends import Backend, Batch, SharedModel, make_backend
 from eval.config import RunConfig
 from eval.timer import Timer
-from eval.trial.prepare import Pending, PreparedObject
+from eval.trial.objects import PreparedObject
+from eval.trial.prepare import Pending
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig, classify, read_checkpoints
 from eval.trial.sampling import TrialSpec
 from mjcf import scene

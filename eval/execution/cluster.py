@@ -21,7 +21,8 @@ from eval.execution.batches import Simulation, shards
 from eval.progress import progress
 from eval.results.files import trials_frame, write_atomic
 from eval.timer import Timer
-from eval.trial.prepare import prepare_objects, prepare_trials
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
 

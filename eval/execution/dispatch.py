@@ -15,7 +15,8 @@ from eval.config import RunConfig
 from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
 from eval.timer import Timer
-from eval.trial.prepare import prepare_objects, prepare_trials, trial_specs, warn_fewer_poses
+from eval.trial.objects import prepare_objects, warn_fewer_poses
+from eval.trial.prepare import prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
 
 

@@ -27,7 +27,8 @@ from eval.config import RunConfig
 from eval.execution.batches import SHARD_TRIALS, shards
 from eval.execution.points import Point, objects_key
 from eval.timer import Timer
-from eval.trial.prepare import Pending, open_camera, prepare_objects, prepare_trials
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import Pending, open_camera, prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.render import DepthCamera
 from eval.trial.sampling import TrialSpec

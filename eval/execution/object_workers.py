@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from eval.config import RunConfig
 from eval.progress import progress
-from eval.trial.prepare import ObjectParts, object_parts, skip_reason
+from eval.trial.objects import ObjectParts, object_parts, skip_reason
 
 # Objects from which a run builds them in worker processes: for a handful (the five built-ins,
 # all cached after a first run), starting the processes costs more than it saves.

@@ -14,13 +14,8 @@ from eval.config import RunConfig
 from eval.execution.batches import Simulation, padded_scenes
 from eval.execution.object_workers import build_in_workers
 from eval.timer import Timer
-from eval.trial.prepare import (
-    PreparedObject,
-    prepare_objects,
-    trial_specs,
-    warn_fewer_poses,
-    warn_skipped,
-)
+from eval.trial.objects import PreparedObject, prepare_objects, warn_fewer_poses, warn_skipped
+from eval.trial.prepare import trial_specs
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from mjcf.padded import PaddedScenes

@@ -23,7 +23,8 @@ from eval.progress import progress
 from eval.results.files import file_safe
 from eval.timer import Timer
 from eval.trial.noise import make_noise
-from eval.trial.prepare import open_camera, prepare_objects, prepare_trials
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import open_camera, prepare_trials
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
 

@@ -19,7 +19,8 @@ from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
 from eval.execution.batches import Simulation
 from eval.timer import Timer
-from eval.trial.prepare import Pending, prepare_objects, prepare_trials, trial_specs
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import Pending, prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
 
 RELATIVE_NOISE = 1e-7  # float32's relative resolution is 2^-23 = 1.2e-7

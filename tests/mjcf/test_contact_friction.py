@@ -11,7 +11,7 @@ import trimesh
 
 from eval.backends import initial_state
 from eval.execution.batches import trial_model
-from eval.trial.prepare import PreparedObject
+from eval.trial.objects import PreparedObject
 from eval.trial.sampling import TrialSpec
 from mjcf import library, objects, scene
 from mjcf.padded import pad_scenes

@@ -10,7 +10,8 @@ import pytest
 
 from eval.config import RunConfig
 from eval.timer import Timer
-from eval.trial.prepare import prepare_objects, prepare_trials, trial_specs
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
 from mjcf import library, scene
 from mjcf.export import export_cell, export_object
