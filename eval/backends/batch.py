@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import queue
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -65,3 +67,14 @@ def initial_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
     mujoco.mj_getState(model, data, state, STATE_SPEC)
     return state
+
+
+def alone(simulate: Callable[[queue.Queue, Callable], object], batch: Batch) -> np.ndarray:
+    """``batch``'s sensors from a backend loop that takes its batches from a queue
+    (``run_queue``'s signature): the batch alone on a queue of its own."""
+    jobs: queue.Queue = queue.Queue()
+    jobs.put((None, batch))
+    jobs.put(None)
+    results: dict = {}
+    simulate(jobs, results.__setitem__)
+    return results[None]

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from eval.backends.batch import Batch
+from eval.backends.batch import Batch, alone
 
 # Most trials in a piece (a piece is one thread's work): a trial takes ~0.2 s here, a piece's
 # set-up (its MjData, the rollout call) about a millisecond.
@@ -46,12 +46,7 @@ class CpuBackend:
 
     def run(self, batch: Batch) -> np.ndarray:
         """Sensor data (n, k, nsensordata) at each trial's checkpoints; NaN from divergence on."""
-        jobs: queue.Queue = queue.Queue()
-        jobs.put((None, batch))
-        jobs.put(None)
-        results: dict = {}
-        self._simulate_jobs(jobs, results.__setitem__)
-        return results[None]
+        return alone(self._simulate_jobs, batch)
 
     def run_queue(self, jobs: queue.Queue, done: Done) -> float:
         """Simulates the batches put on ``jobs`` as ``(key, batch)`` until a ``None``, calling

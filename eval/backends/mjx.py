@@ -20,7 +20,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from eval.backends.batch import Batch
+from eval.backends.batch import Batch, alone
 from eval.backends.mjx_device import (
     CAPACITY_OVERFLOW,
     CAPACITY_RETRIES,
@@ -127,12 +127,7 @@ class MjxBackend:
         trial; a chunk holds ``chunk`` worlds, or (under JAX) the power of two that fits its
         trials (few batch shapes to compile). A trial whose contacts outgrew the buffers runs
         again (with the others that did) on buffers twice as large."""
-        jobs: queue.Queue = queue.Queue()
-        jobs.put((None, batch))
-        jobs.put(None)
-        results: dict = {}
-        self.run_queue(jobs, results.__setitem__)
-        return results[None]
+        return alone(self.run_queue, batch)
 
     def run_queue(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
         """Steps the batches put on ``jobs`` as ``(key, batch)`` until a ``None``; calls
