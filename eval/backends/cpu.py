@@ -62,7 +62,7 @@ class CpuBackend:
                 while more:
                     waited = time.perf_counter()
                     try:
-                        job = jobs.get(block=not running, timeout=None if not running else 0)
+                        job = jobs.get(block=not running)
                     except queue.Empty:
                         break
                     if not running:
@@ -70,8 +70,8 @@ class CpuBackend:
                     if job is None:
                         more = False
                         break
-                    pending, pieces = _Pending(*job), self._pieces(len(job[1].controls))
-                    pending.left = len(pieces)
+                    pieces = self._pieces(len(job[1].controls))
+                    pending = _Pending(*job, pieces=len(pieces))
                     if not pieces:  # an empty batch is done as it comes
                         done(pending.key, pending.out)
                     for rows in pieces:
@@ -95,8 +95,8 @@ class CpuBackend:
 class _Pending:
     """A batch whose pieces are being simulated: its key, its sensors so far, pieces left."""
 
-    def __init__(self, key: object, batch: Batch) -> None:
-        self.key, self.batch, self.left = key, batch, 0
+    def __init__(self, key: object, batch: Batch, pieces: int) -> None:
+        self.key, self.batch, self.left = key, batch, pieces
         width = batch.models[0].nsensordata if batch.models else 0
         self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], width))
 

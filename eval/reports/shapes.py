@@ -37,9 +37,10 @@ def shape_figure(objects: dict[str, dict]):
                 continue
             marker, colour = MARKERS[index % len(MARKERS)], f"C{index}"
             rate = [100 * success["rate"] for _, success in points]
-            yerr = error_bars(rate, [success["wilson95"] for _, success in points])
+            bounds = [success["wilson95"] for _, success in points]
             ax.errorbar(
-                [value for value, _ in points], rate, yerr=None if pooled else yerr,
+                [value for value, _ in points], rate,
+                yerr=None if pooled else error_bars(rate, bounds),
                 alpha=0.15 if pooled else 0.8, fmt=marker, markersize=3 if pooled else 6,
                 color=colour, label=None if pooled else method, **bars,
             )  # fmt: skip
