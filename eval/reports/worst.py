@@ -11,16 +11,29 @@ import pandas as pd
 from eval.results.files import file_safe
 from eval.results.stats import wilson_interval
 
+# How far through the protocol a trial kept the object: never held (whatever stopped it), lost
+# while held still, lost in the shake, kept.
+_STAGE_REACHED = {"unstable": 1, "dropped": 2, "success": 3}
+
 
 def worst_objects(frame: pd.DataFrame, method: str, count: int) -> list[tuple[str, int, int]]:
     """(object, successes, trials) of the ``count`` objects with the lowest success rate of
-    ``method`` (more trials first among equal rates, then by name)."""
+    ``method``; among equal rates, those whose trials failed earliest in the protocol first
+    (never held before lost while held), then those with more trials, then by name."""
     mine = frame[frame["method"] == method]
-    tally = mine.groupby("object")["outcome"].agg(
-        successes=lambda o: int((o == "success").sum()), trials="size"
+    stage = mine["outcome"].map(_STAGE_REACHED).fillna(0).rename("stage")
+    tally = (
+        pd.concat([mine[["object", "outcome"]], stage], axis=1)
+        .groupby("object")
+        .agg(
+            successes=("outcome", lambda o: int((o == "success").sum())),
+            trials=("outcome", "size"),
+            stage=("stage", "mean"),
+        )
     )
     tally["rate"] = tally["successes"] / tally["trials"]
-    tally = tally.reset_index().sort_values(["rate", "trials", "object"], ascending=[1, 0, 1])
+    order = ["rate", "stage", "trials", "object"]
+    tally = tally.reset_index().sort_values(order, ascending=[1, 1, 0, 1])
     rows = tally.head(count).itertuples()
     return [(str(r.object), int(r.successes), int(r.trials)) for r in rows]
 

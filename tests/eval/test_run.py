@@ -250,27 +250,38 @@ def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run)
     differ = (rates.unstack()["denoun"] != rates.unstack()["suzuki"]).any()
     said = "Where denoun and suzuki differ most:" if differ else "succeed equally often"
     assert said in (out / "report.md").read_text()
-    for method in ("denoun", "suzuki"):  # its worst object's failed trial, replayed
+    for method in ("denoun", "suzuki"):  # a failed trial of an object with its lowest rate
         mine = rows[rows["method"] == method]
         rates = mine.groupby("object")["outcome"].apply(lambda o: (o == "success").mean())
-        worst = rates.sort_values(kind="stable").index[0]
-        if (mine.loc[mine["object"] == worst, "outcome"] != "success").any():
-            assert (out / "worst" / f"{method}_{worst}.png").is_file()
-            assert f"](worst/{method}_{worst}.png)" in (out / "report.md").read_text()
+        if rates.min() < 1:
+            sheets = [p.name for p in (out / "worst").glob(f"{method}_*.png")]
+            assert sheets in (
+                [f"{method}_{name}.png"] for name in rates[rates == rates.min()].index
+            )
+            assert f"](worst/{sheets[0]})" in (out / "report.md").read_text()
 
 
-def test_the_worst_objects_are_the_lowest_rates_more_trials_first():
+def test_the_worst_objects_are_the_lowest_rates_earliest_failures_then_more_trials_first():
     from eval.reports.worst import worst_objects
 
-    outcomes = {"a": "ssf", "b": "sf", "c": "fff", "d": "f", "e": "s"}  # s: success
+    # s success, d dropped (lost in the shake), f failed attempt (never held), u unstable
+    outcomes = {"a": "ssd", "b": "sd", "c": "ddd", "d": "d", "e": "s", "f": "fu", "g": "u"}
+    names = {"s": "success", "d": "dropped", "f": "failed_attempt", "u": "unstable"}
     frame = pd.DataFrame(
         [
-            {"object": name, "method": "m", "outcome": "success" if o == "s" else "dropped"}
+            {"object": name, "method": "m", "outcome": names[o]}
             for name, text in outcomes.items()
             for o in text
         ]
     )
-    assert worst_objects(frame, "m", 3) == [("c", 0, 3), ("d", 0, 1), ("b", 1, 2)]
+    # f: never held once, and lost while held once; g lost while held; c, d lost in the shake
+    assert worst_objects(frame, "m", 5) == [
+        ("f", 0, 2),
+        ("g", 0, 1),
+        ("c", 0, 3),
+        ("d", 0, 1),
+        ("b", 1, 2),
+    ]
 
 
 def test_overwrite_replaces_a_run_and_its_replays(tmp_path):
