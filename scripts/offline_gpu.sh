@@ -19,10 +19,18 @@
 #                                      before the pool), a 4-point sweep (SWEEP=1),
 #                                      bench_padded.py (PADDED=1) and bench_backends.py (not
 #                                      with BACKENDS=0)
+#   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: the pybullet
+#                                      wheel's 1,000 objects (its pybullet_data package, the
+#                                      random_urdfs only) and this machine's object cache (their
+#                                      hulls and poses, so the run finds it warm), then
+#                                      `graspeval run --backend mjx --objects pybullet:all
+#                                      --poses 1 --reps 10`
 #
 # Each timed program is stopped after RUN_TIMEOUT (240) s; logs and manifests go to LOGS ($OUT).
 # Called again on the same machine, a step skips the install and the warm-up, so a machine taken
 # back mid-call loses one call's figures only, and the first call's figures need no GPU run.
+# stage fills .gpu3/ from the object cache as it is: prepare the objects first
+# (`python scripts/bench_objects.py --objects pybullet:all`).
 #
 # warp-lang (149 MB) travels without its CPU compiler (warp-clang.so: a GPU host compiles with
 # NVRTC) or examples, xz-compressed: 79 MB, so two copies carry everything.
@@ -60,9 +68,9 @@ stage() {
     warp/examples warp/tests)
   rm "$tmp"/wheels/warp_lang-*.whl
   tar -C "$tmp/warp" -cf - . | xz -T0 -9 >"$tmp/warp.tar.xz"
-  rm -rf .gpu1 .gpu2
-  mkdir -p .gpu1 .gpu2/deb
-  for d in .gpu1 .gpu2; do
+  rm -rf .gpu1 .gpu2 .gpu3
+  mkdir -p .gpu1 .gpu2/deb .gpu3
+  for d in .gpu1 .gpu2 .gpu3; do
     grep -qx "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >>.git/info/exclude
   done
   split -b 62000000 -d "$tmp/warp.tar.xz" "$tmp/warp.tar.xz."
@@ -75,8 +83,14 @@ stage() {
   (cd .gpu2/deb && apt-get "${apt[@]}" download libegl1 libglvnd0 libopengl0 libgl1 libglx0 \
     libgles2 2>/dev/null)
   MUJOCO_GL=egl python3 scripts/bench_backends.py --prepare .gpu2/tube
+  local data cache
+  data=$(python3 -c "import pybullet_data; print(pybullet_data.getDataPath())")
+  tar -C "$data/.." -cf - pybullet_data/__init__.py pybullet_data/random_urdfs \
+    | xz -T0 -6 >.gpu3/pybullet_data.tar.xz
+  cache=${GRASPEVAL_CACHE:-$HOME/.cache/graspeval}
+  tar -C "$cache" -cf .gpu3/cache.tar hulls poses
   rm -rf "$tmp"
-  du -sh .gpu1 .gpu2
+  du -sh .gpu1 .gpu2 .gpu3
 }
 
 begin() {  # for host and bench: the logs folder, the time limit, the workers, the environment
@@ -119,6 +133,14 @@ host() {
   log "host done in $((SECONDS - start)) s"
 }
 
+run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept
+  timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" "${@:2}"
+  local file
+  for file in manifest.json trials.parquet; do  # the rows: to compare with a cpu run, row by row
+    cp "/tmp/$1/$file" "$logs/$1.$file" 2>/dev/null || true
+  done
+}
+
 bench() {
   begin "$@"
   if [[ ! -e "$site"/.wheels ]]; then
@@ -130,13 +152,6 @@ bench() {
     touch "$site"/.warp
     log "warp installed in $((SECONDS - start)) s"
   fi
-  run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept
-    timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" "${@:2}"
-    local file
-    for file in manifest.json trials.parquet; do  # the rows: to compare with a cpu run, row by row
-      cp "/tmp/$1/$file" "$logs/$1.$file" 2>/dev/null || true
-    done
-  }
   [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
   local flags
   IFS=';' read -ra sets <<<"${RUN_FLAGS:-defaults}"
@@ -160,9 +175,28 @@ bench() {
   log "done in $((SECONDS - start)) s"
 }
 
+dataset() {
+  begin "$@"
+  if [[ ! -e "$site"/.warp ]]; then
+    log "warp is not installed: run 'scripts/offline_gpu.sh host' and 'bench' first"
+    exit 1
+  fi
+  if [[ ! -e "$site"/pybullet_data ]]; then
+    xz -d <.gpu3/pybullet_data.tar.xz | tar -x -C "$site"
+    mkdir -p /tmp/gpu-cache
+    tar -x -C /tmp/gpu-cache -f .gpu3/cache.tar
+    log "objects and their cache installed in $((SECONDS - start)) s"
+  fi
+  export GRASPEVAL_CACHE=/tmp/gpu-cache
+  run dataset10k --objects pybullet:all --poses 1 --reps 10
+  log "dataset done in $((SECONDS - start)) s"
+}
+
 case ${1:-} in
   stage) stage ;;
   host) host "${2:-}" ;;
   bench) bench "${2:-}" ;;
-  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | bench [LOGS]" >&2 && exit 2 ;;
+  dataset) dataset "${2:-}" ;;
+  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | bench [LOGS] | dataset [LOGS]" >&2
+     exit 2 ;;
 esac
