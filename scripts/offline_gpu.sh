@@ -17,8 +17,9 @@
 #                                      RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
 #                                      runs two; default "defaults"; "--mjx-pool 0" the chunks
 #                                      before the pool), a 4-point sweep (SWEEP=1),
-#                                      bench_padded.py (PADDED=1) and bench_backends.py (not
-#                                      with BACKENDS=0)
+#                                      bench_padded.py (PADDED=1), bench_backends.py (not
+#                                      with BACKENDS=0) and, with PARITY=N, `run --reps N` through
+#                                      both backends here, compared row by row
 #   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: the pybullet
 #                                      wheel's 1,000 objects (its pybullet_data package, the
 #                                      random_urdfs only) and this machine's object cache (their
@@ -171,6 +172,14 @@ bench() {
   if [[ ${BACKENDS:-1} != 0 ]]; then
     timed bench_backends python3 scripts/bench_backends.py --run "$parts/tube" --impls warp \
       --sizes 4096,16384 --steps 1792
+  fi
+  if [[ ${PARITY:-0} != 0 ]]; then  # the same trials through both backends on this one host
+    run "parity_mjx" --reps "$PARITY"
+    timed parity_cpu python3 -m eval.cli run --backend cpu --workers "$workers" --reps "$PARITY" \
+      --out /tmp/parity_cpu
+    cp /tmp/parity_cpu/trials.parquet "$logs/parity_cpu.trials.parquet" 2>/dev/null || true
+    timed parity_compare python3 -m eval.cli compare /tmp/parity_cpu /tmp/parity_mjx \
+      --json "$logs/parity_compare.json"
   fi
   log "done in $((SECONDS - start)) s"
 }
