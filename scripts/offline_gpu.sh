@@ -6,11 +6,14 @@
 #                                      installed here, into .gpu1/ and .gpu2/ (git-ignored, each
 #                                      under 62 MiB), and the trials bench_backends.py times
 #   scripts/offline_gpu.sh host [LOGS] there, first, with .gpu2/ copied over: installs its wheels
-#                                      into /tmp/site, keeps its part of warp and its trials in
-#                                      /tmp/gpu-parts, and times what needs no GPU: bench_host.py
-#                                      (rendering, planning and IK in the host's processes) and
-#                                      the cpu backend on the host's cores (bench_backends.py;
-#                                      not with HOST_BENCH=0, on a fresh machine after a lost one)
+#                                      and the pybullet wheel's objects into /tmp/site, keeps its
+#                                      part of warp and its trials in /tmp/gpu-parts, and times
+#                                      what needs no GPU: bench_host.py (rendering, planning and
+#                                      IK in the host's processes) and the cpu backend on the
+#                                      host's cores (bench_backends.py; not with HOST_BENCH=0, on
+#                                      a fresh machine after a lost one); with COLD=SET (e.g.
+#                                      pybullet:60), that object set's cold preparation on the
+#                                      host's cores (bench_objects.py, a fresh cache)
 #   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu1/ copied over: installs warp, then
 #                                      a warm-up run (Warp builds its kernels), a 10,020-row
 #                                      `graspeval run --backend mjx` for each flag set in
@@ -20,12 +23,11 @@
 #                                      bench_padded.py (PADDED=1), bench_backends.py (not
 #                                      with BACKENDS=0) and, with PARITY=N, `run --reps N` through
 #                                      both backends here, compared row by row
-#   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: the pybullet
-#                                      wheel's 1,000 objects (its pybullet_data package, the
-#                                      random_urdfs only) and this machine's object cache (their
-#                                      hulls and poses, so the run finds it warm), then
-#                                      `graspeval run --backend mjx --objects pybullet:all
-#                                      --poses 1 --reps 10`
+#   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: this machine's
+#                                      object cache (the hulls and poses of the pybullet wheel's
+#                                      1,000 objects, so the run finds it warm), then `graspeval
+#                                      run --backend mjx --objects pybullet:all --poses 1
+#                                      --reps 10`
 #
 # Each timed program is stopped after RUN_TIMEOUT (240) s; logs and manifests go to LOGS ($OUT).
 # Called again on the same machine, a step skips the install and the warm-up, so a machine taken
@@ -87,7 +89,7 @@ stage() {
   local data cache
   data=$(python3 -c "import pybullet_data; print(pybullet_data.getDataPath())")
   tar -C "$data/.." -cf - pybullet_data/__init__.py pybullet_data/random_urdfs \
-    | xz -T0 -6 >.gpu3/pybullet_data.tar.xz
+    | xz -T0 -6 >.gpu2/pybullet_data.tar.xz  # the wheel's objects, without its 100 MB rest
   cache=${GRASPEVAL_CACHE:-$HOME/.cache/graspeval}
   tar -C "$cache" -cf .gpu3/cache.tar hulls poses
   rm -rf "$tmp"
@@ -121,6 +123,7 @@ host() {
     ldconfig
     mkdir -p "$site" "$parts"
     python3 -m pip install -q --no-index --no-deps --no-compile --target "$site" .gpu2/*.whl
+    xz -d <.gpu2/pybullet_data.tar.xz | tar -x -C "$site"
     cp -r .gpu2/warp.tar.xz.0[1-9] .gpu2/tube "$parts"/
     touch "$site"/.wheels
     log "wheels installed in $((SECONDS - start)) s:" \
@@ -130,6 +133,11 @@ host() {
     timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$workers"
     timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
       --steps 1792 --cpu-trials 1024
+  fi
+  if [[ -n ${COLD:-} ]]; then
+    rm -rf /tmp/cold-cache
+    timed cold python3 scripts/bench_objects.py --objects "$COLD" --workers "$workers" \
+      --cache /tmp/cold-cache
   fi
   log "host done in $((SECONDS - start)) s"
 }
@@ -190,11 +198,10 @@ dataset() {
     log "warp is not installed: run 'scripts/offline_gpu.sh host' and 'bench' first"
     exit 1
   fi
-  if [[ ! -e "$site"/pybullet_data ]]; then
-    xz -d <.gpu3/pybullet_data.tar.xz | tar -x -C "$site"
+  if [[ ! -e /tmp/gpu-cache ]]; then
     mkdir -p /tmp/gpu-cache
     tar -x -C /tmp/gpu-cache -f .gpu3/cache.tar
-    log "objects and their cache installed in $((SECONDS - start)) s"
+    log "the object cache installed in $((SECONDS - start)) s"
   fi
   export GRASPEVAL_CACHE=/tmp/gpu-cache
   run dataset10k --objects pybullet:all --poses 1 --reps 10
