@@ -4,7 +4,9 @@
 #
 #   scripts/offline_gpu.sh stage       here, with PyPI: the wheels the host lacks, at the versions
 #                                      installed here, into .gpu1/ and .gpu2/ (git-ignored, each
-#                                      under 62 MiB), and the trials bench_backends.py times
+#                                      under 62 MiB), with the trials bench_backends.py times and
+#                                      the pybullet wheel's objects, and the object cache into
+#                                      .gpu3/
 #   scripts/offline_gpu.sh host [LOGS] there, first, with .gpu2/ copied over: installs its wheels
 #                                      and the pybullet wheel's objects into /tmp/site, keeps its
 #                                      part of warp and its trials in /tmp/gpu-parts, and times
