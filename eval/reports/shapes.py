@@ -7,6 +7,7 @@ import numpy as np
 
 from eval.results.plots import MARKERS, error_bars, pyplot
 from eval.results.stats import wilson_interval
+from mjcf.features import FEATURES
 
 # Objects from which the shape figure pools them into bins of each feature: with one or two
 # trials an object, each object's own rate is 0 or 100 % and its interval spans nearly all.
@@ -19,14 +20,13 @@ def shape_figure(objects: dict[str, dict]):
     ``POOLED_OBJECTS`` objects, the trials pooled in bins of equal object count (Wilson
     intervals of the pooled counts) drawn over the objects' faint points."""
     plt = pyplot()
-    features = ("size", "elongation", "flatness", "convexity", "hulls", "mass")
     units = {"size": "m", "mass": "kg"}
     methods = list(dict.fromkeys(m for entry in objects.values() for m in entry["success"]))
     fig, axes = plt.subplots(2, 3, figsize=(10, 5.6), sharey=True)
     crowded = len(objects) > 20  # faint bars, or a hundred intervals hide the points
     pooled = len(objects) > POOLED_OBJECTS
     bars = {"elinewidth": 0.5, "capsize": 0, "ecolor": "0.75"} if crowded else {"capsize": 2}
-    for ax, feature in zip(axes.ravel(), features, strict=True):
+    for ax, feature in zip(axes.ravel(), FEATURES, strict=True):
         for index, method in enumerate(methods):
             points = [
                 (entry["shape"][feature], entry["success"][method])

@@ -32,13 +32,10 @@ def error_bars(rates, bounds) -> list[list[float]]:
 
 def _bars(ax, x, entry: dict, width: float, **style) -> None:
     """One method's paper columns as bars with their Wilson intervals (never below 0)."""
-    import numpy as np
-
     cols = entry["paper_columns"]
-    rates = np.array([cols[c]["rate"] for c in PAPER_COLUMNS]) * 100
-    bounds = np.array([cols[c]["wilson95"] for c in PAPER_COLUMNS]).T * 100
-    low, high = np.clip(rates - bounds[0], 0, None), np.clip(bounds[1] - rates, 0, None)
-    ax.bar(x, rates, width, yerr=[low, high], capsize=3, **style)
+    rates = [100 * cols[c]["rate"] for c in PAPER_COLUMNS]
+    bounds = [cols[c]["wilson95"] for c in PAPER_COLUMNS]
+    ax.bar(x, rates, width, yerr=error_bars(rates, bounds), capsize=3, **style)
 
 
 def failure_figure(summary: dict):
