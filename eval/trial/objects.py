@@ -6,7 +6,7 @@ out with their reasons."""
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from tqdm import tqdm
@@ -55,14 +55,11 @@ def object_parts(name: str, config: RunConfig) -> ObjectParts:
 
 
 @dataclass(frozen=True)
-class PreparedObject:
-    """An object's compiled scene and everything reused across its trials (``ObjectParts``'s
-    fields, computed once with the object, not with every shard of its trials)."""
+class PreparedObject(ObjectParts):
+    """An object's parts with its compiled scene: everything reused across its trials,
+    computed once with the object, not with every shard of its trials."""
 
-    asset: ObjectAsset
     built: scene.Scene
-    resting: list[poses.RestingPose]
-    shape: dict = field(default_factory=dict)
 
 
 def prepare_objects(
@@ -90,7 +87,7 @@ def prepare_objects(
             with timer.stage("build"):
                 item = parts[name] if name in parts else object_parts(name, config)
                 built = scene.build_scene(item.asset, config.gripper)
-                prepared[name] = PreparedObject(item.asset, built, item.resting, item.shape)
+                prepared[name] = PreparedObject(item.asset, item.resting, item.shape, built)
         except ValueError as exc:  # ObjectError, or MuJoCo refusing the model
             if skipped is None:
                 raise

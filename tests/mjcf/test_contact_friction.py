@@ -71,7 +71,7 @@ def test_a_held_contact_slides_at_the_objects_coefficient(held):
 def test_the_trials_friction_scale_multiplies_it(held, scale):
     asset, built, _ = held
     trial = TrialSpec(0, "cube", 0, 0, 0, (0.5, 0.0), 0.0, 1.0, scale, 0)
-    model = trial_model(PreparedObject(asset, built, []), trial)
+    model = trial_model(PreparedObject(asset, [], {}, built), trial)
     data = _held(model, built, depth=0.12)
     contacts = data.contact[: data.ncon]
     np.testing.assert_allclose(
@@ -93,7 +93,7 @@ def test_the_padded_warp_model_keeps_each_worlds_friction(held):
     states, worlds = [], []
     for scale in scales:
         trial = TrialSpec(0, "cube", 0, 0, 0, (0.5, 0.0), 0.0, 1.0, scale, 0)
-        own = trial_model(PreparedObject(asset, built, []), trial)
+        own = trial_model(PreparedObject(asset, [], {}, built), trial)
         worlds.append(padded.values("cube", own))
         states.append(initial_state(padded.model, data))
     model = warp_model(padded.model)
