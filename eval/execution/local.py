@@ -1,10 +1,11 @@
 """Render, plan and IK in worker processes while the backend simulates the trials already planned.
 
 The main process keeps the one backend (its compilations, the GPU); each worker builds the scenes
-it needs once (objects come from the decomposition and pose caches) and returns the rows that
-ended before simulation, the trials ready to simulate and its seconds per stage. A simulation
-thread takes batches as they fill (one object's, or those of objects padded into one
-structure), so physics overlaps the host work of the next trials.
+it needs once, from the object parts the main process already has (sent with each task: an
+object's are a few kilobytes), and returns the rows that ended before simulation, the trials
+ready to simulate and its seconds per stage. A simulation thread takes batches as they fill (one
+object's, or those of objects padded into one structure), so physics overlaps the host work of
+the next trials.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from eval.config import RunConfig
 from eval.execution.batches import SHARD_TRIALS, shards
 from eval.execution.points import Point, objects_key
 from eval.timer import Timer
-from eval.trial.objects import prepare_objects
+from eval.trial.objects import ObjectParts, prepare_objects
 from eval.trial.prepare import Pending, open_camera, prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.render import DepthCamera
@@ -49,14 +50,14 @@ def _start_worker(configs: list[RunConfig], protocol: ProtocolConfig) -> None:
 
 
 def _prepare_task(
-    point: int, name: str, trials: list[TrialSpec]
+    point: int, name: str, parts: ObjectParts, trials: list[TrialSpec]
 ) -> tuple[list[dict], list[Pending], dict]:
     config, protocol, objects = _worker["configs"][point], _worker["protocol"], _worker["objects"]
     timer = Timer()
     key = objects_key(config), name  # points that share their objects build them once
     if key not in objects:
         one = dataclasses.replace(config, objects=(name,))
-        objects[key] = prepare_objects(one, timer, show_progress=False)[name]
+        objects[key] = prepare_objects(one, timer, show_progress=False, parts={name: parts})[name]
     done, pending = prepare_trials(objects[key], trials, config, protocol, timer, _camera(key))
     return done, pending, dict(timer.seconds)
 
@@ -143,11 +144,11 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
     """
     batches = _Batcher(points, bar)
     tasks = [
-        (number, name, shard)
+        (number, name, point.simulation.prepared[name].parts, shard)
         for number, point in enumerate(points)
         for name, shard in shards(tuple(point.simulation.prepared), point.trials)
     ]
-    batches.expect((number, name) for number, name, _ in tasks)
+    batches.expect(task[:2] for task in tasks)
     start = time.perf_counter()
     try:
         with (

@@ -61,6 +61,11 @@ class PreparedObject(ObjectParts):
 
     built: scene.Scene
 
+    @property
+    def parts(self) -> ObjectParts:
+        """The object's parts without its scene: what a process is sent to build the scene."""
+        return ObjectParts(self.asset, self.resting, self.shape)
+
 
 def prepare_objects(
     config: RunConfig,

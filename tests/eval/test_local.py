@@ -1,13 +1,44 @@
-"""How planned trials are grouped into backend batches."""
+"""How planned trials are grouped into backend batches, and what a worker process builds."""
 
 from __future__ import annotations
 
-from eval.execution.local import take_full_batches
+import numpy as np
+
+from eval.config import RunConfig
+from eval.execution import local
+from eval.timer import Timer
+from eval.trial import objects
+from eval.trial.objects import prepare_objects
+from eval.trial.prepare import prepare_trials, trial_specs
+from eval.trial.protocol import ProtocolConfig
 
 
 def test_only_full_batches_are_taken_and_the_rest_waits():
     ready = list(range(37))
-    batches = take_full_batches(ready, 16)
+    batches = local.take_full_batches(ready, 16)
     assert batches == [list(range(16)), list(range(16, 32))]
     assert ready == [32, 33, 34, 35, 36]
-    assert take_full_batches(ready, 16) == [] and len(ready) == 5
+    assert local.take_full_batches(ready, 16) == [] and len(ready) == 5
+
+
+def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkeypatch):
+    config = RunConfig(objects=("tube",), poses=1, reps=1, methods=("denoun",))
+    item = prepare_objects(config, Timer())["tube"]
+    trials = trial_specs(config, {"tube": item})
+    here_done, here = prepare_trials(item, trials, config, ProtocolConfig(), Timer())
+    assert here, "the trial must reach the simulation to be compared"
+
+    def rebuild(*_):
+        raise AssertionError("the worker rebuilt the parts it was sent")
+
+    monkeypatch.setattr(objects, "object_parts", rebuild)
+    monkeypatch.setattr(local, "_worker", {})
+    local._start_worker([config], ProtocolConfig())
+    try:
+        done, pending, seconds = local._prepare_task(0, "tube", item.parts, trials)
+    finally:
+        local._worker["camera"][1].close()
+    assert len(done) == len(here_done) and len(pending) == len(here)
+    np.testing.assert_array_equal(pending[0].state, here[0].state)
+    np.testing.assert_array_equal(pending[0].controls, here[0].controls)
+    assert seconds["build"] > 0  # the scene, compiled in the worker
