@@ -36,8 +36,9 @@ def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkey
     local._start_worker([config], ProtocolConfig())
     try:
         done, pending, seconds = local._prepare_task(0, "tube", item.parts, trials)
-    finally:
-        local._worker["camera"][1].close()
+    finally:  # the worker's camera, once it has opened it
+        if "camera" in local._worker:
+            local._worker["camera"][1].close()
     assert len(done) == len(here_done) and len(pending) == len(here)
     np.testing.assert_array_equal(pending[0].state, here[0].state)
     np.testing.assert_array_equal(pending[0].controls, here[0].controls)
