@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from mjcf import grippers, library, scene
+from mjcf.grippers.ezgripper import EZ_APERTURE, EZ_FINGER_LENGTH
+from mjcf.grippers.parallel_jaw import PJ_STROKE
 
 # The lab's description (ARQ-CRISP/EZGripper, ezgripper_dual_gen2_articulated.urdf.xacro) and
 # the Gen2 meshes: palm link -> knuckles 0.072569 m, knuckles +-0.03 m, L1 0.052 m, joints
@@ -90,8 +92,8 @@ def test_straight_fingertips_reach_the_fingertips_site(ezgripper):
 
 def test_driver_aperture_and_finger_length():
     # ezgripper.py (43d4dd8): finger_length = -14.25 / (cos(1.94) - 1) cm
-    assert grippers.EZ_APERTURE == 0.1425
-    assert pytest.approx(0.104712, abs=1e-6) == grippers.EZ_FINGER_LENGTH
+    assert EZ_APERTURE == 0.1425
+    assert pytest.approx(0.104712, abs=1e-6) == EZ_FINGER_LENGTH
 
 
 def test_closing_torque_comes_from_the_mx64_stall_torque(ezgripper):
@@ -164,7 +166,7 @@ def test_parallel_jaws_move_together():
         mujoco.mj_step(model, data)
     left, right = data.joint("left_slide").qpos[0], data.joint("right_slide").qpos[0]
     assert left == pytest.approx(right, abs=1e-4)
-    assert left == pytest.approx(grippers.PJ_STROKE * 0.6, abs=2e-3)  # position servo target
+    assert left == pytest.approx(PJ_STROKE * 0.6, abs=2e-3)  # position servo target
 
 
 def test_an_unknown_tool_point_names_those_there_are():
