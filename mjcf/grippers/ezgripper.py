@@ -13,8 +13,14 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from mjcf.grippers.info import ACTUATOR, GripperInfo
-from mjcf.grippers.parts import add_link_box, add_pad_site, add_palm, add_touch_sensors
+from mjcf.grippers.info import GripperInfo
+from mjcf.grippers.parts import (
+    add_closing_actuator,
+    add_link_box,
+    add_pad_site,
+    add_palm,
+    add_touch_sensors,
+)
 
 # --- EZGripper Gen2 geometry (URDF joints and mesh bounds, metres) ---
 EZ_KNUCKLE_DEPTH = 0.072569  # palm link -> knuckle joints along the approach (URDF)
@@ -125,20 +131,15 @@ def add_ezgripper(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo:
     tendon = spec.add_tendon(name="ez_tendon")
     for joint in joints:
         tendon.wrap_joint(joint, EZ_DISTAL_PULLEY_RATIO if "distal" in joint else 1.0)
-    spec.add_actuator(
-        name=ACTUATOR,
-        target="ez_tendon",
-        trntype=mujoco.mjtTrn.mjTRN_TENDON,
+    add_closing_actuator(
+        spec,
+        "ez_tendon",
+        mujoco.mjtTrn.mjTRN_TENDON,
+        gain=EZ_KNUCKLE_TORQUE,  # N m at each knuckle per unit of control
+        bias=(0.0, 0.0, -EZ_BACK_EMF),
+        force_limit=EZ_KNUCKLE_TORQUE,
         dyntype=mujoco.mjtDyn.mjDYN_FILTEREXACT,
         dynprm=[0.05] + [0] * 9,  # the servo's current loop: torque follows within ~50 ms
-        gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-        gainprm=[EZ_KNUCKLE_TORQUE] + [0] * 9,  # N m at each knuckle per unit of control
-        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-        biasprm=[0.0, 0.0, -EZ_BACK_EMF] + [0] * 7,
-        ctrlrange=[0.0, 1.0],
-        ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
-        forcerange=[-EZ_KNUCKLE_TORQUE, EZ_KNUCKLE_TORQUE],
-        forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
     )
     add_touch_sensors(spec)
     return GripperInfo(

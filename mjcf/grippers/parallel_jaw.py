@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import mujoco
 
-from mjcf.grippers.info import ACTUATOR, GripperInfo
-from mjcf.grippers.parts import add_finger_geom, add_pad_site, add_palm, add_touch_sensors
+from mjcf.grippers.info import GripperInfo
+from mjcf.grippers.parts import (
+    add_closing_actuator,
+    add_finger_geom,
+    add_pad_site,
+    add_palm,
+    add_touch_sensors,
+)
 
 PJ_PALM_DEPTH = 0.04  # mounting face to palm face, where the jaws slide
 PJ_FINGER_LENGTH = 0.115  # mounting face to the jaw pads' centre
@@ -54,18 +60,13 @@ def add_parallel_jaw(spec: mujoco.MjSpec, flange: mujoco.MjsBody) -> GripperInfo
         data=[0, 1] + [0] * (mujoco.mjNEQDATA - 2),
     )
     # Force = kp (stroke ctrl - q) - kv q': ctrl 0 opens fully, 1 drives the jaws shut.
-    spec.add_actuator(
-        name=ACTUATOR,
-        target="left_slide",
-        trntype=mujoco.mjtTrn.mjTRN_JOINT,
-        gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-        gainprm=[PJ_KP * PJ_STROKE] + [0] * 9,
-        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-        biasprm=[0.0, -PJ_KP, -40.0] + [0] * 7,
-        ctrlrange=[0.0, 1.0],
-        ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
-        forcerange=[-PJ_FORCE, PJ_FORCE],
-        forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+    add_closing_actuator(
+        spec,
+        "left_slide",
+        mujoco.mjtTrn.mjTRN_JOINT,
+        gain=PJ_KP * PJ_STROKE,
+        bias=(0.0, -PJ_KP, -40.0),
+        force_limit=PJ_FORCE,
     )
     add_touch_sensors(spec)
     return GripperInfo(

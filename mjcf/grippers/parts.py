@@ -5,6 +5,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from mjcf.grippers.info import ACTUATOR
+
 FINGER_FRICTION = (1.0, 0.02, 0.0001)  # the fingers' own; objects set their contacts (scene.py)
 
 Bounds = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
@@ -78,3 +80,30 @@ def add_touch_sensors(spec: mujoco.MjSpec) -> None:
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"{side}_pad",
         )
+
+
+def add_closing_actuator(
+    spec: mujoco.MjSpec,
+    target: str,
+    trntype: mujoco.mjtTrn,
+    gain: float,
+    bias: tuple[float, float, float],
+    force_limit: float,
+    **dynamics,
+) -> None:
+    """The gripper's one actuator: control 0 (open) .. 1 (closed), force = gain ctrl + bias
+    (b0 + b1 q + b2 q'), limited to +-``force_limit``; ``dynamics`` sets its activation."""
+    spec.add_actuator(
+        name=ACTUATOR,
+        target=target,
+        trntype=trntype,
+        gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+        gainprm=[gain] + [0] * 9,
+        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+        biasprm=[*bias] + [0] * 7,
+        ctrlrange=[0.0, 1.0],
+        ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        forcerange=[-force_limit, force_limit],
+        forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        **dynamics,
+    )
