@@ -61,6 +61,7 @@ def add_finger_geom(body: mujoco.MjsBody, name: str, mass: float, **shape) -> No
 
 
 def add_link_box(body: mujoco.MjsBody, name: str, mass: float, bounds: Bounds) -> None:
+    """A finger link's collision box, given by its bounds in the link frame."""
     centre, half = box_bounds(bounds)
     add_finger_geom(body, name, mass, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=centre)
 
@@ -73,6 +74,7 @@ def add_pad_site(body: mujoco.MjsBody, side: str, size: list[float], pos: list[f
 
 
 def add_touch_sensors(spec: mujoco.MjSpec) -> None:
+    """One touch sensor on each finger's pad site (``GripperInfo.touch_sensors``' names)."""
     for side in ("left", "right"):
         spec.add_sensor(
             name=f"touch_{side}",
