@@ -6,7 +6,7 @@ out with their reasons."""
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from tqdm import tqdm
@@ -29,6 +29,14 @@ class ObjectParts:
     asset: ObjectAsset
     resting: list[poses.RestingPose]
     shape: dict
+
+    @property
+    def parts(self) -> ObjectParts:
+        """These fields alone, without what a subclass adds (``PreparedObject``'s scene): what a
+        process is sent to build the scene."""
+        return ObjectParts(
+            **{field.name: getattr(self, field.name) for field in fields(ObjectParts)}
+        )
 
 
 def object_parts(name: str, config: RunConfig) -> ObjectParts:
@@ -61,11 +69,6 @@ class PreparedObject(ObjectParts):
 
     built: scene.Scene
 
-    @property
-    def parts(self) -> ObjectParts:
-        """The object's parts without its scene: what a process is sent to build the scene."""
-        return ObjectParts(self.asset, self.resting, self.shape)
-
 
 def prepare_objects(
     config: RunConfig,
@@ -92,7 +95,7 @@ def prepare_objects(
             with timer.stage("build"):
                 item = parts[name] if name in parts else object_parts(name, config)
                 built = scene.build_scene(item.asset, config.gripper)
-                prepared[name] = PreparedObject(item.asset, item.resting, item.shape, built)
+                prepared[name] = PreparedObject(**vars(item.parts), built=built)
         except ValueError as exc:  # ObjectError, or MuJoCo refusing the model
             if skipped is None:
                 raise
