@@ -7,6 +7,9 @@ from dataclasses import dataclass, field
 from mjcf.objects import ObjectError
 
 ACTUATOR = "gripper"
+FINGER_SIDES = ("left", "right")
+TOUCH_SENSORS: tuple[str, str] = ("touch_left", "touch_right")
+"""One touch sensor per finger, in ``FINGER_SIDES``' order."""
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,7 @@ class GripperInfo:
     tool_points: dict[str, str] = field(default_factory=dict)
     default_tool_point: str = "palm"
     hold_force: float = 1.0
-    touch_sensors: tuple[str, str] = ("touch_left", "touch_right")
+    touch_sensors: tuple[str, str] = TOUCH_SENSORS
     actuator: str = ACTUATOR
     palm_site: str = "palm"
     tcp_site: str = "tcp"

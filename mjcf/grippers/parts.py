@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from mjcf.grippers.info import ACTUATOR
+from mjcf.grippers.info import ACTUATOR, FINGER_SIDES, TOUCH_SENSORS
 
 FINGER_FRICTION = (1.0, 0.02, 0.0001)  # the fingers' own; objects set their contacts (scene.py)
 
@@ -74,10 +74,10 @@ def add_pad_site(body: mujoco.MjsBody, side: str, size: list[float], pos: list[f
 
 
 def add_touch_sensors(spec: mujoco.MjSpec) -> None:
-    """One touch sensor on each finger's pad site (``GripperInfo.touch_sensors``' names)."""
-    for side in ("left", "right"):
+    """One touch sensor on each finger's pad site, named as ``GripperInfo.touch_sensors``."""
+    for side, name in zip(FINGER_SIDES, TOUCH_SENSORS, strict=True):
         spec.add_sensor(
-            name=f"touch_{side}",
+            name=name,
             type=mujoco.mjtSensor.mjSENS_TOUCH,
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"{side}_pad",
