@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mujoco
 import numpy as np
 
-from eval.backends.mjx import CAPACITY_OVERFLOW, MjxBackend
-from eval.backends.mjx_device import constraint_rows, warp_model
+from eval.backends.mjx import MjxBackend
+from eval.backends.mjx_device import CAPACITY_OVERFLOW, constraint_rows, warp_model
 from eval.backends.warp_native import worlds_at
 
 CAPTURES = collections.Counter()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import queue
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -78,3 +79,44 @@ def alone(simulate: Callable[[queue.Queue, Callable], object], batch: Batch) -> 
     results: dict = {}
     simulate(jobs, results.__setitem__)
     return results[None]
+
+
+class BatchRun:
+    """A batch in flight: the sensors of its trials that have run, and whom to tell when all
+    have (``done(key, sensors)``, ``run_queue``'s callback)."""
+
+    def __init__(self, key, batch: Batch, done: Callable[[object, np.ndarray], None]) -> None:
+        self.key, self.batch, self.done = key, batch, done
+        nsensordata = batch.models[0].nsensordata
+        self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], nsensordata))
+        self.running = 0
+
+    def finish(self, row: int, sensors: np.ndarray) -> None:
+        """Trial ``row`` has run (a pool's trials end one by one)."""
+        self.out[row] = sensors
+        self.running -= 1
+        if not self.running:
+            self.done(self.key, self.out)
+
+
+class Feed:
+    """The queue of ``(key, batch)`` jobs, whether it has ended, and the seconds spent waiting
+    on it (time not spent simulating)."""
+
+    def __init__(self, jobs: queue.Queue) -> None:
+        self.jobs, self.more, self.idle = jobs, True, 0.0
+
+    def take(self, wait: bool):
+        """The next job; None when none is there yet (``wait`` false) or the queue has ended."""
+        if not self.more:
+            return None
+        asked = time.perf_counter()
+        try:
+            job = self.jobs.get(block=wait)
+        except queue.Empty:
+            return None
+        finally:
+            if wait:
+                self.idle += time.perf_counter() - asked
+        self.more = job is not None
+        return job

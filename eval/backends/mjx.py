@@ -1,18 +1,18 @@
 """MJX backend: the cpu backend's inputs and outputs, thousands of trials at once on MJX.
 
 Only the sensors at each trial's checkpoints are kept, so memory does not grow with the trial
-length; batches are chunked by trial length (``chunk`` trials; under JAX the last chunk padded to
-a power of two, few shapes to compile). Two ways to step a chunk: under JAX (``mjx_jax``:
-``jax.vmap`` over trials, ``jax.lax.scan`` over steps, jitted once per batch shape, JAX's
-persistent compilation cache across runs), or for MuJoCo Warp natively (``warp_native``, graph
-mode ``native``: the step captured once as a CUDA graph, up to ``streams`` chunks side by side,
-batches taken from a queue as they come). ``impl="warp"`` (MuJoCo Warp) is used on a GPU when
-installed, else ``impl="jax"``.
+length. Three ways to step trials: by default on a GPU under MuJoCo Warp, one pool of worlds per
+model structure, each world taking the next trial when its own ends (``warp_pool``); else in chunks
+of one batch's trials sorted by length (``mjx_chunks``), stepped natively by MuJoCo Warp
+(``warp_native``, graph mode ``native``: the step captured once as a CUDA graph, up to
+``streams`` chunks side by side) or under JAX (``mjx_jax``: ``jax.vmap`` over trials,
+``jax.lax.scan`` over steps, the last chunk padded to a power of two, few shapes to compile,
+JAX's persistent compilation cache across runs). ``impl="warp"`` (MuJoCo Warp) is used on a GPU
+when installed, else ``impl="jax"``.
 """
 
 from __future__ import annotations
 
-import collections
 import queue
 import time
 from collections.abc import Callable
@@ -20,13 +20,10 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from eval.backends.batch import Batch, alone
+from eval.backends.batch import Batch, BatchRun, Feed, alone
+from eval.backends.mjx_chunks import ChunkedBatch, ChunkLoop, Finished
 from eval.backends.mjx_device import (
-    CAPACITY_OVERFLOW,
     CAPACITY_RETRIES,
-    block_padded,
-    collection_paused,
-    constraint_rows,
     default_impl,
     enable_compilation_cache,
     warp_installed,
@@ -134,47 +131,24 @@ class MjxBackend:
         ``done(key, sensors)`` (``run``'s result) as each batch completes. Returns the seconds
         spent simulating (not waiting for batches).
 
-        Up to ``streams`` chunks step side by side, and a batch that arrives joins them at the
-        next block of steps: physics starts with the first chunk and keeps pace with the
-        batches as they come, rather than one chunk after another."""
+        Physics starts with the first batch and keeps pace with the batches as they come: in a
+        pool of worlds, or up to ``streams`` chunks side by side (``mjx_chunks``)."""
         if self.pool:
             return self._run_pool(jobs, done)
-        active: list[tuple[_BatchRun, np.ndarray, object]] = []
-        waiting: collections.deque[tuple[_BatchRun, np.ndarray]] = collections.deque()
-        feed, start = _Feed(jobs), time.perf_counter()
-        while feed.more or active or waiting:
-            while len(active) + len(waiting) < self.streams and (
-                job := feed.take(wait=not (active or waiting))
-            ):
-                opened = self._open(*job, done)
-                chunks = opened.chunks(self.chunk)
-                waiting.extend((opened, trials) for trials in chunks)
-                if not chunks:  # an empty batch is done as it comes
-                    done(opened.key, opened.out)
-            while waiting and len(active) < self.streams:
-                opened, trials = waiting.popleft()
-                active.append((opened, trials, self._start(opened, trials)))
-            still = []
-            for opened, trials, chunk in active:
-                if chunk.advance():
-                    still.append((opened, trials, chunk))
-                else:
-                    waiting.extendleft(self._finish(opened, trials, chunk))
-            active = still
-        return time.perf_counter() - start - feed.idle
+        return ChunkLoop(self._open, self.stats, self.chunk, self.streams).run(jobs, done)
 
     def _run_pool(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
         """``run_queue`` on pools of worlds (``warp_pool``), one a model structure: each batch's
         trials join their pool as the batch comes, and every pool steps a block in turn."""
         pools: dict[int, tuple[mujoco.MjModel, WorldPool]] = {}
-        feed, start = _Feed(jobs), time.perf_counter()
+        feed, start = Feed(jobs), time.perf_counter()
         while feed.more or any(pool.busy for _, pool in pools.values()):
             wait = not any(pool.busy for _, pool in pools.values())
             while job := feed.take(wait):
                 wait = False
                 key, batch = job
                 source = self._source(batch)  # checked per batch, copied once per pool
-                opened = _BatchRun(key, batch, source, None, done, 1, False)
+                opened = BatchRun(key, batch, done)
                 opened.running = len(batch.controls)
                 if not opened.running:
                     done(key, opened.out)
@@ -215,7 +189,7 @@ class MjxBackend:
         self.stats.graph_mode = "native"
         return "cuda:0" if self._devices()[0].platform == "gpu" else "cpu"
 
-    def _open(self, key, batch: Batch, done) -> _BatchRun:
+    def _open(self, key, batch: Batch, done) -> ChunkedBatch:
         model = self._model(batch)
         if self.graph_mode == "native":
             start = NativeWarp(model, batch, self._device()).start
@@ -223,44 +197,9 @@ class MjxBackend:
         else:
             devices = self._devices()
             simulate = self._jax.chunks(model, batch, devices)
-            start = lambda *args: _Finished(simulate(*args))  # noqa: E731
+            start = lambda *args: Finished(simulate(*args))  # noqa: E731
             multiple, pow2 = len(devices), True  # every device gets the same share
-        return _BatchRun(key, batch, model, start, done, multiple, pow2)
-
-    def _start(self, opened: _BatchRun, trials: np.ndarray):
-        """Starts a chunk of ``trials``, padded with repeated trials to its size."""
-        size = len(trials)
-        if opened.pow2:
-            size = min(self.chunk, 1 << (size - 1).bit_length())
-        size += -size % opened.multiple
-        contacts = self.stats.contacts_per_world
-        self.stats.constraints_per_world = constraint_rows(opened.model, contacts)
-        steps = int(opened.lengths[trials].max())
-        self.stats.world_steps += size * block_padded(steps)
-        self.stats.trial_steps += int(opened.lengths[trials].sum())
-        with collection_paused():
-            return opened.start(
-                np.resize(trials, size), steps, contacts, self.stats.constraints_per_world
-            )
-
-    def _finish(self, opened: _BatchRun, trials: np.ndarray, chunk) -> list:
-        """Records a chunk that has stepped to its end; the chunk to run again, if any."""
-        sensors, overflow = chunk.result()
-        opened.out[trials] = sensors[: len(trials)]
-        opened.running -= 1
-        lost = (overflow[: len(trials)] & CAPACITY_OVERFLOW) != 0
-        retry = []
-        if lost.any() and self.stats.overflow_retries < CAPACITY_RETRIES:
-            self.stats.overflow_retries += 1
-            self.stats.contacts_per_world *= 2  # the buffers stay doubled
-            opened.running += 1
-            retry = [(opened, trials[lost])]  # only those trials run again
-        elif lost.any():
-            opened.out[trials[lost]] = np.nan
-            self.stats.overflowed_trials += int(lost.sum())
-        if not opened.running:
-            opened.done(opened.key, opened.out)
-        return retry
+        return ChunkedBatch(key, batch, model, start, done, multiple, pow2)
 
     @property
     def pads_objects(self) -> bool:
@@ -294,64 +233,3 @@ class MjxBackend:
                 "structure (mjcf.padded); mass/friction jitter needs that, or the cpu backend"
             )
         return model
-
-
-class _Feed:
-    """The queue of ``(key, batch)`` jobs, whether it has ended, and the seconds spent waiting
-    on it (time not spent simulating)."""
-
-    def __init__(self, jobs: queue.Queue) -> None:
-        self.jobs, self.more, self.idle = jobs, True, 0.0
-
-    def take(self, wait: bool):
-        """The next job; None when none is there yet (``wait`` false) or the queue has ended."""
-        if not self.more:
-            return None
-        asked = time.perf_counter()
-        try:
-            job = self.jobs.get(block=wait)
-        except queue.Empty:
-            return None
-        finally:
-            if wait:
-                self.idle += time.perf_counter() - asked
-        self.more = job is not None
-        return job
-
-
-class _BatchRun:
-    """A batch in flight: its chunks' starter and the sensors of those that have finished."""
-
-    def __init__(self, key, batch: Batch, model, start, done, multiple: int, pow2: bool) -> None:
-        self.key, self.batch, self.model, self.start, self.done = key, batch, model, start, done
-        self.multiple, self.pow2 = multiple, pow2
-        self.lengths = np.array([len(c) for c in batch.controls])
-        self.out = np.empty((len(batch.controls), batch.checkpoints.shape[1], model.nsensordata))
-        self.running = 0
-
-    def finish(self, row: int, sensors: np.ndarray) -> None:
-        """Trial ``row`` has run (the pool's trials end one by one)."""
-        self.out[row] = sensors
-        self.running -= 1
-        if not self.running:
-            self.done(self.key, self.out)
-
-    def chunks(self, size: int) -> list[np.ndarray]:
-        """The batch's trials in order of length, ``size`` at a time."""
-        order = np.argsort(self.lengths, kind="stable")
-        chunks = [order[start : start + size] for start in range(0, len(order), size)]
-        self.running = len(chunks)
-        return chunks
-
-
-class _Finished:
-    """A chunk already stepped to its end (the JAX path runs a chunk in one call)."""
-
-    def __init__(self, result: tuple[np.ndarray, np.ndarray]) -> None:
-        self._result = result
-
-    def advance(self) -> bool:
-        return False
-
-    def result(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._result

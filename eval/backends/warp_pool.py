@@ -50,7 +50,7 @@ def next_width(width: int | None, demand: int, quantum: int, widest: int) -> int
 
 @dataclass(frozen=True)
 class PoolTrial:
-    """A trial waiting for a world: row ``row`` of ``run`` (``mjx._BatchRun``)."""
+    """A trial waiting for a world: row ``row`` of ``run`` (``batch.BatchRun``)."""
 
     run: object
     row: int

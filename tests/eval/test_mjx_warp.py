@@ -22,6 +22,7 @@ from tests.eval.test_mjx_parity import close_and_lift_batch
 
 pytest.importorskip("warp")
 mjx_backend = pytest.importorskip("eval.backends.mjx")
+mjx_chunks = pytest.importorskip("eval.backends.mjx_chunks")
 
 
 # Trials step in whole blocks; MuJoCo Warp on a CPU takes ~0.05 s a step, so blocks here are
@@ -130,7 +131,7 @@ def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
     states[1, z] += 1.5
     mixed = dataclasses.replace(short, initial_states=states)
     ample = mjx_backend.MjxBackend(impl="warp").run(mixed)
-    monkeypatch.setattr(mjx_backend, "constraint_rows", lambda model, contacts: contacts)
+    monkeypatch.setattr(mjx_chunks, "constraint_rows", lambda model, contacts: contacts)
     cramped = mjx_backend.MjxBackend(impl="warp", contacts_per_world=8)
     retried = cramped.run(mixed)
     np.testing.assert_allclose(retried, ample, atol=1e-6)
@@ -141,7 +142,8 @@ def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
 @pytest.mark.parametrize("way", ["jax", "pool"])
 def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch, way):
     _, trials = batch
-    monkeypatch.setattr(mjx_backend, "CAPACITY_RETRIES", 0)
+    for path in (mjx_chunks, mjx_backend):  # the chunks' retries, and the pool's
+        monkeypatch.setattr(path, "CAPACITY_RETRIES", 0)
     backend = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1, **WAYS[way])
     out = backend.run(_first_steps(trials, 20))
     assert np.isnan(out).all() and backend.stats.overflowed_trials == 2
