@@ -1,4 +1,5 @@
-"""What a backend takes: a batch of trials, each an initial state and a control sequence."""
+"""What a backend takes: a batch of trials, each an initial state and a control sequence; and,
+for a backend fed from a queue, the queue (``Feed``) and a batch in flight (``BatchRun``)."""
 
 from __future__ import annotations
 

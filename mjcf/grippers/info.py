@@ -8,7 +8,7 @@ from mjcf.objects import ObjectError
 
 ACTUATOR = "gripper"
 FINGER_SIDES = ("left", "right")
-TOUCH_SENSORS: tuple[str, str] = ("touch_left", "touch_right")
+TOUCH_SENSORS: tuple[str, ...] = tuple(f"touch_{side}" for side in FINGER_SIDES)
 """One touch sensor per finger, in ``FINGER_SIDES``' order."""
 
 
@@ -33,7 +33,7 @@ class GripperInfo:
     tool_points: dict[str, str] = field(default_factory=dict)
     default_tool_point: str = "palm"
     hold_force: float = 1.0
-    touch_sensors: tuple[str, str] = TOUCH_SENSORS
+    touch_sensors: tuple[str, ...] = TOUCH_SENSORS
     actuator: str = ACTUATOR
     palm_site: str = "palm"
     tcp_site: str = "tcp"

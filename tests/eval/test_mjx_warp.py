@@ -142,8 +142,8 @@ def test_only_the_trials_that_overflowed_run_again(batch, monkeypatch):
 @pytest.mark.parametrize("way", ["jax", "pool"])
 def test_a_trial_still_overflowing_is_lost_not_kept(batch, monkeypatch, way):
     _, trials = batch
-    for path in (mjx_chunks, mjx_backend):  # the chunks' retries, and the pool's
-        monkeypatch.setattr(path, "CAPACITY_RETRIES", 0)
+    for module in (mjx_chunks, mjx_backend):  # the chunks' retries, and the pool's
+        monkeypatch.setattr(module, "CAPACITY_RETRIES", 0)
     backend = mjx_backend.MjxBackend(impl="warp", contacts_per_world=1, **WAYS[way])
     out = backend.run(_first_steps(trials, 20))
     assert np.isnan(out).all() and backend.stats.overflowed_trials == 2
