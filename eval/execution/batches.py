@@ -16,8 +16,9 @@ from eval.config import RunConfig
 from eval.timer import Timer
 from eval.trial.objects import PreparedObject
 from eval.trial.prepare import Pending
-from eval.trial.protocol import CHECKPOINTS, ProtocolConfig, classify, read_checkpoints
+from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
+from eval.trial.verdict import classify, read_checkpoints
 from mjcf import scene
 from mjcf.padded import PaddedScenes, pad_in_groups
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from eval.results.stats import fisher_p, mcnemar_p, wilson_interval
-from eval.trial.protocol import OUTCOMES
+from eval.trial.verdict import OUTCOMES
 from mjcf.features import FEATURES
 
 # The paper's three failure columns; unreachable and no_grasp count as failed attempts there.

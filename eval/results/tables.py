@@ -14,7 +14,7 @@ from eval.results.summary import (
     paper_rates,
     rate_entry,
 )
-from eval.trial.protocol import OUTCOMES
+from eval.trial.verdict import OUTCOMES
 
 
 def fidelity_markdown(cells: list[dict]) -> list[str]:

@@ -3,32 +3,21 @@
 pregrasp -> straight approach -> close -> move to a fixed location [check: empty gripper is a
 failed attempt] -> lift and hold still 3 s [check: fallen is unstable] -> pre-programmed shake
 [check: fallen is dropped] -> success. Every trial is fully described before simulation by an
-initial state and the control sequence; the backends return the sensors at the phase ends and
-``classify`` turns them into one of the outcome classes, whatever the backend.
+initial state and the control sequence; the backends return the sensors at the phase ends
+(``CHECKPOINTS``), which ``eval.trial.verdict`` turns into an outcome class.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 
 from eval.trial.ik import ArmIK
 from graspgen import Grasp
 from mjcf.arm import HOME, JOINT_SPEED
 
-OUTCOMES = (
-    "success",
-    "failed_attempt",
-    "unstable",
-    "dropped",
-    "unreachable",
-    "no_grasp",
-    "sim_error",
-)
 CLOSE_RAMP = 0.1  # s: the gripper control steps to full effort, smoothed over this
-DIVERGED = 100.0  # m: a body this far from the cell has left it numerically, not physically
 # Phase ends at which the sensors are kept; the checks read the last three.
 CHECKPOINTS = ("start", "closed", "moved", "held", "shaken")
 
@@ -249,54 +238,3 @@ def build_plan(
     controls[:, :6] = np.concatenate(seq.arm_blocks)
     controls[:, gripper_index] = np.concatenate(seq.grip_blocks)
     return TrialPlan(controls=controls, checkpoints=np.array([marks[c] for c in CHECKPOINTS]))
-
-
-@dataclass(frozen=True)
-class Checkpoint:
-    """Sensors at one phase end: object and TCP positions in the world, finger forces."""
-
-    object_pos: np.ndarray
-    tcp_pos: np.ndarray
-    touch: np.ndarray
-
-
-def read_checkpoints(
-    model: mujoco.MjModel, touch_sensors: tuple[str, ...], rows: np.ndarray
-) -> list[Checkpoint]:
-    """Checkpoints from the sensor rows (k, nsensordata) a backend returns for one trial."""
-
-    def read(row: np.ndarray, name: str) -> np.ndarray:
-        sensor = model.sensor(name)
-        return row[sensor.adr[0] : sensor.adr[0] + sensor.dim[0]]
-
-    return [
-        Checkpoint(
-            object_pos=read(row, "object_pos"),
-            tcp_pos=read(row, "tcp_pos"),
-            touch=np.concatenate([read(row, name) for name in touch_sensors]),
-        )
-        for row in rows
-    ]
-
-
-def is_held(point: Checkpoint, table_top: float, config: ProtocolConfig) -> bool:
-    """The object is off the table and moving with the gripper."""
-    lifted = point.object_pos[2] > table_top + config.held_height
-    near = np.linalg.norm(point.object_pos - point.tcp_pos) < config.held_distance
-    return bool(lifted and near)
-
-
-def classify(trace: list[Checkpoint], table_top: float, config: ProtocolConfig) -> str:
-    """Outcome class of a simulated trial from its checkpoints (in CHECKPOINTS order)."""
-    values = np.concatenate([np.r_[p.object_pos, p.tcp_pos, p.touch] for p in trace])
-    positions = np.concatenate([np.r_[p.object_pos, p.tcp_pos] for p in trace])
-    if not np.all(np.isfinite(values)) or np.any(np.abs(positions) > DIVERGED):
-        return "sim_error"
-    checks = dict(zip(CHECKPOINTS, trace, strict=True))
-    if not is_held(checks["moved"], table_top, config):
-        return "failed_attempt"
-    if not is_held(checks["held"], table_top, config):
-        return "unstable"
-    if not is_held(checks["shaken"], table_top, config):
-        return "dropped"
-    return "success"

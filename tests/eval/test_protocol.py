@@ -20,11 +20,10 @@ from eval.trial.protocol import (
     ProtocolConfig,
     UnreachableError,
     build_plan,
-    classify,
     plan_waypoints,
-    read_checkpoints,
 )
 from eval.trial.render import DepthCamera
+from eval.trial.verdict import classify, read_checkpoints
 from mjcf import library, poses, scene
 
 PROTOCOL = ProtocolConfig()

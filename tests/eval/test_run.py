@@ -15,7 +15,7 @@ import pytest
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
 from eval.execution import dispatch
-from eval.trial.protocol import OUTCOMES
+from eval.trial.verdict import OUTCOMES
 
 TINY = ["--objects", "tube,duct_tape", "--poses", "1", "--reps", "1", "--seed", "3"]
 
