@@ -34,14 +34,8 @@ import numpy as np
 import trimesh
 
 from mjcf import objectsets
-from mjcf.objects import (
-    DecompositionParams,
-    ObjectAsset,
-    ObjectError,
-    build_object,
-    load_mesh,
-    prepare_mesh,
-)
+from mjcf.decompose import DecompositionParams
+from mjcf.objects import ObjectAsset, ObjectError, build_object, load_mesh, prepare_mesh
 
 
 @dataclass(frozen=True)

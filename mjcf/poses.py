@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from mjcf.objects import ObjectAsset, ObjectError, cache_dir, write_cached
+from mjcf.cache import cache_dir, write_cached
+from mjcf.objects import ObjectAsset, ObjectError
 
 MIN_PROBABILITY = 0.005  # rarer poses balance on an edge or tip and topple at a touch
 MIN_MARGIN = 0.003  # m: the centre of mass must project this far inside the support polygon

@@ -24,9 +24,10 @@ def build_objects(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from eval.progress import progress
+    from mjcf.decompose import DecompositionParams
     from mjcf.export import export_object
     from mjcf.library import resolve
-    from mjcf.objects import DecompositionParams, ObjectError
+    from mjcf.objects import ObjectError
     from mjcf.objectsets import expand
     from mjcf.scene import build_scene
 
@@ -78,7 +79,7 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
 
 
 def _objects_flags(objects: argparse.ArgumentParser) -> None:
-    from mjcf.objects import DecompositionParams
+    from mjcf.decompose import DecompositionParams
 
     verbs = objects.add_subparsers(dest="verb", required=True, parser_class=type(objects))
     verbs.add_parser("list", help="list built-in object names").set_defaults(handler=list_objects)

@@ -15,9 +15,10 @@ from eval.config import RunConfig
 from eval.progress import progress
 from eval.timer import Timer
 from mjcf import grippers, library, poses, scene
+from mjcf.decompose import DecompositionParams
 from mjcf.errors import ObjectError
 from mjcf.features import narrowest_width, object_features
-from mjcf.objects import DecompositionParams, ObjectAsset
+from mjcf.objects import ObjectAsset
 
 
 @dataclass(frozen=True)

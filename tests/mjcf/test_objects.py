@@ -8,9 +8,10 @@ import pytest
 import trimesh
 
 from mjcf import library, objects, poses, scene
+from mjcf.decompose import DecompositionParams
 from tests.conftest import shared_manifest
 
-CAPS = objects.DecompositionParams()
+CAPS = DecompositionParams()
 
 
 def _check_caps(asset: objects.ObjectAsset) -> None:
@@ -97,17 +98,17 @@ def test_second_build_comes_from_the_cache(tmp_path, monkeypatch):
     assert not first.cached and second.cached
     for a, b in zip(first.hulls, second.hulls, strict=True):
         np.testing.assert_array_equal(a, b)
-    other = library.resolve("duct_tape", params=objects.DecompositionParams(max_hulls=3))
+    other = library.resolve("duct_tape", params=DecompositionParams(max_hulls=3))
     assert not other.cached and len(other.hulls) <= 3
 
 
 def test_a_decomposition_past_its_timeout_leaves_the_object_out(tmp_path, monkeypatch):
     monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
-    hasty = objects.DecompositionParams(timeout=0.05)  # CoACD takes seconds on this roll
+    hasty = DecompositionParams(timeout=0.05)  # CoACD takes seconds on this roll
     with pytest.raises(objects.ObjectError, match=r"CoACD took more than 0.05 s"):
         library.resolve("duct_tape", params=hasty)
     assert not list(tmp_path.rglob("*.npz"))  # nothing half-made is cached
-    patient = library.resolve("duct_tape", params=objects.DecompositionParams(timeout=300))
+    patient = library.resolve("duct_tape", params=DecompositionParams(timeout=300))
     assert library.resolve("duct_tape", params=hasty).cached  # the timeout is not in the key
     assert len(patient.hulls) >= 1
 
