@@ -23,7 +23,7 @@ from eval.backends import mjx_device
 from eval.backends.mjx_device import collection_paused, constraint_rows
 from eval.backends.mjx_stats import MjxStats
 from eval.backends.warp_stage import Staging
-from eval.backends.warp_worlds import Worlds, move_rows, on_stream, trial_rows
+from eval.backends.warp_worlds import Worlds, leading_columns, move_rows, on_stream, trial_rows
 
 GROWTH = 1.5  # a pool that grows takes at least this factor more worlds: few rebuilds
 SHRINK_BELOW = 0.75  # a pool whose work fits in this share of its worlds is narrowed
@@ -168,7 +168,7 @@ class WorldPool:
             for name, rows in old.rows.items():
                 target = new.rows[name]
                 if name == "controls" and target.shape[1] != rows.shape[1]:
-                    target = _leading_columns(target, rows.shape[1])
+                    target = leading_columns(target, rows.shape[1])
                 move_rows(rows, src, target, dst)
             for i, w in enumerate(running):
                 trials[i], left[i] = self._trial[w], self._left[w]
@@ -269,16 +269,3 @@ class WorldPool:
                 trace = np.full_like(trace, np.nan)
                 self.stats.overflowed_trials += 1
             trial.run.finish(trial.row, trace)
-
-
-def _leading_columns(rows, columns: int):
-    """The first ``columns`` columns of each row of a flat 2-D Warp array (a strided view)."""
-    import warp as wp
-
-    return wp.array(
-        ptr=rows.ptr,
-        dtype=rows.dtype,
-        shape=(rows.shape[0], columns),
-        strides=(rows.strides[0], rows.strides[1]),
-        device=rows.device,
-    )

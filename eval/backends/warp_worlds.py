@@ -84,6 +84,19 @@ def flat_rows(array):
     )
 
 
+def leading_columns(rows, columns: int):
+    """The first ``columns`` columns of each row of a flat 2-D Warp array (a strided view)."""
+    import warp as wp
+
+    return wp.array(
+        ptr=rows.ptr,
+        dtype=rows.dtype,
+        shape=(rows.shape[0], columns),
+        strides=(rows.strides[0], rows.strides[1]),
+        device=rows.device,
+    )
+
+
 def move_rows(src, src_rows, dst, dst_rows) -> None:
     """Copies rows ``src_rows`` of ``src`` to rows ``dst_rows`` of ``dst`` (flat views of
     arrays of the same dtype and width), on the current stream."""
