@@ -174,8 +174,9 @@ def check_name(name_or_path: str) -> None:
         raise ObjectError(f"{path}: no such mesh file")
     if not path.exists():
         raise ObjectError(
-            f"unknown object {name_or_path!r}: use a built-in ({', '.join(BUILTINS)}), "
-            "random_NNN with pybullet installed, or the path of a mesh file"
+            f"unknown object {name_or_path!r}: use a built-in ({', '.join(BUILTINS)}), a mesh "
+            "or URDF file, a folder, a glob, an object-spec file (.toml, .csv), pybullet:N, "
+            "pybullet:all or random_NNN (the last three with pybullet installed)"
         )
 
 

@@ -15,7 +15,9 @@ Wherever objects are named (``run``, ``sweep``, ``tune``, ``objects build``), ea
 
 An object with its own values is written ``PATH#scale=0.001,mass=0.3`` (what a spec file
 expands to, and what the ``object`` column of the results holds); its values win over the
-run-wide ``--scale``, ``--mass`` and ``--friction``.
+run-wide ``--scale``, ``--mass`` and ``--friction``. A set written so (``meshes_in_mm#scale=0.001``,
+``pybullet:all#friction=0.8``) gives its values to each of its objects; an object's own values
+in a spec file win over its set's.
 """
 
 from __future__ import annotations
@@ -141,22 +143,30 @@ def expand(items: tuple[str, ...] | list[str], seed: int = 0) -> list[str]:
     """
     expanded = []
     for item in items:
-        base, _ = split_entry(item)
+        base, values = split_entry(item)
         path = Path(base)
-        if PYBULLET_SAMPLE.match(item):
-            expanded.extend(pybullet_sample(item, seed))
+        if PYBULLET_SAMPLE.match(base):
+            members = pybullet_sample(base, seed)
         elif path.suffix.lower() in SPEC_SUFFIXES and path.is_file():
-            expanded.extend(read_spec(path))
+            members = read_spec(path)
         elif any(mark in base for mark in "*?[") and not path.exists():
-            expanded.extend(_glob(base))
+            members = _glob(base)
         elif path.is_dir():
             files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MODEL_SUFFIXES)
             if not files:
                 raise ObjectError(f"{path}: the folder holds no mesh or URDF file {MODEL_SUFFIXES}")
-            expanded.extend(str(p) for p in files)
+            members = [str(p) for p in files]
         else:
             expanded.append(item)
+            continue
+        expanded.extend(_with_values(member, values) for member in members)
     return expanded
+
+
+def _with_values(entry: str, values: dict[str, float]) -> str:
+    """``entry`` given its set's ``values`` where it has none of its own."""
+    base, own = split_entry(entry)
+    return join_entry(base, {**values, **own})
 
 
 def _glob(pattern: str) -> list[str]:

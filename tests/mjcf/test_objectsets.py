@@ -91,3 +91,31 @@ def test_a_pybullet_sample_is_drawn_by_the_seed():
     assert len(everything) == 1000 and set(twenty) <= set(everything)
     with pytest.raises(ObjectError, match="ask for 1 to 1000"):
         expand(["pybullet:1001"])
+
+
+def test_a_set_gives_its_values_to_each_object_and_a_spec_entry_keeps_its_own(dataset):
+    (dataset / "meshes" / "wedge.obj").write_text(
+        "v 0 0 0\nv 40 0 0\nv 0 40 0\nv 0 0 40\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+    )
+    in_mm = expand([f"{dataset / 'meshes'}#scale=0.001,friction=0.8"])
+    assert in_mm == [
+        f"{dataset / 'meshes' / 'block.stl'}#scale=0.001,friction=0.8",
+        f"{dataset / 'meshes' / 'wedge.obj'}#scale=0.001,friction=0.8",
+    ]
+    block, wedge = _assets(in_mm)
+    assert block.extents.max() == pytest.approx(0.06) and wedge.extents.max() == pytest.approx(0.04)
+    assert block.friction == wedge.friction == 0.8
+    assert expand([f"{dataset}/meshes/*.obj#mass=0.1"]) == [
+        f"{dataset / 'meshes' / 'wedge.obj'}#mass=0.1"
+    ]
+    spec = dataset / "objects.toml"
+    spec.write_text('[[objects]]\npath = "meshes/block.stl"\nscale = 0.002\n')
+    assert expand([f"{spec}#scale=0.001,mass=0.2"]) == [
+        f"{dataset / 'meshes' / 'block.stl'}#scale=0.002,mass=0.2"
+    ]
+
+
+def test_a_pybullet_sample_gives_its_values_to_each_object():
+    pytest.importorskip("pybullet_data")
+    plain = expand(["pybullet:3"], seed=1)
+    assert expand(["pybullet:3#friction=0.8"], seed=1) == [f"{n}#friction=0.8" for n in plain]
