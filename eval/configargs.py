@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import types
 import typing
 from typing import Any, Literal, get_args, get_origin
@@ -21,6 +22,13 @@ NONE_WORDS = ("none", "null", "")
 def field_types(config_cls: type) -> dict[str, Any]:
     """Resolved type hints of a config dataclass."""
     return typing.get_type_hints(config_cls)
+
+
+def did_you_mean(name: str, names) -> str:
+    """``" (did you mean 'NAME'?)"`` for the one of ``names`` closest to a mistyped ``name``, or
+    nothing where none is close: for a refusal's message."""
+    close = difflib.get_close_matches(name, list(names), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def parse_value(text: str, kind: Any, name: str) -> Any:
@@ -169,7 +177,10 @@ def load_config_file(path: str, config_cls: type) -> Any:
     for key, value in entries.items():
         name = key.replace("-", "_")
         if name not in hints:
-            raise ConfigValueError(f"{file}: unknown field {key!r}; see --help for the fields")
+            raise ConfigValueError(
+                f"{file}: unknown field {key!r}{did_you_mean(name, hints)}; see --help for the "
+                "fields"
+            )
         changes[name] = _from_file(value, hints[name], name)
     return config_cls(**changes)
 

@@ -32,8 +32,10 @@ def parse_grid(items: list[str]) -> dict[str, list]:
         name = name.strip().replace("-", "_")
         if not sep or not values.strip():
             raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
-        if name not in hints or name in (*MACHINE_FIELDS, "backend"):
-            raise RunConfigError(f"--grid {name!r}: not a sweepable run field")
+        sweepable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend")]
+        if name not in sweepable:
+            hint = configargs.did_you_mean(name, sweepable)
+            raise RunConfigError(f"--grid {name!r}: not a sweepable run field{hint}")
         if name in grid:
             raise RunConfigError(f"--grid {name!r} given twice")
         grid[name] = [

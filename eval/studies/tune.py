@@ -35,8 +35,10 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
         name = name.strip().replace("-", "_")
         if not sep or not spec.strip():
             raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
-        if name not in hints or name in (*MACHINE_FIELDS, "backend", "seed", "objects"):
-            raise RunConfigError(f"--param {name!r}: not a tunable run field")
+        tunable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend", "seed", "objects")]
+        if name not in tunable:
+            hint = configargs.did_you_mean(name, tunable)
+            raise RunConfigError(f"--param {name!r}: not a tunable run field{hint}")
         if ":" in spec:
             low, high = (configargs.parse_value(v, float, name) for v in spec.split(":", 1))
             if not low < high:

@@ -173,7 +173,8 @@ def test_config_file_says_what_the_flags_say(tmp_path, tiny_run):
 @pytest.mark.parametrize(
     ("name", "content", "message"),
     [
-        ("bad.toml", "colour = 'red'\n", "unknown field 'colour'"),
+        ("bad.toml", "colour = 'red'\n", "unknown field 'colour'; see --help"),
+        ("bad.toml", "fricton = 0.5\n", "unknown field 'fricton' (did you mean 'friction'?)"),
         ("bad.toml", "poses = 'many'\n", "must be a int"),
         ("bad.toml", "= =", "cannot read"),
         ("empty.obj", "", "a config file is TOML (.toml, run fields) or a run's manifest.json"),

@@ -134,7 +134,8 @@ def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
     ("grid", "message"),
     [
         ("h", "NAME=V1"),
-        ("colour=red", "not a sweepable"),
+        ("colour=red", "not a sweepable run field"),
+        ("fricton=0.5,1", "not a sweepable run field (did you mean 'friction'?)"),
         ("h=abc", "must be a float"),
         ("workers=1,2", "not a sweepable"),
     ],

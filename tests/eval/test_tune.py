@@ -37,7 +37,12 @@ def test_study_resumes_up_to_its_budget(tmp_path):
 
 @pytest.mark.parametrize(
     ("param", "message"),
-    [("h=0.3:0.2", "must be below"), ("seed=1,2", "not a tunable"), ("h", "NAME=LO:HI")],
+    [
+        ("h=0.3:0.2", "must be below"),
+        ("seed=1,2", "not a tunable"),
+        ("hh=0.1:0.2", "not a tunable run field (did you mean 'h'?)"),
+        ("h", "NAME=LO:HI"),
+    ],
 )
 def test_bad_search_space_is_refused_in_one_line(tmp_path, capsys, param, message):
     assert main(["tune", "--param", param, "--out", str(tmp_path / "x")]) == 2
