@@ -8,10 +8,10 @@ Wherever objects are named (``run``, ``sweep``, ``tune``, ``objects build``), ea
 - ``pybullet:N``, N of the 1,000 random objects the ``pybullet`` wheel ships (``pip install
   'graspeval[objects]'``), drawn by the run's seed (the same seed, the same N), or
   ``pybullet:all``; one of them by name: ``random_NNN``;
-- an object-spec file, ``.toml`` (``[[objects]]`` tables) or ``.csv`` (a header row), one object
-  per entry: ``path`` (relative to the spec file) or ``name``, and optionally ``scale``,
-  ``mass`` (kg), ``friction`` and ``reflectivity`` (near-infrared, 0-1), for a dataset of one's
-  own.
+- an object-spec file, ``.toml`` (``[[objects]]`` tables) or ``.csv`` (a header row), one item
+  per entry: ``path`` (relative to the spec file; a file, folder or glob) or ``name``, and
+  optionally ``scale``, ``mass`` (kg), ``friction`` and ``reflectivity`` (near-infrared, 0-1),
+  for a dataset of one's own.
 
 An object with its own values is written ``PATH#scale=0.001,mass=0.3`` (what a spec file
 expands to, and what the ``object`` column of the results holds); its values win over the
@@ -135,12 +135,18 @@ def read_spec(path: Path) -> list[str]:
 
 
 def expand(items: tuple[str, ...] | list[str], seed: int = 0) -> list[str]:
-    """Every object of ``items``: folders, globs, spec files and pybullet samples (drawn by
-    ``seed``) replaced by what they name.
+    """Every object of ``items``: folders, globs, spec files (their entries expanded in turn)
+    and pybullet samples (drawn by ``seed``) replaced by what they name.
 
     Raises:
-        ObjectError: a folder, glob or spec file that names no object; a bad pybullet sample.
+        ObjectError: a folder, glob or spec file that names no object; a spec file that names
+            itself; a bad pybullet sample.
     """
+    return _expand(items, seed, reading=())
+
+
+def _expand(items, seed: int, reading: tuple[Path, ...]) -> list[str]:
+    """``expand`` inside the spec files ``reading`` (outermost first)."""
     expanded = []
     for item in items:
         base, values = split_entry(item)
@@ -148,7 +154,10 @@ def expand(items: tuple[str, ...] | list[str], seed: int = 0) -> list[str]:
         if PYBULLET_SAMPLE.match(base):
             members = pybullet_sample(base, seed)
         elif path.suffix.lower() in SPEC_SUFFIXES and path.is_file():
-            members = read_spec(path)
+            if path.resolve() in reading:
+                chain = " -> ".join(str(p) for p in (*reading, path.resolve()))
+                raise ObjectError(f"{path}: the object spec names itself ({chain})")
+            members = _expand(read_spec(path), seed, (*reading, path.resolve()))
         elif any(mark in base for mark in "*?[") and not path.exists():
             members = _glob(base)
         elif path.is_dir():

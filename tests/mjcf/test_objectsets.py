@@ -119,3 +119,14 @@ def test_a_pybullet_sample_gives_its_values_to_each_object():
     pytest.importorskip("pybullet_data")
     plain = expand(["pybullet:3"], seed=1)
     assert expand(["pybullet:3#friction=0.8"], seed=1) == [f"{n}#friction=0.8" for n in plain]
+
+
+def test_a_spec_entry_may_name_a_folder_and_a_spec_may_not_name_itself(dataset):
+    spec = dataset / "objects.csv"
+    spec.write_text("path,scale\nmeshes,0.001\n")
+    (block,) = _assets(expand([str(spec)]))
+    assert block.extents.max() == pytest.approx(0.06)
+    loop = dataset / "loop.toml"
+    loop.write_text('[[objects]]\npath = "loop.toml"\n')
+    with pytest.raises(ObjectError, match="the object spec names itself"):
+        expand([str(loop)])
