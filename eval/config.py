@@ -99,8 +99,9 @@ class RunConfig:
         default=BUILTIN_NAMES,
         metadata=_help(
             "objects: built-in names, mesh or URDF paths, folders or globs of them, object-spec "
-            "files (.toml/.csv: path or name, scale, mass, friction, reflectivity each); "
-            "PATH#scale=S,mass=M for an object's own values"
+            "files (.toml/.csv: path or name, scale, mass, friction, reflectivity each), "
+            "pybullet:N (N of the pybullet wheel's 1,000, drawn by --seed) or pybullet:all; "
+            "ITEM#scale=S,mass=M for an object's own values (a set's: each of its objects')"
         ),
     )
     scale: float | None = field(
