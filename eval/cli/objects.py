@@ -86,7 +86,12 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
     build = verbs.add_parser(
         "build", help="decompose objects into convex parts (cached) and compile them"
     )
-    build.add_argument("objects", nargs="+", help="built-in names, mesh files or folders")
+    build.add_argument(
+        "objects",
+        nargs="+",
+        help="objects as run --objects names them: built-ins, mesh or URDF files, folders, globs, "
+        "object-spec files, pybullet:N, pybullet:all, each with its own #scale=S,... if need be",
+    )
     build.add_argument(
         "--scale", type=float, default=None, help="factor from mesh units to metres (default: 1)"
     )
