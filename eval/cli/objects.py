@@ -36,7 +36,7 @@ def build_objects(args: argparse.Namespace) -> int:
         max_hull_vertices=args.max_hull_vertices,
         timeout=args.decompose_timeout,
     )
-    items = expand(args.objects)
+    items = expand(args.objects, args.seed)
     failures = 0
     print(
         f"{'object':24s} {'hulls':>5s} {'max verts':>9s} {'mass kg':>8s} {'mu':>5s} "
@@ -94,6 +94,12 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
     )
     build.add_argument(
         "--scale", type=float, default=None, help="factor from mesh units to metres (default: 1)"
+    )
+    build.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed that draws a pybullet:N sample, as run --seed does (default: 0)",
     )
     build.add_argument(
         "--mass", type=float, default=None, help="mass in kg (default: volume x 500 kg/m^3)"

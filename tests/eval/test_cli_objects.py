@@ -113,3 +113,13 @@ def test_run_takes_an_object_spec_file_with_each_objects_own_values(tmp_path):
     rows = pd.read_parquet(out / "trials.parquet")
     assert rows["object"].tolist() == [block, "tube#friction=0.3"]
     assert rows["object_mass"].tolist() == [0.12, 0.04]  # the block's own mass, the tube's
+
+
+def test_build_draws_the_pybullet_sample_a_run_of_the_same_seed_draws(capsys):
+    pytest.importorskip("pybullet_data")
+    from eval.config import RunConfig
+
+    assert main(["objects", "build", "pybullet:2", "--seed", "5"]) == 0
+    built = [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:]]
+    assert built == list(RunConfig(objects=("pybullet:2",), seed=5).objects)
+    assert built != list(RunConfig(objects=("pybullet:2",), seed=0).objects)
