@@ -25,7 +25,7 @@ def build_objects(args: argparse.Namespace) -> int:
 
     from eval.progress import progress
     from mjcf.decompose import DecompositionParams
-    from mjcf.export import export_object
+    from mjcf.export import distinct_names, export_object
     from mjcf.library import resolve
     from mjcf.objects import ObjectError
     from mjcf.objectsets import expand
@@ -42,7 +42,8 @@ def build_objects(args: argparse.Namespace) -> int:
         f"{'object':24s} {'hulls':>5s} {'max verts':>9s} {'mass kg':>8s} {'mu':>5s} "
         f"{'seconds':>8s}  cache"
     )
-    for item in progress(items, desc="objects", unit="obj", enabled=len(items) > 1):
+    named = list(zip(items, distinct_names(items), strict=True))
+    for item, name in progress(named, desc="objects", unit="obj", enabled=len(items) > 1):
         start = time.perf_counter()
         try:
             asset = resolve(
@@ -50,14 +51,14 @@ def build_objects(args: argparse.Namespace) -> int:
             )
             build_scene(asset)
             if args.export:
-                export_object(asset, Path(args.export))
+                export_object(asset, Path(args.export), name)
         except ObjectError as exc:
             failures += 1
             tqdm.write(f"graspeval objects build: error: {exc}", file=sys.stderr)
             continue
         seconds = time.perf_counter() - start
         print(
-            f"{asset.name:24s} {len(asset.hulls):5d} {max(len(h) for h in asset.hulls):9d} "
+            f"{name:24s} {len(asset.hulls):5d} {max(len(h) for h in asset.hulls):9d} "
             f"{asset.mass:8.3f} {asset.friction:5.2f} {seconds:8.2f}  "
             f"{'hit' if asset.cached else 'built'}"
         )

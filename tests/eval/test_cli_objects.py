@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import mujoco
 import pandas as pd
 import pytest
 import trimesh
@@ -90,10 +91,16 @@ def test_a_glob_names_a_ycb_style_tree_of_objects(tmp_path, capsys):
         trimesh.creation.box([size, 0.04, 0.03]).export(tmp_path / name / "textured.obj")
         (tmp_path / name / "texture.png").write_bytes(b"not a mesh")
     pattern = str(tmp_path / "*" / "textured.obj")
-    assert main(["objects", "build", pattern]) == 0
-    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:]] == [
-        "textured", "textured",
+    assert main(["objects", "build", pattern, "--export", str(tmp_path / "mjcf")]) == 0
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:3]] == [
+        "002_can_textured", "003_box_textured",
     ]  # fmt: skip
+    widths = {  # each object its own file: neither overwrote the other
+        path.stem: mujoco.MjModel.from_xml_path(str(path)).geom_rbound.max()
+        for path in (tmp_path / "mjcf").glob("*.xml")
+    }
+    assert set(widths) == {"002_can_textured", "003_box_textured"}
+    assert widths["002_can_textured"] < widths["003_box_textured"]
     assert main(["objects", "build", str(tmp_path / "*" / "*.stl")]) == 2
     assert "the pattern matches no mesh or URDF file" in capsys.readouterr().err
 
