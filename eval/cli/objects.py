@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import sys
 import time
 from collections.abc import Container
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from eval.errors import RunConfigError
+
+if TYPE_CHECKING:
+    from mjcf.decompose import DecompositionParams
 
 
 def list_objects(_: argparse.Namespace) -> int:
@@ -19,49 +28,83 @@ def list_objects(_: argparse.Namespace) -> int:
     return 0
 
 
-def build_objects(args: argparse.Namespace) -> int:
-    """Builds each object, compiles it into the cell, and prints its collision budget."""
-    from tqdm import tqdm
+@dataclass(frozen=True)
+class _Build:
+    """What ``objects build`` does to each object: the flags, picklable for worker processes."""
 
-    from eval.progress import progress
-    from mjcf.decompose import DecompositionParams
-    from mjcf.export import distinct_names, export_object
+    scale: float | None
+    mass: float | None
+    friction: float
+    params: DecompositionParams
+    export: str | None
+    names: dict[str, str]  # item -> the name it is shown and exported under
+
+
+def _build_one(item: str, build: _Build) -> tuple[bool, str]:
+    """Builds, compiles (and exports) one object: (True, its table row) or (False, the error)."""
+    from mjcf.export import export_object
     from mjcf.library import resolve
     from mjcf.objects import ObjectError
-    from mjcf.objectsets import expand
     from mjcf.scene import build_scene
 
+    start, name = time.perf_counter(), build.names[item]
+    try:
+        asset = resolve(
+            item, scale=build.scale, mass=build.mass, params=build.params, friction=build.friction
+        )
+        build_scene(asset)
+        if build.export:
+            export_object(asset, Path(build.export), name)
+    except ObjectError as exc:
+        return False, str(exc)
+    return True, (
+        f"{name:24s} {len(asset.hulls):5d} {max(len(h) for h in asset.hulls):9d} "
+        f"{asset.mass:8.3f} {asset.friction:5.2f} {time.perf_counter() - start:8.2f}  "
+        f"{'hit' if asset.cached else 'built'}"
+    )
+
+
+def build_objects(args: argparse.Namespace) -> int:
+    """Builds each object (a dataset's on ``--workers`` processes), compiles it into the cell,
+    and prints its collision budget, a row per object as it is done."""
+    from tqdm import tqdm
+
+    from eval.execution.object_workers import DATASET_OBJECTS, in_workers
+    from eval.progress import progress
+    from mjcf.decompose import DecompositionParams
+    from mjcf.export import distinct_names
+    from mjcf.objectsets import expand
+
+    if args.workers < 0:
+        raise RunConfigError(f"--workers must be 0 (every core) or more, got {args.workers}")
+    items = expand(args.objects, args.seed)
     params = DecompositionParams(
         max_hulls=args.max_hulls,
         max_hull_vertices=args.max_hull_vertices,
         timeout=args.decompose_timeout,
     )
-    items = expand(args.objects, args.seed)
-    failures = 0
+    names = dict(zip(items, distinct_names(items), strict=True))
+    build = functools.partial(
+        _build_one,
+        build=_Build(args.scale, args.mass, args.friction, params, args.export, names),
+    )
+    processes = args.workers or os.cpu_count() or 1
+    if processes > 1 and len(items) > DATASET_OBJECTS:
+        done = in_workers(build, items, processes)
+    else:
+        bar = progress(items, desc="objects", unit="obj", enabled=len(items) > 1)
+        done = ((item, build(item)) for item in bar)
     print(
         f"{'object':24s} {'hulls':>5s} {'max verts':>9s} {'mass kg':>8s} {'mu':>5s} "
         f"{'seconds':>8s}  cache"
     )
-    named = list(zip(items, distinct_names(items), strict=True))
-    for item, name in progress(named, desc="objects", unit="obj", enabled=len(items) > 1):
-        start = time.perf_counter()
-        try:
-            asset = resolve(
-                item, scale=args.scale, mass=args.mass, params=params, friction=args.friction
-            )
-            build_scene(asset)
-            if args.export:
-                export_object(asset, Path(args.export), name)
-        except ObjectError as exc:
+    failures = 0
+    for _, (built, text) in done:
+        if built:
+            tqdm.write(text)
+        else:
             failures += 1
-            tqdm.write(f"graspeval objects build: error: {exc}", file=sys.stderr)
-            continue
-        seconds = time.perf_counter() - start
-        print(
-            f"{name:24s} {len(asset.hulls):5d} {max(len(h) for h in asset.hulls):9d} "
-            f"{asset.mass:8.3f} {asset.friction:5.2f} {seconds:8.2f}  "
-            f"{'hit' if asset.cached else 'built'}"
-        )
+            tqdm.write(f"graspeval objects build: error: {text}", file=sys.stderr)
     if args.export:
         print(f"wrote MJCF of each object into {args.export}/")
     return 2 if failures else 0
@@ -80,6 +123,7 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
 
 
 def _objects_flags(objects: argparse.ArgumentParser) -> None:
+    from eval.execution.object_workers import DATASET_OBJECTS
     from mjcf.decompose import DecompositionParams
 
     verbs = objects.add_subparsers(dest="verb", required=True, parser_class=type(objects))
@@ -95,6 +139,13 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
     )
     build.add_argument(
         "--scale", type=float, default=None, help="factor from mesh units to metres (default: 1)"
+    )
+    build.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        help=f"processes that build a dataset (more than {DATASET_OBJECTS} objects) side by "
+        "side; 0: every core (default)",
     )
     build.add_argument(
         "--seed",

@@ -11,9 +11,12 @@ back as its reason, and the run goes on without it.
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import TypeVar
 
 from eval.config import RunConfig
 from eval.progress import progress
@@ -22,6 +25,22 @@ from eval.trial.objects import ObjectParts, object_parts, skip_reason
 # Objects from which a run builds them in worker processes: for a handful (the five built-ins,
 # all cached after a first run), starting the processes costs more than it saves.
 DATASET_OBJECTS = 8
+
+Result = TypeVar("Result")
+
+
+def in_workers(
+    work: Callable[[str], Result], items: list[str], processes: int
+) -> Iterator[tuple[str, Result]]:
+    """``(item, work(item))`` for each of ``items``, computed in ``processes`` fresh processes
+    (``work`` must pickle: a module-level function or a partial of one), in the order they
+    finish, under one progress bar."""
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(min(processes, len(items)), mp_context=context) as pool:
+        futures = {pool.submit(work, item): item for item in items}
+        done = as_completed(futures)
+        for future in progress(done, total=len(futures), desc="objects", unit="obj"):
+            yield futures[future], future.result()
 
 
 def _build(name: str, config: RunConfig) -> ObjectParts | str:
@@ -40,14 +59,10 @@ def build_in_workers(config: RunConfig) -> tuple[dict[str, ObjectParts], dict[st
     if processes < 2 or len(config.objects) <= DATASET_OBJECTS:
         return {}, {}
     parts, reasons = {}, {}
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(min(processes, len(config.objects)), mp_context=context) as pool:
-        futures = {pool.submit(_build, name, config): name for name in config.objects}
-        done = as_completed(futures)
-        for future in progress(done, total=len(futures), desc="objects", unit="obj"):
-            result, name = future.result(), futures[future]
-            if isinstance(result, str):
-                reasons[name] = result
-            else:
-                parts[name] = result
+    build = functools.partial(_build, config=config)
+    for name, result in in_workers(build, list(config.objects), processes):
+        if isinstance(result, str):
+            reasons[name] = result
+        else:
+            parts[name] = result
     return parts, reasons

@@ -130,3 +130,20 @@ def test_build_draws_the_pybullet_sample_a_run_of_the_same_seed_draws(capsys):
     built = [line.split()[0] for line in capsys.readouterr().out.splitlines()[1:]]
     assert built == list(RunConfig(objects=("pybullet:2",), seed=5).objects)
     assert built != list(RunConfig(objects=("pybullet:2",), seed=0).objects)
+
+
+def test_a_dataset_built_on_two_workers_gives_the_rows_one_process_gives(tmp_path, capsys):
+    for i in range(9):  # more than DATASET_OBJECTS, so the workers build them
+        trimesh.creation.box([0.02 + 0.005 * i, 0.04, 0.03]).export(tmp_path / f"box_{i}.stl")
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+
+    def rows(workers: str) -> tuple[dict[str, list[str]], list[str]]:
+        assert main(["objects", "build", str(tmp_path), "--workers", workers]) == 2
+        out, err = capsys.readouterr()
+        table = {line.split()[0]: line.split()[1:5] for line in out.splitlines()[1:]}
+        return table, [line for line in err.splitlines() if "error" in line]
+
+    serial, parallel = rows("1"), rows("2")
+    assert parallel == serial
+    assert len(serial[0]) == 9 and float(serial[0]["box_8"][2]) > float(serial[0]["box_0"][2])
+    assert len(serial[1]) == 1 and "broken.obj" in serial[1][0] and "degenerate" in serial[1][0]
