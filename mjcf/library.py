@@ -216,5 +216,10 @@ def catalogue() -> list[tuple[str, str]]:
     items = [(name, b.description) for name, b in BUILTINS.items()]
     urdfs = objectsets.pybullet_objects()
     if urdfs:
-        items.append((f"random_000 .. random_{len(urdfs) - 1:03d}", "pybullet random objects"))
+        items.append(
+            (
+                f"random_000 .. random_{len(urdfs) - 1:03d}",
+                "pybullet random objects (pybullet:N draws N of them by --seed; pybullet:all)",
+            )
+        )
     return items

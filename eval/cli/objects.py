@@ -21,10 +21,15 @@ if TYPE_CHECKING:
 def list_objects(_: argparse.Namespace) -> int:
     """Prints every built-in (and pybullet) object name with a description."""
     from mjcf.library import catalogue
+    from mjcf.objectsets import MODEL_SUFFIXES, SPEC_SUFFIXES
 
     for name, description in catalogue():
         print(f"{name:28s} {description}")
-    print("or any mesh file (.obj .stl .ply .glb .off, metres; --scale otherwise) or .urdf")
+    print(
+        f"or any mesh or URDF file ({' '.join(MODEL_SUFFIXES)}; metres, --scale otherwise), a "
+        f"folder or glob of them, or an object-spec file ({' '.join(SPEC_SUFFIXES)}) giving "
+        "each its own scale, mass, friction and reflectivity"
+    )
     return 0
 
 
