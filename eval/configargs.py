@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import re
 import types
 import typing
 from typing import Any, Literal, get_args, get_origin
@@ -17,6 +18,8 @@ from typing import Any, Literal, get_args, get_origin
 from eval.errors import ConfigValueError
 
 NONE_WORDS = ("none", "null", "")
+# A piece after an item that has its own values (``tube#scale=2,mass=0.3``): one more of them.
+_OWN_VALUE = re.compile(r"^\s*[A-Za-z_]+\s*=")
 
 
 def field_types(config_cls: type) -> dict[str, Any]:
@@ -29,6 +32,18 @@ def did_you_mean(name: str, names) -> str:
     nothing where none is close: for a refusal's message."""
     close = difflib.get_close_matches(name, list(names), n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def split_items(text: str) -> list[str]:
+    """The comma-separated items of ``text``, stripped (empty ones kept); an item with its own
+    values (``NAME#key=value,key=value``, as objects are written) keeps the commas between them."""
+    items: list[str] = []
+    for piece in text.split(","):
+        if items and "#" in items[-1] and _OWN_VALUE.match(piece):
+            items[-1] += "," + piece.strip()
+        else:
+            items.append(piece.strip())
+    return items
 
 
 def parse_value(text: str, kind: Any, name: str) -> Any:
@@ -61,7 +76,7 @@ def parse_value(text: str, kind: Any, name: str) -> Any:
 
 
 def _parse_tuple(text: str, args: tuple[Any, ...], name: str) -> tuple[Any, ...]:
-    items = [item.strip() for item in text.split(",") if item.strip()]
+    items = [item for item in split_items(text) if item]
     if len(args) == 2 and args[1] is Ellipsis:
         return tuple(parse_value(item, args[0], name) for item in items)
     flat = _flat_arity(args)
@@ -188,6 +203,8 @@ def load_config_file(path: str, config_cls: type) -> Any:
 def _from_file(value: Any, kind: Any, name: str) -> Any:
     if isinstance(value, str):
         return parse_value(value, kind, name)
+    if isinstance(value, list) and get_args(kind)[1:] == (Ellipsis,):  # its items as they are
+        return tuple(_from_file(item, get_args(kind)[0], name) for item in value)
     if isinstance(value, list):
         return parse_value(",".join(map(str, _flatten(value))), kind, name)
     if isinstance(value, bool) or value is None:

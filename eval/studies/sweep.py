@@ -39,7 +39,7 @@ def parse_grid(items: list[str]) -> dict[str, list]:
         if name in grid:
             raise RunConfigError(f"--grid {name!r} given twice")
         grid[name] = [
-            configargs.parse_value(v.strip(), hints[name], name) for v in values.split(",")
+            configargs.parse_value(v, hints[name], name) for v in configargs.split_items(values)
         ]
     if not grid:
         raise RunConfigError("give at least one --grid NAME=V1,V2,...")

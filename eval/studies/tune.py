@@ -46,7 +46,7 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
             spaces.append(SearchSpace(name, low, high))
         else:
             values = tuple(
-                configargs.parse_value(v.strip(), hints[name], name) for v in spec.split(",")
+                configargs.parse_value(v, hints[name], name) for v in configargs.split_items(spec)
             )
             spaces.append(SearchSpace(name, choices=values))
     if not spaces:

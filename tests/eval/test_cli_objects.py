@@ -120,6 +120,18 @@ def test_run_takes_an_object_spec_file_with_each_objects_own_values(tmp_path):
     rows = pd.read_parquet(out / "trials.parquet")
     assert rows["object"].tolist() == [block, "tube#friction=0.3"]
     assert rows["object_mass"].tolist() == [0.12, 0.04]  # the block's own mass, the tube's
+    # The entries' commas survive the command line and the manifest: the report's sheets and a
+    # run from the manifest rebuild the same objects.
+    assert main(["report", str(out)]) == 0
+    again = tmp_path / "again"
+    assert main(["run", "--config", str(out / "manifest.json"), "--out", str(again)]) == 0
+    flags = ["run", "--objects", f"{block},tube#friction=0.3", "--poses", "1", "--reps", "1",
+             "--methods", "denoun", "--out", str(tmp_path / "flags")]  # fmt: skip
+    assert main(flags) == 0
+    for other in (again, tmp_path / "flags"):
+        assert pd.read_parquet(other / "trials.parquet")[["object", "object_mass"]].equals(
+            rows[["object", "object_mass"]]
+        )
 
 
 def test_build_draws_the_pybullet_sample_a_run_of_the_same_seed_draws(capsys):

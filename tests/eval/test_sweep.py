@@ -18,6 +18,7 @@ from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
 from eval.execution import dispatch
+from eval.studies.sweep import parse_grid
 
 SWEEP = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "2", "--grid", "h=0.2,0.25,0.3"]
 
@@ -128,6 +129,14 @@ def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
     assert main([*small, "--grid", "h=0.25", "--out", str(out)]) == 0
     assert main([*small, "--grid", "h=0.3", "--out", str(out)]) == 2
     assert "another config or grid" in capsys.readouterr().err
+
+
+def test_a_grid_of_objects_keeps_each_entrys_own_values_whole():
+    grid = parse_grid(["objects=tube#scale=1.5,mass=0.3,duct_tape", "hold_force=,0.5"])
+    assert grid == {
+        "objects": [("tube#scale=1.5,mass=0.3",), ("duct_tape",)],
+        "hold_force": [None, 0.5],  # an empty value is none, as on the command line
+    }
 
 
 @pytest.mark.parametrize(
