@@ -32,24 +32,6 @@ def object_spec(asset: ObjectAsset) -> mujoco.MjSpec:
     return spec
 
 
-def distinct_names(items: list[str]) -> list[str]:
-    """A name for each object item (a built-in, or a file path with or without its own
-    ``#values``) that no other item has: the file's stem, with as many of its folders before it
-    as tell the items apart (``ycb/002_can/textured.obj`` -> ``002_can_textured``), and a
-    count after it where only the values differ."""
-    stems = [Path(item.partition("#")[0]).with_suffix("").parts for item in items]
-    deepest = max((len(parts) for parts in stems), default=1)
-    for depth in range(1, deepest + 1):
-        names = ["_".join(parts[-depth:]) for parts in stems]
-        if len(set(names)) == len(names):
-            return names
-    seen: dict[str, int] = {}
-    for i, name in enumerate(names):
-        seen[name] = seen.get(name, 0) + 1
-        names[i] = name if seen[name] == 1 else f"{name}_{seen[name]}"
-    return names
-
-
 def export_object(asset: ObjectAsset, folder: Path, name: str | None = None) -> Path:
     """Writes ``asset`` as ``folder/NAME.xml`` (``name``, else the object's); returns the path."""
     spec = object_spec(asset)

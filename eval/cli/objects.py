@@ -77,8 +77,7 @@ def build_objects(args: argparse.Namespace) -> int:
     from eval.execution.object_workers import DATASET_OBJECTS, in_workers
     from eval.progress import progress
     from mjcf.decompose import DecompositionParams
-    from mjcf.export import distinct_names
-    from mjcf.objectsets import expand
+    from mjcf.objectsets import distinct_names, expand
 
     if args.workers < 0:
         raise RunConfigError(f"--workers must be 0 (every core) or more, got {args.workers}")

@@ -10,6 +10,7 @@ import pandas as pd
 
 from eval.results.files import file_safe
 from eval.results.stats import wilson_interval
+from mjcf.objectsets import distinct_names
 
 # How far through the protocol a trial kept the object: never held (whatever stopped it), lost
 # while held still, lost in the shake, kept.
@@ -45,6 +46,8 @@ def write_worst(folder: Path, frame: pd.DataFrame, count: int) -> list[str]:
 
     if count < 1 or frame["object"].nunique() < 2:
         return []
+    objects = sorted(frame["object"].unique())
+    sheet_names = dict(zip(objects, distinct_names(objects), strict=True))
     lines = ["## The objects each method fails on most", ""]
     lines += ["One failed trial of each, replayed as `graspeval show` does.", ""]
     for method in frame["method"].unique():
@@ -61,7 +64,7 @@ def write_worst(folder: Path, frame: pd.DataFrame, count: int) -> list[str]:
                 lines += [f"- {name}: {rate}", ""]
                 continue
             trial = int(failed["trial"].iloc[0])
-            sheet = folder / "worst" / f"{file_safe(method)}_{file_safe(Path(name).stem)}.png"
+            sheet = folder / "worst" / f"{file_safe(method)}_{file_safe(sheet_names[name])}.png"
             write_sheet(replay(folder, trial, method, fps=1), sheet)
             outcome = failed["outcome"].iloc[0]
             lines += [f"- {name}: {rate}; trial {trial} ({outcome}):", ""]

@@ -14,7 +14,7 @@ from eval.trial.objects import prepare_objects
 from eval.trial.prepare import prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
 from mjcf import library, scene
-from mjcf.export import distinct_names, export_cell, export_object
+from mjcf.export import export_cell, export_object
 
 
 def _object_geoms(model: mujoco.MjModel) -> np.ndarray:
@@ -72,17 +72,3 @@ def test_an_exported_cell_starts_and_moves_as_the_trial_does(tmp_path):
         mujoco.mj_step(ran, reference)
     np.testing.assert_allclose(exported.qpos, reference.qpos, atol=1e-4)
     assert np.abs(reference.qpos[:6] - planned.state[1:7]).max() > 0.01  # it did move
-
-
-@pytest.mark.parametrize(
-    ("items", "names"),
-    [
-        (["tube", "ycb/002_can/textured.obj", "ycb/003_box/textured.obj"],
-         ["tube", "002_can_textured", "003_box_textured"]),
-        (["a/x/m.stl", "b/x/m.stl", "c.obj"], ["a_x_m", "b_x_m", "c"]),
-        (["block.stl#scale=0.001", "block.stl#scale=0.002"], ["block", "block_2"]),
-        (["d/cup.obj#mass=0.2", "e/cup.obj"], ["d_cup", "e_cup"]),
-    ],
-)  # fmt: skip
-def test_each_object_gets_a_name_no_other_has(items, names):
-    assert distinct_names(items) == names

@@ -8,7 +8,7 @@ import trimesh
 
 from mjcf import library
 from mjcf.errors import ObjectError
-from mjcf.objectsets import expand, join_entry, split_entry
+from mjcf.objectsets import distinct_names, expand, join_entry, split_entry
 
 
 @pytest.fixture
@@ -130,3 +130,17 @@ def test_a_spec_entry_may_name_a_folder_and_a_spec_may_not_name_itself(dataset):
     loop.write_text('[[objects]]\npath = "loop.toml"\n')
     with pytest.raises(ObjectError, match="the object spec names itself"):
         expand([str(loop)])
+
+
+@pytest.mark.parametrize(
+    ("items", "names"),
+    [
+        (["tube", "ycb/002_can/textured.obj", "ycb/003_box/textured.obj"],
+         ["tube", "002_can_textured", "003_box_textured"]),
+        (["a/x/m.stl", "b/x/m.stl", "c.obj"], ["a_x_m", "b_x_m", "c"]),
+        (["block.stl#scale=0.001", "block.stl#scale=0.002"], ["block", "block_2"]),
+        (["d/cup.obj#mass=0.2", "e/cup.obj"], ["d_cup", "e_cup"]),
+    ],
+)  # fmt: skip
+def test_each_object_gets_a_name_no_other_has(items, names):
+    assert distinct_names(items) == names
