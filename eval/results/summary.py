@@ -7,6 +7,7 @@ import pandas as pd
 
 from eval.results.stats import fisher_p, mcnemar_p, wilson_interval
 from eval.trial.verdict import OUTCOMES
+from mjcf import BUILTIN_NAMES
 from mjcf.features import FEATURES
 
 # The paper's three failure columns; unreachable and no_grasp count as failed attempts there.
@@ -195,14 +196,16 @@ def _meets(rule: str, successes: int, n: int) -> bool:
 
 
 def fidelity(frame: pd.DataFrame) -> list[dict]:
-    """Per object, resting pose and method: the paper's account beside our counts."""
+    """Per object, resting pose and method: the paper's account beside our counts, for the
+    paper's five objects (the built-ins, with or without values of their own): of any other
+    object the paper says nothing."""
     if "resting" not in frame:
         return []
     cells = []
     for (name, pose, resting, method), part in frame.groupby(
         ["object", "pose", "resting", "method"], sort=False
     ):
-        if (method, resting) not in FIDELITY:
+        if (method, resting) not in FIDELITY or str(name).partition("#")[0] not in BUILTIN_NAMES:
             continue
         account, rule = FIDELITY[(method, resting)]
         successes = int((part["outcome"] == "success").sum())

@@ -46,6 +46,17 @@ def test_each_cell_is_held_to_the_papers_account():
     assert "| gloves/0 | flat | denoun |" in text
 
 
+def test_the_paper_is_held_to_its_own_objects_alone():
+    others = _rows([
+        ("random_000", 0, "flat", "denoun", ["failed_attempt"] * 2),
+        ("/data/mug.obj#scale=0.01", 0, "standing", "suzuki", ["success"] * 2),
+        ("tube#friction=0.3", 0, "standing", "suzuki", ["success"] * 2),
+    ])  # fmt: skip
+    assert [(c["object"], c["agrees"]) for c in fidelity(others)] == [("tube#friction=0.3", False)]
+    assert fidelity(others[others["object"] != "tube#friction=0.3"]) == []
+    assert "Fidelity" not in markdown(summarise(others.iloc[:4]))
+
+
 def test_rows_without_resting_kinds_have_no_fidelity_table():
     assert fidelity(FRAME.drop(columns="resting")) == []
     assert "Fidelity" not in markdown(summarise(FRAME.drop(columns="resting")))
