@@ -36,11 +36,14 @@ def in_workers(
     (``work`` must pickle: a module-level function or a partial of one), in the order they
     finish, under one progress bar."""
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(min(processes, len(items)), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(min(processes, len(items)), mp_context=context)
+    try:
         futures = {pool.submit(work, item): item for item in items}
         done = as_completed(futures)
         for future in progress(done, total=len(futures), desc="objects", unit="obj"):
             yield futures[future], future.result()
+    finally:  # stopped early (Ctrl-C, an error): the objects not yet started are not built
+        pool.shutdown(cancel_futures=True)
 
 
 def _build(name: str, config: RunConfig) -> ObjectParts | str:

@@ -50,3 +50,24 @@ def test_a_pybullet_sample_runs_on_the_objects_its_seed_draws(tmp_path):
     assert ran == expand(["pybullet:20"], seed=5) and len(ran) == 20
     recorded = json.loads((out / "manifest.json").read_text())["config"]["objects"]
     assert recorded == ran  # the manifest names the objects: a rerun from it needs no seed
+
+
+def _mark_and_wait(item: str) -> str:
+    """A slow build that leaves a file behind for each object it starts."""
+    import time
+    from pathlib import Path
+
+    Path(item).write_text("started")
+    time.sleep(0.3)
+    return item
+
+
+def test_workers_stopped_early_leave_the_objects_not_yet_started_unbuilt(tmp_path):
+    from eval.execution.object_workers import in_workers
+
+    items = [str(tmp_path / f"object_{i}") for i in range(40)]
+    done = in_workers(_mark_and_wait, items, processes=2)
+    first, _ = next(done)
+    done.close()  # the consumer stops, as on Ctrl-C
+    started = [item for item in items if (tmp_path / item).exists()]
+    assert first in started and len(started) < len(items) / 2
