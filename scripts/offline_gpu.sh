@@ -13,9 +13,12 @@
 #                                      what needs no GPU: bench_host.py (rendering, planning and
 #                                      IK in the host's processes) and the cpu backend on the
 #                                      host's cores (bench_backends.py; not with HOST_BENCH=0, on
-#                                      a fresh machine after a lost one); with COLD=SET (e.g.
-#                                      pybullet:60), that object set's cold preparation on the
-#                                      host's cores (bench_objects.py, a fresh cache)
+#                                      a fresh machine after a lost one); with JAX_PARITY=N,
+#                                      `run --reps N` through MJX's JAX path on the GPU (no warp
+#                                      needed) and the cpu backend, compared row by row; with
+#                                      COLD=SET (e.g. pybullet:60), that object set's cold
+#                                      preparation on the host's cores (bench_objects.py, a fresh
+#                                      cache)
 #   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu1/ copied over: installs warp, then
 #                                      a warm-up run (Warp builds its kernels), a 10,020-row
 #                                      `graspeval run --backend mjx` for each flag set in
@@ -136,12 +139,26 @@ host() {
     timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \
       --steps 1792 --cpu-trials 1024
   fi
+  # MJX's JAX path needs no warp: the one GPU figure a single call with .gpu2/ can give
+  [[ ${JAX_PARITY:-0} == 0 ]] || parity jax "$JAX_PARITY"
   if [[ -n ${COLD:-} ]]; then
     rm -rf /tmp/cold-cache
     timed cold python3 scripts/bench_objects.py --objects "$COLD" --workers "$workers" \
       --cache /tmp/cold-cache
   fi
   log "host done in $((SECONDS - start)) s"
+}
+
+parity() {  # IMPL REPS: the same `run --reps REPS` through mjx (IMPL) and cpu on this one host
+  local impl=$1 reps=$2 cpu=/tmp/parity_cpu_$2
+  run "parity_$impl" --mjx-impl "$impl" --reps "$reps"
+  if [[ ! -e $cpu/trials.parquet ]]; then  # one cpu run serves both implementations
+    timed "parity_cpu_$reps" python3 -m eval.cli run --backend cpu --workers "$workers" \
+      --reps "$reps" --out "$cpu"
+    cp "$cpu/trials.parquet" "$logs/parity_cpu_$reps.trials.parquet" 2>/dev/null || true
+  fi
+  timed "parity_compare_$impl" python3 -m eval.cli compare "$cpu" "/tmp/parity_$impl" \
+    --json "$logs/parity_compare_$impl.json"
 }
 
 run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept
@@ -183,14 +200,7 @@ bench() {
     timed bench_backends python3 scripts/bench_backends.py --run "$parts/tube" --impls warp \
       --sizes 4096,16384 --steps 1792
   fi
-  if [[ ${PARITY:-0} != 0 ]]; then  # the same trials through both backends on this one host
-    run "parity_mjx" --reps "$PARITY"
-    timed parity_cpu python3 -m eval.cli run --backend cpu --workers "$workers" --reps "$PARITY" \
-      --out /tmp/parity_cpu
-    cp /tmp/parity_cpu/trials.parquet "$logs/parity_cpu.trials.parquet" 2>/dev/null || true
-    timed parity_compare python3 -m eval.cli compare /tmp/parity_cpu /tmp/parity_mjx \
-      --json "$logs/parity_compare.json"
-  fi
+  [[ ${PARITY:-0} == 0 ]] || parity warp "$PARITY"
   log "done in $((SECONDS - start)) s"
 }
 
