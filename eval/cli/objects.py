@@ -49,7 +49,6 @@ def _build_one(item: str, build: _Build) -> tuple[bool, str]:
     """Builds, compiles (and exports) one object: (True, its table row) or (False, the error)."""
     from mjcf.export import export_object
     from mjcf.library import resolve
-    from mjcf.objects import ObjectError
     from mjcf.scene import build_scene
 
     start, name = time.perf_counter(), build.names[item]
@@ -60,8 +59,8 @@ def _build_one(item: str, build: _Build) -> tuple[bool, str]:
         build_scene(asset)
         if build.export:
             export_object(asset, Path(build.export), name)
-    except ObjectError as exc:
-        return False, str(exc)
+    except ValueError as exc:  # ObjectError, or MuJoCo or trimesh refusing the mesh
+        return False, str(exc).splitlines()[0]
     return True, (
         f"{name:24s} {len(asset.hulls):5d} {max(len(h) for h in asset.hulls):9d} "
         f"{asset.mass:8.3f} {asset.friction:5.2f} {time.perf_counter() - start:8.2f}  "
