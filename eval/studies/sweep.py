@@ -26,13 +26,13 @@ from eval.trial.protocol import ProtocolConfig
 def parse_grid(items: list[str]) -> dict[str, list]:
     """``NAME=V1,V2,...`` strings to {field: [values]}, each value parsed as the field's type."""
     hints = configargs.field_types(RunConfig)
+    sweepable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend")]
     grid: dict[str, list] = {}
     for item in items:
         name, sep, values = item.partition("=")
         name = name.strip().replace("-", "_")
         if not sep or not values.strip():
             raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
-        sweepable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend")]
         if name not in sweepable:
             hint = configargs.did_you_mean(name, sweepable)
             raise RunConfigError(f"--grid {name!r}: not a sweepable run field{hint}")

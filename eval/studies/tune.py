@@ -29,13 +29,13 @@ class SearchSpace:
 def parse_space(items: list[str]) -> list[SearchSpace]:
     """``NAME=LO:HI`` or ``NAME=A,B,C`` strings to search spaces, checked against the fields."""
     hints = configargs.field_types(RunConfig)
+    tunable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend", "seed", "objects")]
     spaces = []
     for item in items:
         name, sep, spec = item.partition("=")
         name = name.strip().replace("-", "_")
         if not sep or not spec.strip():
             raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
-        tunable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend", "seed", "objects")]
         if name not in tunable:
             hint = configargs.did_you_mean(name, tunable)
             raise RunConfigError(f"--param {name!r}: not a tunable run field{hint}")
