@@ -35,6 +35,8 @@ def in_workers(
     """``(item, work(item))`` for each of ``items``, computed in ``processes`` fresh processes
     (``work`` must pickle: a module-level function or a partial of one), in the order they
     finish, under one progress bar."""
+    if not items:
+        return
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(min(processes, len(items)), mp_context=context)
     try:
