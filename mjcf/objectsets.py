@@ -104,7 +104,7 @@ def distinct_names(items: list[str]) -> list[str]:
     ``#values``) that no other item has: the file's stem, with as many of its folders before it
     as tell the items apart (``ycb/002_can/textured.obj`` -> ``002_can_textured``), and a
     count after it where only the values differ."""
-    stems = [Path(item.partition("#")[0]).with_suffix("").parts for item in items]
+    stems = [Path(split_entry(item)[0]).with_suffix("").parts for item in items]
     deepest = max((len(parts) for parts in stems), default=1)
     for depth in range(1, deepest + 1):
         names = ["_".join(parts[-depth:]) for parts in stems]

@@ -9,6 +9,7 @@ from eval.results.stats import fisher_p, mcnemar_p, wilson_interval
 from eval.trial.verdict import OUTCOMES
 from mjcf import BUILTIN_NAMES
 from mjcf.features import FEATURES
+from mjcf.objectsets import split_entry
 
 # The paper's three failure columns; unreachable and no_grasp count as failed attempts there.
 PAPER_COLUMNS = {
@@ -205,7 +206,7 @@ def fidelity(frame: pd.DataFrame) -> list[dict]:
     for (name, pose, resting, method), part in frame.groupby(
         ["object", "pose", "resting", "method"], sort=False
     ):
-        if (method, resting) not in FIDELITY or str(name).partition("#")[0] not in BUILTIN_NAMES:
+        if (method, resting) not in FIDELITY or split_entry(str(name))[0] not in BUILTIN_NAMES:
             continue
         account, rule = FIDELITY[(method, resting)]
         successes = int((part["outcome"] == "success").sum())
