@@ -72,7 +72,12 @@ def parse_value(text: str, kind: Any, name: str) -> Any:
     try:
         return kind(text)
     except (TypeError, ValueError) as exc:
-        raise ConfigValueError(f"{name} must be a {kind.__name__}; got {text!r}") from exc
+        said = _KIND_WORDS.get(kind, f"a {kind.__name__}")
+        raise ConfigValueError(f"{name} must be {said}; got {text!r}") from exc
+
+
+# A field's type as its error names it.
+_KIND_WORDS = {int: "an integer", float: "a number"}
 
 
 def _parse_tuple(text: str, args: tuple[Any, ...], name: str) -> tuple[Any, ...]:

@@ -75,7 +75,20 @@ def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
 
 
 def out_folder(config, prefix: str) -> Path:
-    """``--out``, or ``runs/<prefix><timestamp>``."""
+    """``--out``, or ``runs/<prefix><timestamp>``: created, and checked writable before any work
+    (a run that could not write its rows would be lost at its end).
+
+    Raises:
+        UserError: the folder cannot be created or written, with the system's reason.
+    """
+    import tempfile
     from datetime import datetime
 
-    return Path(config.out or Path("runs") / datetime.now().strftime(f"{prefix}%Y%m%d-%H%M%S"))
+    out = Path(config.out or Path("runs") / datetime.now().strftime(f"{prefix}%Y%m%d-%H%M%S"))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as error:
+        raise UserError(f"--out {out}: cannot write there ({error.strerror})") from None
+    return out

@@ -54,7 +54,7 @@ def test_suzuki_method_flag(standing_cloud, capsys):
         (["plan", "{cloud}", "--crop", "1,1,1,0,0,0"], "exceeds max"),
         (["plan", "{cloud}", "--crop", "1,2,3"], "needs 6 comma-separated numbers"),
         (["plan", "{cloud}", "--axis-rule", "up"], "axis_rule must be one of"),
-        (["plan", "{cloud}", "--plane-threshold", "abc"], "must be a float"),
+        (["plan", "{cloud}", "--plane-threshold", "abc"], "must be a number"),
         (["plan", "{cloud}", "--method", "magic"], "unknown planner 'magic'"),
         (["plan", "{cloud}", "--crop", "5,5,5,6,6,6"], "inside the crop box"),
     ],

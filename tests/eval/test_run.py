@@ -175,7 +175,7 @@ def test_config_file_says_what_the_flags_say(tmp_path, tiny_run):
     [
         ("bad.toml", "colour = 'red'\n", "unknown field 'colour'; see --help"),
         ("bad.toml", "fricton = 0.5\n", "unknown field 'fricton' (did you mean 'friction'?)"),
-        ("bad.toml", "poses = 'many'\n", "must be a int"),
+        ("bad.toml", "poses = 'many'\n", "must be an integer"),
         ("bad.toml", "= =", "cannot read"),
         ("empty.obj", "", "a config file is TOML (.toml, run fields) or a run's manifest.json"),
         ("other.json", '{"a": 1}', "not a run's manifest.json"),
@@ -236,6 +236,19 @@ def test_a_run_into_a_folder_holding_a_run_is_refused_before_any_work(tiny_run, 
     assert main(["run", *TINY, "--out", str(out)]) == 2
     assert f"{out} already holds a run (manifest.json)" in capsys.readouterr().err
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.is_file()} == before
+
+
+@pytest.mark.parametrize(
+    "command", [["run"], ["sweep", "--grid", "h=0.2,0.3"], ["tune", "--param", "h=0.2:0.3"]]
+)
+def test_an_out_folder_that_cannot_be_written_is_refused_before_any_work(command, tmp_path, capsys):
+    not_a_folder = tmp_path / "a_file"
+    not_a_folder.write_text("")
+    out = not_a_folder / "run"
+    assert main([*command, *TINY, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}: cannot write there (Not a directory)" in err
+    assert "trials:" not in err  # no trial was started
 
 
 def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run):

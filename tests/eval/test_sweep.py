@@ -145,7 +145,7 @@ def test_a_grid_of_objects_keeps_each_entrys_own_values_whole():
         ("h", "NAME=V1"),
         ("colour=red", "not a sweepable run field"),
         ("fricton=0.5,1", "not a sweepable run field (did you mean 'friction'?)"),
-        ("h=abc", "must be a float"),
+        ("h=abc", "must be a number"),
         ("workers=1,2", "not a sweepable"),
     ],
 )
