@@ -36,7 +36,7 @@ OVERRIDES = ("scale", "mass", "friction", "reflectivity")
 SPEC_SUFFIXES = (".toml", ".csv")
 MODEL_SUFFIXES = (*MESH_SUFFIXES, ".urdf")
 PYBULLET_NAME = re.compile(r"^random_(\d{3})$")
-PYBULLET_SAMPLE = re.compile(r"^pybullet:(\d+|all)$")
+PYBULLET_SAMPLE = re.compile(r"^pybullet:(-?\d+|all)$")  # a sign, to say its range
 
 
 @functools.cache  # the wheel's files do not change in a process, and globbing 1,000 folders costs

@@ -89,8 +89,9 @@ def test_a_pybullet_sample_is_drawn_by_the_seed():
     assert all(library.objectsets.PYBULLET_NAME.match(name) for name in twenty)
     everything = expand(["pybullet:all"])
     assert len(everything) == 1000 and set(twenty) <= set(everything)
-    with pytest.raises(ObjectError, match="ask for 1 to 1000"):
-        expand(["pybullet:1001"])
+    for count in ("1001", "0", "-1"):
+        with pytest.raises(ObjectError, match="ask for 1 to 1000"):
+            expand([f"pybullet:{count}"])
 
 
 def test_a_set_gives_its_values_to_each_object_and_a_spec_entry_keeps_its_own(dataset):
