@@ -164,16 +164,20 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
             # the workers start and build their scenes before the first trial is counted
             bar.set_postfix_str(f"{processes} workers starting")
             planned = 0
-            for future in as_completed(futures):
-                done, pending, seconds = future.result()
-                number, name = futures[future]
-                points[number].add(done)
-                planned += len(done) + len(pending)
-                bar.set_postfix_str(f"planned {planned}", refresh=False)
-                bar.update(len(done))
-                for stage, value in seconds.items():
-                    points[number].timer.seconds[stage] += value
-                batches.add(number, name, pending)
+            try:
+                for future in as_completed(futures):
+                    done, pending, seconds = future.result()
+                    number, name = futures[future]
+                    points[number].add(done)
+                    planned += len(done) + len(pending)
+                    bar.set_postfix_str(f"planned {planned}", refresh=False)
+                    bar.update(len(done))
+                    for stage, value in seconds.items():
+                        points[number].timer.seconds[stage] += value
+                    batches.add(number, name, pending)
+            except BaseException:  # a failed worker or backend, Ctrl-C: plan no more shards
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
         for point in points:
             point.timer.seconds["host_wall"] += time.perf_counter() - start
     finally:

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
+import pytest
 
 from eval.config import RunConfig
 from eval.execution import local
+from eval.execution.dispatch import run_points
 from eval.timer import Timer
 from eval.trial import objects
 from eval.trial.objects import prepare_objects
@@ -43,3 +49,29 @@ def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkey
     np.testing.assert_array_equal(pending[0].state, here[0].state)
     np.testing.assert_array_equal(pending[0].controls, here[0].controls)
     assert seconds["build"] > 0  # the scene, compiled in the worker
+
+
+class _OneThreadPool(ThreadPoolExecutor):
+    """The worker pool as one thread, so the test sees which shards were started."""
+
+    def __init__(self, _processes, mp_context, initializer, initargs):
+        super().__init__(1, initializer=initializer, initargs=initargs)
+
+
+def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(monkeypatch):
+    started = []
+
+    def prepare(point, name, parts, trials):
+        started.append(name)
+        if len(started) == 1:
+            raise RuntimeError("the planner crashed")
+        time.sleep(2)  # the shard running when the run stops, which it waits for
+        return [], [], {}
+
+    monkeypatch.setattr(local, "ProcessPoolExecutor", _OneThreadPool)
+    monkeypatch.setattr(local, "_prepare_task", prepare)
+    config = RunConfig(objects=("tube",), poses=3, reps=8, methods=("denoun",), workers=2)
+    shards = math.ceil(config.poses * config.reps / local.SHARD_TRIALS)
+    with pytest.raises(RuntimeError, match="the planner crashed"):
+        run_points([config])
+    assert shards > 2 and len(started) <= 2  # the first, and at most the one after it
