@@ -75,8 +75,9 @@ def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
 
 
 def out_folder(config, prefix: str) -> Path:
-    """``--out``, or ``runs/<prefix><timestamp>``: created, and checked writable before any work
-    (a run that could not write its rows would be lost at its end).
+    """``--out``, or ``runs/<prefix><timestamp>``, checked writable before any work (a run that
+    could not write its rows would be lost at its end). Nothing is left behind: the folders
+    made to check are removed, so a run refused later leaves none.
 
     Raises:
         UserError: the folder cannot be created or written, with the system's reason.
@@ -85,10 +86,15 @@ def out_folder(config, prefix: str) -> Path:
     from datetime import datetime
 
     out = Path(config.out or Path("runs") / datetime.now().strftime(f"{prefix}%Y%m%d-%H%M%S"))
+    missing = [folder for folder in (out, *out.parents) if not folder.exists()]
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):
             pass
     except OSError as error:
         raise UserError(f"--out {out}: cannot write there ({error.strerror})") from None
+    finally:
+        for folder in missing:  # deepest first
+            if folder.is_dir():
+                folder.rmdir()
     return out
