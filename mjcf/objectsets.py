@@ -29,6 +29,7 @@ import re
 import tomllib
 from pathlib import Path
 
+from mjcf import BUILTIN_NAMES
 from mjcf.errors import ObjectError
 from mjcf.objects import MESH_SUFFIXES
 
@@ -134,22 +135,43 @@ def read_spec(path: Path) -> list[str]:
         raise ObjectError(f"{path}: cannot read the object spec ({exc})") from exc
     if not rows:
         raise ObjectError(f"{path}: the object spec lists no object ([[objects]] or CSV rows)")
-    entries = []
-    for number, row in enumerate(rows, start=1):
-        unknown = set(row) - {"path", "name", *OVERRIDES}
-        if unknown:
-            raise ObjectError(f"{path}: entry {number} has unknown fields {sorted(unknown)}")
-        if bool(row.get("path")) == bool(row.get("name")):
-            raise ObjectError(f"{path}: entry {number} needs a path or a name (one of them)")
-        base = str(path.parent / row["path"]) if row.get("path") else str(row["name"])
-        values = {k: row[k] for k in OVERRIDES if row.get(k) not in (None, "")}
+    return [_spec_entry(path, number, row) for number, row in enumerate(rows, start=1)]
+
+
+def _spec_entry(path: Path, number: int, row: dict) -> str:
+    """Entry ``number`` (from 1) of spec file ``path`` as an item, ``PATH#values``."""
+    where = f"{path}: entry {number}"
+    unknown = set(row) - {"path", "name", *OVERRIDES}
+    if unknown:
+        fields = ", ".join(("path", "name", *OVERRIDES))
+        raise ObjectError(f"{where} has unknown fields {sorted(unknown)}; the fields are {fields}")
+    if bool(row.get("path")) == bool(row.get("name")):
+        raise ObjectError(f"{where} needs a path or a name (one of them)")
+    if row.get("path"):
+        base = str(path.parent / row["path"])
+        if _is_name(str(row["path"])) and not Path(base).exists():
+            raise ObjectError(f"{where}: {row['path']!r} is a name, not a file: write it as name")
+    else:
+        base = str(row["name"])
+    values = {}
+    for key in OVERRIDES:
+        if row.get(key) in (None, ""):
+            continue
         try:
-            entry = join_entry(base, {k: float(v) for k, v in values.items()})
-            split_entry(entry)  # the values checked as any entry's
-        except (ObjectError, ValueError) as exc:
-            raise ObjectError(f"{path}: entry {number}: {exc}") from exc
-        entries.append(entry)
-    return entries
+            values[key] = float(row[key])
+        except (TypeError, ValueError):
+            raise ObjectError(f"{where}: {key} must be a number, got {row[key]!r}") from None
+    entry = join_entry(base, values)
+    try:
+        split_entry(entry)  # the values checked as any entry's
+    except ObjectError as exc:
+        raise ObjectError(f"{where}: {exc}") from exc
+    return entry
+
+
+def _is_name(text: str) -> bool:
+    """Whether ``text`` names a built-in or pybullet object rather than a file."""
+    return text in BUILTIN_NAMES or bool(PYBULLET_NAME.match(text))
 
 
 def expand(items: tuple[str, ...] | list[str], seed: int = 0) -> list[str]:

@@ -51,10 +51,15 @@ def test_a_csv_spec_says_the_same(dataset):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ('[[objects]]\npath = "meshes/block.stl"\ncolour = "red"\n', "unknown fields ['colour']"),
+        (
+            '[[objects]]\npath = "meshes/block.stl"\ncolour = "red"\n',
+            "unknown fields ['colour']; the fields are path, name, scale",
+        ),
         ("[[objects]]\nscale = 0.001\n", "needs a path or a name"),
         ('[[objects]]\nname = "tube"\nmass = -1\n', "mass out of range"),
         ("title = 'nothing'\n", "lists no object"),
+        ('[[objects]]\nname = "tube"\nmass = "heavy"\n', "mass must be a number, got 'heavy'"),
+        ('[[objects]]\npath = "tube"\n', "'tube' is a name, not a file: write it as name"),
     ],
 )
 def test_a_bad_spec_is_refused_naming_the_entry(dataset, text, message):
