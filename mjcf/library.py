@@ -167,7 +167,7 @@ def check_name(name_or_path: str) -> None:
     """Refuses, before any work, a name that is no built-in, pybullet object or existing file
     (or an entry whose own values are bad)."""
     name_or_path, _ = objectsets.split_entry(name_or_path)
-    if name_or_path in BUILTINS or objectsets.PYBULLET_NAME.match(name_or_path):
+    if objectsets.is_object_name(name_or_path):
         return
     path = Path(name_or_path)
     if path.suffix and not path.exists():

@@ -149,7 +149,7 @@ def _spec_entry(path: Path, number: int, row: dict) -> str:
         raise ObjectError(f"{where} needs a path or a name (one of them)")
     if row.get("path"):
         base = str(path.parent / row["path"])
-        if _is_name(str(row["path"])) and not Path(base).exists():
+        if is_object_name(str(row["path"])) and not Path(base).exists():
             raise ObjectError(f"{where}: {row['path']!r} is a name, not a file: write it as name")
     else:
         base = str(row["name"])
@@ -169,7 +169,7 @@ def _spec_entry(path: Path, number: int, row: dict) -> str:
     return entry
 
 
-def _is_name(text: str) -> bool:
+def is_object_name(text: str) -> bool:
     """Whether ``text`` names a built-in or pybullet object rather than a file."""
     return text in BUILTIN_NAMES or bool(PYBULLET_NAME.match(text))
 
