@@ -47,6 +47,7 @@ class _Build:
 
 def _build_one(item: str, build: _Build) -> tuple[bool, str]:
     """Builds, compiles (and exports) one object: (True, its table row) or (False, the error)."""
+    from eval.trial.objects import skip_reason
     from mjcf.export import export_object
     from mjcf.library import resolve
     from mjcf.scene import build_scene
@@ -60,7 +61,7 @@ def _build_one(item: str, build: _Build) -> tuple[bool, str]:
         if build.export:
             export_object(asset, Path(build.export), name)
     except ValueError as exc:  # ObjectError, or MuJoCo or trimesh refusing the mesh
-        return False, str(exc).splitlines()[0]
+        return False, f"{item}: {skip_reason(item, exc)}"
     return True, (
         f"{name:24s} {len(asset.hulls):5d} {max(len(h) for h in asset.hulls):9d} "
         f"{asset.mass:8.3f} {asset.friction:5.2f} {time.perf_counter() - start:8.2f}  "
