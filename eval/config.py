@@ -281,6 +281,8 @@ class RunConfig:
     def __post_init__(self) -> None:
         if not self.objects:
             raise RunConfigError("objects: name at least one object")
+        if self.seed < 0:  # before the objects: a pybullet:N sample is drawn by it
+            raise RunConfigError(f"seed must be 0 or more, got {self.seed}")
         from mjcf import objectsets  # meshes: imported once a run is set
         from mjcf.library import check_name
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import math
 import re
 import types
 import typing
@@ -70,10 +71,13 @@ def parse_value(text: str, kind: Any, name: str) -> Any:
             return False
         raise ConfigValueError(f"{name} must be true or false; got {text!r}")
     try:
-        return kind(text)
+        value = kind(text)
     except (TypeError, ValueError) as exc:
         said = _KIND_WORDS.get(kind, f"a {kind.__name__}")
         raise ConfigValueError(f"{name} must be {said}; got {text!r}") from exc
+    if kind is float and not math.isfinite(value):  # nan passes every range check as False
+        raise ConfigValueError(f"{name} must be a finite number; got {text!r}")
+    return value
 
 
 # A field's type as its error names it.

@@ -150,8 +150,10 @@ class GraspConfig:
             raise ConfigError(f"upright_angle_deg must be in (0, 90), got {self.upright_angle_deg}")
         if not 0.0 < self.top_percentile <= 100.0:
             raise ConfigError(f"top_percentile must be in (0, 100], got {self.top_percentile}")
-        if len(self.robot_position) != 3:
-            raise ConfigError(f"robot_position needs 3 values, got {self.robot_position}")
+        if len(self.robot_position) != 3 or not np.all(np.isfinite(self.robot_position)):
+            raise ConfigError(f"robot_position needs 3 finite values, got {self.robot_position}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be 0 or more, got {self.seed}")
 
     def replace(self, **changes: Any) -> GraspConfig:
         """Returns a copy with the given fields changed (validated again)."""

@@ -35,6 +35,8 @@ def load_cloud(path: str | Path) -> np.ndarray:
             an unknown format.
     """
     path = Path(path)
+    if path.is_dir():
+        raise CloudFileError(f"{path}: a folder; give one cloud file")
     if not path.is_file():
         raise CloudFileError(f"{path}: no such file")
     suffix = path.suffix.lower()

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from eval import configargs
 from eval.cli.common import UserError, add_command
+from eval.errors import ConfigValueError
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -44,13 +45,32 @@ def _camera_pose(text: str):
     if Path(text).is_file():
         try:
             pose = np.load(text) if text.endswith(".npy") else np.loadtxt(text, delimiter=None)
-            return np.asarray(pose, dtype=float).reshape(4, 4)
+            pose = np.asarray(pose, dtype=float).reshape(4, 4)
         except ValueError as exc:
             raise UserError(f"--camera-pose {text}: not a 4x4 matrix ({exc})") from exc
-    values = configargs.parse_value(text, tuple[float, ...], "camera_pose")
+        rotation = pose[:3, :3]
+        rigid = (
+            np.all(np.isfinite(pose))
+            and np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
+            and np.linalg.det(rotation) > 0
+            and np.allclose(pose[3], [0, 0, 0, 1])
+        )
+        if not rigid:
+            raise UserError(
+                f"--camera-pose {text}: not a rigid transform (an orthonormal, right-handed "
+                "rotation, a finite translation, last row 0 0 0 1)"
+            )
+        return pose
+    try:
+        values = configargs.parse_value(text, tuple[float, ...], "camera_pose")
+    except ConfigValueError:
+        raise UserError(
+            f"--camera-pose {text}: no such file, and not X,Y,Z,QW,QX,QY,QZ either"
+        ) from None
     if len(values) != 7:
         raise UserError(
-            f"--camera-pose needs X,Y,Z,QW,QX,QY,QZ or a file of a 4x4 matrix, got {text!r}"
+            f"--camera-pose needs 7 numbers X,Y,Z,QW,QX,QY,QZ or a file of a 4x4 matrix; got "
+            f"{len(values)} in {text!r}"
         )
     return graspgen.pose_matrix(values[:3], values[3:])
 

@@ -47,6 +47,25 @@ def test_suzuki_method_flag(standing_cloud, capsys):
     assert json.loads(capsys.readouterr().out)["kind"] == "top"
 
 
+def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_cloud, capsys):
+    """The cloud seen from a camera 0.6 m up, turned 90 degrees about z, plans to the grasp of
+    the world cloud once its pose file is given."""
+    camera_to_world = np.eye(4)
+    camera_to_world[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    camera_to_world[:3, 3] = [0.2, -0.1, 0.6]
+    world = graspgen.load_cloud(standing_cloud)
+    seen = standing_cloud.parent / "seen.ply"
+    graspgen.save_ply(seen, graspgen.transform_points(np.linalg.inv(camera_to_world), world))
+    np.savetxt(standing_cloud.parent / "camera.txt", camera_to_world)
+    assert main(["plan", str(standing_cloud), *CROP_FLAG]) == 0
+    expected = json.loads(capsys.readouterr().out)
+    camera_file = str(standing_cloud.parent / "camera.txt")
+    assert main(["plan", str(seen), *CROP_FLAG, "--camera-pose", camera_file]) == 0
+    grasp = json.loads(capsys.readouterr().out)
+    assert grasp["frame"] == "world" and grasp["kind"] == expected["kind"]
+    assert grasp["position"] == pytest.approx(expected["position"], abs=1e-6)  # float32 PLY
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -57,10 +76,20 @@ def test_suzuki_method_flag(standing_cloud, capsys):
         (["plan", "{cloud}", "--plane-threshold", "abc"], "must be a number"),
         (["plan", "{cloud}", "--method", "magic"], "unknown planner 'magic'"),
         (["plan", "{cloud}", "--crop", "5,5,5,6,6,6"], "inside the crop box"),
+        (["plan", "{folder}"], "a folder; give one cloud file"),
+        (["plan", "{cloud}", "--seed", "-1"], "seed must be 0 or more"),
+        (["plan", "{cloud}", "--plane-threshold", "inf"], "plane_threshold must be a finite"),
+        (["plan", "{cloud}", "--robot-position", "nan,0,0"], "robot_position must be a finite"),
+        (["plan", "{cloud}", "--camera-pose", "/nonexistent/pose.npy"], "no such file"),
+        (["plan", "{cloud}", "--camera-pose", "1,2,3"], "needs 7 numbers"),
+        (["plan", "{cloud}", "--camera-pose", "{folder}/sheared.txt"], "not a rigid transform"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_code_2(standing_cloud, capsys, args, message):
-    args = [a.format(cloud=standing_cloud) for a in args]
+    sheared = np.eye(4)
+    sheared[0, 1] = 0.5
+    np.savetxt(standing_cloud.parent / "sheared.txt", sheared)
+    args = [a.format(cloud=standing_cloud, folder=standing_cloud.parent) for a in args]
     with pytest.raises(SystemExit) as exit_info:
         raise SystemExit(main(args))
     assert exit_info.value.code == 2

@@ -80,6 +80,8 @@ def test_object_smaller_than_the_minimum_cluster_is_refused():
         ({"voxel_size": -1.0}, "voxel_size"),
         ({"crop": ((0, 0), (1, 1))}, "crop must be"),
         ({"round_ratio": 2.0}, "round_ratio"),
+        ({"seed": -1}, "seed must be 0 or more"),
+        ({"robot_position": (float("nan"), 0.0, 0.0)}, "robot_position needs 3 finite"),
     ],
 )
 def test_bad_parameters_are_refused(changes, message):
