@@ -67,8 +67,8 @@ def _candidate(target: Target, kind: str, approach: np.ndarray, closing: np.ndar
     tip_height = float(target.estimate.plane.signed_distance(centroid[None])[0])
     if tip_height < config.min_fingertip_height:
         issues.append(
-            f"fingertips would be {tip_height:.3f} m above the plane, under "
-            f"min_fingertip_height {config.min_fingertip_height} m"
+            f"fingertips would be {tip_height * 1e3:.2f} mm above the plane, under "
+            f"min_fingertip_height {config.min_fingertip_height * 1e3:g} mm"
         )
     return Grasp(
         kind=kind,  # type: ignore[arg-type]
