@@ -34,13 +34,15 @@ def parse_grid(items: list[str]) -> dict[str, list]:
         if not sep or not values.strip():
             raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
         if name not in sweepable:
-            hint = configargs.did_you_mean(name, sweepable)
+            hint = configargs.did_you_mean(name, sweepable) or f"; one of {', '.join(sweepable)}"
             raise RunConfigError(f"--grid {name!r}: not a sweepable run field{hint}")
         if name in grid:
             raise RunConfigError(f"--grid {name!r} given twice")
         grid[name] = [
             configargs.parse_value(v, hints[name], name) for v in configargs.split_items(values)
         ]
+        if len(set(map(repr, grid[name]))) < len(grid[name]):  # two points, one run
+            raise RunConfigError(f"--grid {name}: a value given twice in {values!r}")
     if not grid:
         raise RunConfigError("give at least one --grid NAME=V1,V2,...")
     return grid

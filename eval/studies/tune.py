@@ -18,40 +18,68 @@ from eval.trial.protocol import ProtocolConfig
 
 @dataclasses.dataclass(frozen=True)
 class SearchSpace:
-    """One tuned field: a float or int range ``lo:hi``, or a list of choices."""
+    """One tuned field: a float or int range ``lo:hi`` (ints for an int field), or a list of
+    choices."""
 
     name: str
-    low: float | None = None
-    high: float | None = None
+    low: float | int | None = None
+    high: float | int | None = None
     choices: tuple = ()
 
 
 def parse_space(items: list[str]) -> list[SearchSpace]:
     """``NAME=LO:HI`` or ``NAME=A,B,C`` strings to search spaces, checked against the fields."""
     hints = configargs.field_types(RunConfig)
-    tunable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend", "seed", "objects")]
-    spaces = []
+    # the study's method is its own flag; the objects and seed fix the trials it compares on
+    untunable = (*MACHINE_FIELDS, "backend", "seed", "objects", "methods")
+    tunable = [n for n in hints if n not in untunable]
+    spaces: dict[str, SearchSpace] = {}
     for item in items:
         name, sep, spec = item.partition("=")
         name = name.strip().replace("-", "_")
         if not sep or not spec.strip():
             raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
         if name not in tunable:
-            hint = configargs.did_you_mean(name, tunable)
+            hint = configargs.did_you_mean(name, tunable) or f"; one of {', '.join(tunable)}"
             raise RunConfigError(f"--param {name!r}: not a tunable run field{hint}")
-        if ":" in spec:
-            low, high = (configargs.parse_value(v, float, name) for v in spec.split(":", 1))
-            if not low < high:
-                raise RunConfigError(f"--param {name}: low {low} must be below high {high}")
-            spaces.append(SearchSpace(name, low, high))
-        else:
-            values = tuple(
-                configargs.parse_value(v, hints[name], name) for v in configargs.split_items(spec)
-            )
-            spaces.append(SearchSpace(name, choices=values))
+        if name in spaces:
+            raise RunConfigError(f"--param {name!r} given twice")
+        spaces[name] = (
+            _range(name, spec, hints[name]) if ":" in spec else _choices(name, spec, hints[name])
+        )
     if not spaces:
         raise RunConfigError("give at least one --param NAME=LO:HI or NAME=A,B,C")
-    return spaces
+    return list(spaces.values())
+
+
+def _range(name: str, spec: str, kind: object) -> SearchSpace:
+    number = next((k for k in (int, float) if kind is k or kind == k | None), None)
+    if number is None:
+        raise RunConfigError(
+            f"--param {name}: a range LO:HI needs a number field; give choices {name}=A,B,..."
+        )
+    low, high = (configargs.parse_value(v, number, name) for v in spec.split(":", 1))
+    if not low < high:
+        raise RunConfigError(f"--param {name}: low {low} must be below high {high}")
+    return SearchSpace(name, low, high)
+
+
+def _choices(name: str, spec: str, kind: object) -> SearchSpace:
+    values = tuple(configargs.parse_value(v, kind, name) for v in configargs.split_items(spec))
+    if len(set(values)) < len(values):
+        raise RunConfigError(f"--param {name}: a choice given twice in {spec!r}")
+    return SearchSpace(name, choices=values)
+
+
+def check_space(base: RunConfig, spaces: list[SearchSpace]) -> None:
+    """Refuses a space whose bounds or choices make a bad run, before the study starts.
+
+    Raises:
+        RunConfigError, GraspError, ObjectError: the value at fault named.
+    """
+    for space in spaces:
+        for value in space.choices or (space.low, space.high):
+            dataclasses.replace(base, **{space.name: value}).check_planner_fields()
 
 
 def _claim(study, base: RunConfig, spaces: list[SearchSpace], method: str) -> None:
@@ -94,7 +122,7 @@ def tune(
 
     if method not in base.methods:
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
-    hints = configargs.field_types(RunConfig)
+    check_space(base, spaces)
     out.mkdir(parents=True, exist_ok=True)
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -112,8 +140,8 @@ def tune(
         for space in spaces:
             if space.choices:
                 values[space.name] = trial.suggest_categorical(space.name, list(space.choices))
-            elif hints[space.name] is int:
-                values[space.name] = trial.suggest_int(space.name, int(space.low), int(space.high))
+            elif isinstance(space.low, int):
+                values[space.name] = trial.suggest_int(space.name, space.low, space.high)
             else:
                 values[space.name] = trial.suggest_float(space.name, space.low, space.high)
         config = dataclasses.replace(base, methods=(method,), **values)

@@ -143,10 +143,12 @@ def test_a_grid_of_objects_keeps_each_entrys_own_values_whole():
     ("grid", "message"),
     [
         ("h", "NAME=V1"),
-        ("colour=red", "not a sweepable run field"),
+        ("colour=red", "not a sweepable run field; one of objects, scale,"),
         ("fricton=0.5,1", "not a sweepable run field (did you mean 'friction'?)"),
         ("h=abc", "must be a number"),
         ("workers=1,2", "not a sweepable"),
+        ("h=0.2,0.3,0.2", "h: a value given twice"),
+        ("axis_rule=literal,literal", "axis_rule: a value given twice"),
     ],
 )
 def test_bad_grid_is_refused_in_one_line(tmp_path, capsys, grid, message):

@@ -18,6 +18,11 @@ def test_study_resumes_up_to_its_budget(tmp_path):
         == 0
     )
     assert json.loads((out / "best.json").read_text())["trials"] == 2
+    # an int field's range draws ints
+    assert main([*TUNE, "--param", "ransac_iterations=100:128", "--budget", "1",
+                 "--out", str(tmp_path / "int")]) == 0  # fmt: skip
+    drawn = json.loads((tmp_path / "int" / "best.json").read_text())["params"]
+    assert isinstance(drawn["ransac_iterations"], int) and 100 <= drawn["ransac_iterations"] <= 128
     assert (
         main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "3", "--out", str(out)])
         == 0
@@ -36,16 +41,27 @@ def test_study_resumes_up_to_its_budget(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("param", "message"),
+    ("params", "message"),
     [
-        ("h=0.3:0.2", "must be below"),
-        ("seed=1,2", "not a tunable"),
-        ("hh=0.1:0.2", "not a tunable run field (did you mean 'h'?)"),
-        ("h", "NAME=LO:HI"),
+        (["h=0.3:0.2"], "must be below"),
+        (["seed=1,2"], "not a tunable"),
+        (["methods=denoun"], "not a tunable"),
+        (["colour=red"], "not a tunable run field; one of scale, mass,"),
+        (["hh=0.1:0.2"], "not a tunable run field (did you mean 'h'?)"),
+        (["h"], "NAME=LO:HI"),
+        (["h=0.2:0.3", "h=0.25:0.3"], "--param 'h' given twice"),
+        (["poses=1:3.5"], "poses must be an integer"),
+        (["gripper=a:b"], "a range LO:HI needs a number field"),
+        (["centroid_correction=0:1"], "a range LO:HI needs a number field"),
+        (["axis_rule=results,results"], "a choice given twice"),
+        (["h=0.05:0.3"], "pregrasp_distance (0.05) must be at least finger_length"),
+        (["poses=0:2"], "poses must be at least 1"),
+        (["tool_point=palm,wrist"], "tool_point must be one of"),
     ],
 )
-def test_bad_search_space_is_refused_in_one_line(tmp_path, capsys, param, message):
-    assert main(["tune", "--param", param, "--out", str(tmp_path / "x")]) == 2
+def test_bad_search_space_is_refused_in_one_line(tmp_path, capsys, params, message):
+    flags = [flag for param in params for flag in ("--param", param)]
+    assert main(["tune", *flags, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 
