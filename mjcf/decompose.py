@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import multiprocessing
 from dataclasses import dataclass, field, fields
 
@@ -43,8 +44,10 @@ class DecompositionParams:
                 f"max_hulls must be >= 1 and max_hull_vertices >= 4, got {self.max_hulls} and "
                 f"{self.max_hull_vertices}"
             )
-        if not self.timeout > 0:
-            raise ObjectError(f"the decomposition timeout must be positive, got {self.timeout}")
+        if not 0 < self.timeout < math.inf:
+            raise ObjectError(
+                f"the decomposition timeout must be positive and finite, got {self.timeout}"
+            )
 
 
 def decompose(mesh: trimesh.Trimesh, params: DecompositionParams) -> tuple[list[np.ndarray], bool]:

@@ -26,6 +26,7 @@ depth drop-out of dark surfaces (``eval.trial.noise``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +100,18 @@ BUILTINS: dict[str, Builtin] = {
 }
 
 
+def check_values(scale: float | None, mass: float | None, friction: float | None) -> None:
+    """Refuses a scale, mass or friction (each may be left out) that is not a positive finite
+    number.
+
+    Raises:
+        ObjectError: the value at fault named.
+    """
+    for what, value in (("scale", scale), ("mass", mass), ("friction", friction)):
+        if value is not None and not 0 < value < math.inf:
+            raise ObjectError(f"{what} must be positive and finite, got {value}")
+
+
 def resolve(
     name_or_path: str,
     scale: float | None = None,
@@ -111,12 +124,10 @@ def resolve(
     ``friction`` is the coefficient of a file's object (a built-in carries its material's).
 
     Raises:
-        ObjectError: unknown name, a scale or mass that is not positive, or a file that
-            cannot become an object.
+        ObjectError: unknown name, a scale, mass or friction that is not a positive finite
+            number, or a file that cannot become an object.
     """
-    for what, value in (("scale", scale), ("mass", mass)):
-        if value is not None and not value > 0:
-            raise ObjectError(f"{what} must be positive, got {value}")
+    check_values(scale, mass, friction)
     name_or_path, own = objectsets.split_entry(name_or_path)
     scale, mass = own.get("scale", scale), own.get("mass", mass)
     asset = _build(name_or_path, scale, mass, params, own.get("friction"), friction)

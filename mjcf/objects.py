@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,10 +122,10 @@ def build_object(
     inertia is that of the solid of uniform density, so the simulated body balances where the
     real one does, whatever the convex parts' overlaps.
     """
-    if mass is not None and not mass > 0:
-        raise ObjectError(f"{name}: mass must be positive, got {mass}")
-    if not friction > 0:
-        raise ObjectError(f"{name}: friction must be positive, got {friction}")
+    if mass is not None and not 0 < mass < math.inf:
+        raise ObjectError(f"{name}: mass must be positive and finite, got {mass}")
+    if not 0 < friction < math.inf:
+        raise ObjectError(f"{name}: friction must be positive and finite, got {friction}")
     hulls, cached = decompose(mesh, params or DecompositionParams())
     body = solid(mesh)
     mass = float(mass) if mass is not None else density * float(body.volume)

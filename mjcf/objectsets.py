@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import math
 import random
 import re
 import tomllib
@@ -56,8 +57,11 @@ def pybullet_sample(item: str, seed: int) -> list[str]:
     """The names ``pybullet:N`` (N drawn by ``seed``, in name order) or ``pybullet:all`` stand for.
 
     Raises:
-        ObjectError: pybullet is not installed, or N is 0 or more than it has.
+        ObjectError: pybullet is not installed, N is 0 or more than it has, or the seed is
+            negative.
     """
+    if seed < 0:  # random.Random takes one, numpy's and the run's do not
+        raise ObjectError(f"{item}: the seed must be 0 or more, got {seed}")
     names = sorted(pybullet_objects())
     if not names:
         raise ObjectError(f"{item}: needs the pybullet wheel: pip install 'graspeval[objects]'")
@@ -86,7 +90,7 @@ def split_entry(entry: str) -> tuple[str, dict[str, float]]:
             value = float(text)
         except ValueError as exc:
             raise ObjectError(f"{entry}: {key} must be a number, got {text!r}") from exc
-        good = 0 <= value <= 1 if key == "reflectivity" else value > 0
+        good = 0 <= value <= 1 if key == "reflectivity" else 0 < value < math.inf
         if not good:
             raise ObjectError(f"{entry}: {key} out of range ({value})")
         values[key] = value

@@ -76,25 +76,35 @@ def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
 
 def out_folder(config, prefix: str) -> Path:
     """``--out``, or ``runs/<prefix><timestamp>``, checked writable before any work (a run that
-    could not write its rows would be lost at its end). Nothing is left behind: the folders
-    made to check are removed, so a run refused later leaves none.
+    could not write its rows would be lost at its end).
 
     Raises:
         UserError: the folder cannot be created or written, with the system's reason.
     """
-    import tempfile
     from datetime import datetime
 
     out = Path(config.out or Path("runs") / datetime.now().strftime(f"{prefix}%Y%m%d-%H%M%S"))
-    missing = [folder for folder in (out, *out.parents) if not folder.exists()]
+    return writable_folder(out, "--out")
+
+
+def writable_folder(folder: Path, flag: str) -> Path:
+    """``folder``, checked that it can be made and written in. Nothing is left behind: the
+    folders made to check are removed, so a command refused later leaves none.
+
+    Raises:
+        UserError: naming ``flag``, the folder and the system's reason.
+    """
+    import tempfile
+
+    missing = [path for path in (folder, *folder.parents) if not path.exists()]
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out):
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as error:
-        raise UserError(f"--out {out}: cannot write there ({error.strerror})") from None
+        raise UserError(f"{flag} {folder}: cannot write there ({error.strerror})") from None
     finally:
-        for folder in missing:  # deepest first
-            if folder.is_dir():
-                folder.rmdir()
-    return out
+        for path in missing:  # deepest first
+            if path.is_dir():
+                path.rmdir()
+    return folder

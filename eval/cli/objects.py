@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from eval.cli.common import writable_folder
 from eval.errors import RunConfigError
 
 if TYPE_CHECKING:
@@ -77,10 +78,14 @@ def build_objects(args: argparse.Namespace) -> int:
     from eval.execution.object_workers import DATASET_OBJECTS, in_workers
     from eval.progress import progress
     from mjcf.decompose import DecompositionParams
+    from mjcf.library import check_values
     from mjcf.objectsets import distinct_names, expand
 
     if args.workers < 0:
         raise RunConfigError(f"--workers must be 0 (every core) or more, got {args.workers}")
+    check_values(args.scale, args.mass, args.friction)  # once, not per object of a dataset
+    if args.export:
+        writable_folder(Path(args.export), "--export")
     items = expand(args.objects, args.seed)
     params = DecompositionParams(
         max_hulls=args.max_hulls,

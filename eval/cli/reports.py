@@ -8,7 +8,7 @@ import os
 from collections.abc import Container
 from pathlib import Path
 
-from eval.cli.common import UserError, add_command
+from eval.cli.common import UserError, add_command, writable_folder
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -38,7 +38,8 @@ def _show(args: argparse.Namespace) -> int:
 
     folder = Path(args.folder)
     if args.export:
-        path = export_trial(folder, args.trial, args.method, Path(args.export))
+        export = writable_folder(Path(args.export), "--export")
+        path = export_trial(folder, args.trial, args.method, export)
         print(f"wrote {path}")
         return 0
     if args.viewer:

@@ -52,11 +52,25 @@ def test_bad_mesh_gives_one_line_and_exit_code_2(tmp_path, capsys, content, mess
     assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
 
 
-def test_objects_build_refuses_a_scale_that_is_not_positive(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--scale", "-0.001"], "scale must be positive and finite, got -0.001"),
+        (["--mass", "nan"], "mass must be positive and finite, got nan"),
+        (["--friction", "inf"], "friction must be positive and finite, got inf"),
+        (["--decompose-timeout", "inf"], "timeout must be positive and finite"),
+        (["--export", "{cube}/under_a_file"], "--export {cube}/under_a_file: cannot write there"),
+    ],
+)
+def test_objects_build_refuses_bad_flags_before_any_object(tmp_path, capsys, flags, message):
     cube = tmp_path / "cube.stl"
     trimesh.creation.box([0.05, 0.04, 0.03]).export(cube)
-    assert main(["objects", "build", str(cube), "--scale", "-0.001"]) == 2
-    assert "scale must be positive, got -0.001" in capsys.readouterr().err
+    flags = [flag.format(cube=cube) for flag in flags]
+    assert main(["objects", "build", str(cube), *flags]) == 2
+    captured = capsys.readouterr()
+    assert "hulls" not in captured.out  # refused before the table's first row
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and message.format(cube=cube) in err[0]
 
 
 def test_run_takes_a_folder_of_meshes_in_millimetres_with_their_mass(tmp_path):

@@ -343,6 +343,14 @@ def test_booleans_are_flags_with_a_no_form():
     assert run_config(parser.parse_args(["run"])).centroid_correction is True
 
 
+def test_show_refuses_an_export_folder_it_cannot_write_in_one_line(tiny_run, tmp_path, capsys):
+    out, _ = tiny_run
+    under_a_file = out / "manifest.json" / "cell"
+    assert main(["show", str(out), "--trial", "0", "--export", str(under_a_file)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--export {under_a_file}: cannot write there" in err[0]
+
+
 def test_show_exports_the_trials_cell_as_mjcf(tiny_run, tmp_path):
     import mujoco
 

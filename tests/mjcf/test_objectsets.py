@@ -57,6 +57,7 @@ def test_a_csv_spec_says_the_same(dataset):
         ),
         ("[[objects]]\nscale = 0.001\n", "needs a path or a name"),
         ('[[objects]]\nname = "tube"\nmass = -1\n', "mass out of range"),
+        ('[[objects]]\nname = "tube"\nscale = inf\n', "scale out of range (inf)"),
         ("title = 'nothing'\n", "lists no object"),
         ('[[objects]]\nname = "tube"\nmass = "heavy"\n', "mass must be a number, got 'heavy'"),
         ('[[objects]]\npath = "tube"\n', "'tube' is a name, not a file: write it as name"),
@@ -97,6 +98,8 @@ def test_a_pybullet_sample_is_drawn_by_the_seed():
     for count in ("1001", "0", "-1"):
         with pytest.raises(ObjectError, match="ask for 1 to 1000"):
             expand([f"pybullet:{count}"])
+    with pytest.raises(ObjectError, match="the seed must be 0 or more, got -3"):
+        expand(["pybullet:20"], seed=-3)  # random.Random would draw by it; the run refuses it
 
 
 def test_a_set_gives_its_values_to_each_object_and_a_spec_entry_keeps_its_own(dataset):
