@@ -47,12 +47,18 @@ def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, Tri
     if not manifest.is_file() or not trials.is_file():
         raise ShowError(f"{folder}: needs manifest.json and trials.parquet from graspeval run")
     config = configargs.load_config_file(str(manifest), RunConfig)
-    rows = pd.read_parquet(trials)
-    rows = rows[rows["trial"] == trial]
+    every = pd.read_parquet(trials)
+    if method and method not in set(every["method"]):
+        methods = ", ".join(sorted(set(every["method"])))
+        raise ShowError(f"{folder}: no rows of method {method!r}; its methods: {methods}")
+    rows = every[every["trial"] == trial]
     if method:
         rows = rows[rows["method"] == method]
     if rows.empty:
-        raise ShowError(f"{folder}: no trial {trial}" + (f" for method {method}" if method else ""))
+        raise ShowError(
+            f"{folder}: no trial {trial}; its trials are {every['trial'].min()} to "
+            f"{every['trial'].max()}"
+        )
     row = rows.iloc[0]
     spec = TrialSpec(
         trial=int(row["trial"]),

@@ -205,8 +205,24 @@ def test_show_writes_a_video_whose_frames_differ_and_a_sheet(tiny_run):
     assert len(frames) >= 6 * 5  # the static hold and the shake alone last 6 s
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1.0  # the arm moved
     assert (out / "show" / "trial_0000_denoun.png").read_bytes()[:4] == b"\x89PNG"
-    assert main(["show", str(out), "--trial", "99"]) == 2
     assert main([*show, "--fps", "0"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--trial", "99"], "no trial 99; its trials are 0 to 1"),
+        (
+            ["--trial", "0", "--method", "magic"],
+            "no rows of method 'magic'; its methods: denoun, suzuki",
+        ),
+    ],
+)
+def test_show_names_the_trials_and_methods_a_run_has(tiny_run, capsys, flags, message):
+    out, _ = tiny_run
+    assert main(["show", str(out), *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
 
 
 JITTERED = [
