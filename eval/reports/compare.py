@@ -12,7 +12,6 @@ outcomes are paired: McNemar's exact test weighs the trials whose outcome change
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import pandas as pd
 from eval.config import identity
 from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
+from eval.results.files import read_json, read_trials
 from eval.results.stats import fisher_p, mcnemar_p
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
@@ -36,7 +36,7 @@ def _rows(folder: Path) -> pd.DataFrame:
     path = folder / "trials.parquet"
     if not path.is_file():
         raise CompareError(f"{folder}: no trials.parquet; give folders written by graspeval run")
-    return pd.read_parquet(path)
+    return read_trials(path)
 
 
 def _identity(folder: Path) -> dict | None:
@@ -44,10 +44,10 @@ def _identity(folder: Path) -> dict | None:
     for rows without a manifest."""
     sweep, manifest = folder / "sweep.json", folder / "manifest.json"
     if sweep.is_file():
-        described = json.loads(sweep.read_text())
+        described = read_json(sweep)
         config, grid = described["config"], described["grid"]
     elif manifest.is_file():
-        config, grid = identity(json.loads(manifest.read_text())["config"]), None
+        config, grid = identity(read_json(manifest)["config"]), None
     else:
         return None
     for field in HOW_IT_RAN:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import base64
 import io
-import json
 import re
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from eval.errors import ReportError
 from eval.reports.shapes import shape_figure
 from eval.reports.worst import write_worst
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
-from eval.results.files import RUN_REPORT_FIGURES, file_safe
+from eval.results.files import RUN_REPORT_FIGURES, file_safe, read_json, read_trials
 from eval.results.plots import MARKERS, error_bars, failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
@@ -144,9 +143,9 @@ def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
     trials = folder / "trials.parquet"
     if not trials.is_file():
         raise ReportError(f"{folder}: no trials.parquet; give a folder written by run or sweep")
-    frame = pd.read_parquet(trials)
+    frame = read_trials(trials)
     sweep = folder / "sweep.json"
-    swept = list(json.loads(sweep.read_text())["grid"]) if sweep.is_file() else []
+    swept = list(read_json(sweep)["grid"]) if sweep.is_file() else []
     sections = ["# graspeval report", "", f"Source: `{folder}`, {len(frame)} rows.", ""]
     if swept:
         sections += ["## Sweep", "", sweep_markdown(frame, swept)]

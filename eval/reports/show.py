@@ -20,7 +20,7 @@ from eval.backends.batch import initial_state
 from eval.config import RunConfig
 from eval.errors import ShowError
 from eval.progress import progress
-from eval.results.files import file_safe
+from eval.results.files import file_safe, read_trials
 from eval.timer import Timer
 from eval.trial.noise import make_noise
 from eval.trial.objects import prepare_objects
@@ -47,7 +47,7 @@ def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, Tri
     if not manifest.is_file() or not trials.is_file():
         raise ShowError(f"{folder}: needs manifest.json and trials.parquet from graspeval run")
     config = configargs.load_config_file(str(manifest), RunConfig)
-    every = pd.read_parquet(trials)
+    every = read_trials(trials)
     if method and method not in set(every["method"]):
         methods = ", ".join(sorted(set(every["method"])))
         raise ShowError(f"{folder}: no rows of method {method!r}; its methods: {methods}")

@@ -1,7 +1,9 @@
-"""Result files written safely: atomic writes with the umask's mode, and the rows as a frame."""
+"""Result files written safely (atomic writes with the umask's mode, the rows as a frame) and read
+back with an error a user can act on."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -55,6 +57,35 @@ def trials_frame(rows: list[dict]) -> pd.DataFrame:
     frame = pd.DataFrame(rows)
     rest = [c for c in frame.columns if c not in COLUMNS]
     return frame[[*COLUMNS, *rest]]
+
+
+def read_trials(path: Path) -> pd.DataFrame:
+    """The rows of a run's or a sweep point's Parquet file.
+
+    Raises:
+        EvalError: the file cannot be read as Parquet (damaged, cut short, not Parquet).
+    """
+    import pyarrow
+
+    try:
+        return pd.read_parquet(path)
+    except (OSError, pyarrow.ArrowException) as exc:
+        raise EvalError(f"{path}: cannot read it as Parquet ({exc})") from None
+
+
+def read_json(path: Path) -> dict:
+    """A run's manifest.json or a sweep's sweep.json.
+
+    Raises:
+        EvalError: the file cannot be read or is not a JSON object.
+    """
+    try:
+        content = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise EvalError(f"{path}: cannot read it ({exc})") from None
+    if not isinstance(content, dict):
+        raise EvalError(f"{path}: not what graspeval writes (a JSON object)")
+    return content
 
 
 # The files whose presence says a folder holds a finished run.

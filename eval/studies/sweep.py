@@ -20,6 +20,7 @@ from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
+from eval.results.files import read_json, read_trials
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -77,7 +78,7 @@ def run_sweep(
     description = json.loads(json.dumps(_describe(base, grid)))
     index = out / "sweep.json"
     if index.exists():
-        previous = json.loads(index.read_text())
+        previous = read_json(index)
         if previous != description:
             raise RunConfigError(
                 f"{out} holds a sweep with another config or grid; use a new --out folder"
@@ -96,7 +97,7 @@ def run_sweep(
             write(number, run_trials(configs[number], protocol)[0])
     elif todo:
         run_points([configs[n] for n in todo], protocol, lambda i, rows: write(todo[i], rows))
-    combined = pd.concat([pd.read_parquet(path) for path in paths], ignore_index=True)
+    combined = pd.concat([read_trials(path) for path in paths], ignore_index=True)
     write_atomic(out / "trials.parquet", lambda p: combined.to_parquet(p, index=False))
     return combined
 

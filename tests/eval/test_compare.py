@@ -95,6 +95,27 @@ def test_a_folder_without_a_run_is_a_one_line_error(runs, tmp_path, capsys):
     assert error.count("\n") == 1 and "no trials.parquet" in error
 
 
+@pytest.mark.parametrize("command", ["compare", "report", "show"])
+def test_a_damaged_trials_file_is_a_one_line_error(runs, capsys, command):
+    damaged = runs[1] / "trials.parquet"
+    damaged.write_bytes(damaged.read_bytes()[:100])  # a copy cut short
+    _manifest(runs[1])
+    args = {"compare": [str(runs[0]), str(runs[1])], "show": [str(runs[1]), "--trial", "0"]}
+    assert main([command, *args.get(command, [str(runs[1])])]) == EXIT_USER_ERROR
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"{damaged}: cannot read it as Parquet" in error
+
+
+@pytest.mark.parametrize(
+    ("content", "message"), [("{bad", "cannot read it"), ("[1]", "not what graspeval writes")]
+)
+def test_a_damaged_manifest_is_a_one_line_error(runs, capsys, content, message):
+    (runs[1] / "manifest.json").write_text(content)
+    assert main(["compare", str(runs[0]), str(runs[1])]) == EXIT_USER_ERROR
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"manifest.json: {message}" in error
+
+
 def _manifest(folder: Path, **config) -> None:
     fields = {"objects": ["tube"], "seed": 0, "backend": "cpu", "workers": 0, "out": None}
     (folder / "manifest.json").write_text(json.dumps({"config": {**fields, **config}}))
