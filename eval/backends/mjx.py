@@ -14,11 +14,13 @@ when installed, else ``impl="jax"``.
 from __future__ import annotations
 
 import queue
+import sys
 import time
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
+from tqdm import tqdm
 
 from eval.backends.batch import Batch, BatchRun, Feed, alone
 from eval.backends.mjx_chunks import ChunkedBatch, ChunkLoop, Finished
@@ -85,6 +87,12 @@ class MjxBackend:
             warp.config.log_level = warp.LOG_WARNING  # no line per kernel module loaded
         graph_mode = graph_mode and graph_mode.lower()
         on_cpu = jax.default_backend() != "gpu"
+        if on_cpu:  # its progress bar would stand still for minutes, as if hung
+            tqdm.write(
+                "graspeval: mjx on a CPU is for checking the GPU path: a tenth of a second a "
+                "step, ten minutes or more a trial on a few cores (--backend cpu for results)",
+                file=sys.stderr,
+            )
         if self.impl == "warp" and not on_cpu and graph_mode in (None, "auto"):
             # Measured on an H100: native stepped 1.33x (4,096 worlds) and 1.23x (16,384) the
             # rate of warp_staged, and a 10k-trial run took 100 s rather than 217 s.

@@ -67,6 +67,14 @@ def close_and_lift():
     return model, batch, ours
 
 
+def test_mjx_on_a_cpu_says_it_is_for_checking(capsys):
+    import jax
+
+    mjx_backend.MjxBackend(impl="jax")
+    said = "mjx on a CPU is for checking the GPU path" in capsys.readouterr().err
+    assert said == (jax.default_backend() != "gpu")  # on a GPU it says nothing
+
+
 def test_mjx_follows_c_mujoco_through_close_and_lift(close_and_lift):
     model, batch, ours = close_and_lift
     reference = CpuBackend(workers=1).run(batch)
