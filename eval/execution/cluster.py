@@ -36,13 +36,26 @@ def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConf
     return done + Simulation.for_run(prepared, config, protocol, timer).run(pending)
 
 
-def _connect(address: str):
+def connect(address: str):
+    """Ray, connected to the cluster at ``address`` ('local' starts one here); a no-op once
+    connected.
+
+    Raises:
+        RunConfigError: Ray is not installed, or no cluster answers there.
+    """
     try:
         import ray
     except ImportError as exc:
         raise RunConfigError("--ray needs Ray: pip install 'graspeval[distributed]'") from exc
     if not ray.is_initialized():
-        ray.init(address=None if address == "local" else address, log_to_driver=False)
+        try:
+            ray.init(address=None if address == "local" else address, log_to_driver=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise RunConfigError(
+                f"--ray {address}: cannot reach a Ray cluster there ({first}); 'local' starts one "
+                "on this machine"
+            ) from None
     return ray
 
 
@@ -62,7 +75,7 @@ def run_on_ray(
     config: RunConfig, trials: list[TrialSpec], out: Path, protocol: ProtocolConfig
 ) -> list[dict]:
     """Runs the trials as Ray tasks, resuming from the shards already in ``out/shards``."""
-    ray = _connect(config.ray)
+    ray = connect(config.ray)
     cut = [shard for _, shard in shards(config.objects, trials)]
     folder = out / "shards"
     _claim(folder, config)

@@ -31,12 +31,14 @@ def run_trials(
         (point,) = run_points([config], protocol)
         return point.ordered(), point.timer
     config.check_planner_fields()  # refused before any object is built
+    from eval.execution.cluster import connect, run_on_ray
+
+    connect(config.ray)  # so is a cluster that does not answer
     protocol = protocol or ProtocolConfig()
     timer = Timer()
     prepared = prepare_objects(config, timer)
     warn_fewer_poses(config, prepared)
     trials = trial_specs(config, prepared)
-    from eval.execution.cluster import run_on_ray
 
     with timer.stage("ray"):
         rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)

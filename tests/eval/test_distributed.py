@@ -43,3 +43,12 @@ def test_shards_of_another_config_are_not_resumed(cluster, tmp_path):
     (out / "shards").mkdir(parents=True)
     (out / "shards" / "config.json").write_text('{"seed": 1}')
     assert main([*RUN, "--ray", "local", "--out", str(out)]) == 2
+
+
+@pytest.mark.parametrize("address", ["garbage", "auto"])
+def test_a_cluster_that_cannot_be_reached_is_a_one_line_error(tmp_path, capsys, address):
+    if ray.is_initialized():  # another test's cluster would be used, not the address
+        ray.shutdown()
+    assert main([*RUN, "--ray", address, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--ray {address}: cannot reach a Ray cluster there" in err[0]
