@@ -133,13 +133,30 @@ def read_spec(path: Path) -> list[str]:
         if path.suffix.lower() == ".toml":
             rows = tomllib.loads(path.read_text()).get("objects", [])
         else:
-            with path.open(newline="") as stream:
-                rows = list(csv.DictReader(stream))
+            rows = _csv_rows(path)
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         raise ObjectError(f"{path}: cannot read the object spec ({exc})") from exc
+    if not isinstance(rows, list) or not all(isinstance(row, dict) for row in rows):
+        raise ObjectError(f"{path}: objects must be [[objects]] tables, one an object")
     if not rows:
         raise ObjectError(f"{path}: the object spec lists no object ([[objects]] or CSV rows)")
     return [_spec_entry(path, number, row) for number, row in enumerate(rows, start=1)]
+
+
+def _csv_rows(path: Path) -> list[dict]:
+    """A CSV spec's rows: comma, semicolon or tab separated (as spreadsheets save them, a
+    byte-order mark included)."""
+    with path.open(newline="", encoding="utf-8-sig") as stream:
+        text = stream.read()
+    try:
+        dialect = csv.Sniffer().sniff(text.partition("\n")[0], delimiters=",;\t")
+    except csv.Error:  # one column: nothing to tell the separator by
+        dialect = csv.excel
+    rows = list(csv.DictReader(text.splitlines(), dialect=dialect))
+    for number, row in enumerate(rows, start=1):
+        if None in row:
+            raise ValueError(f"row {number} has more values than the header has fields")
+    return rows
 
 
 def _spec_entry(path: Path, number: int, row: dict) -> str:

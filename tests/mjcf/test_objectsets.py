@@ -49,6 +49,20 @@ def test_a_csv_spec_says_the_same(dataset):
 
 
 @pytest.mark.parametrize(
+    "saved",
+    [
+        "\ufeffpath,scale,mass\nmeshes/block.stl,0.001,0.2\n",  # Excel's UTF-8: a byte-order mark
+        "path;scale;mass\r\nmeshes/block.stl;0.001;0.2\r\n",  # a semicolon locale's
+        "path\tscale\tmass\nmeshes/block.stl\t0.001\t0.2\n",
+    ],
+)
+def test_a_csv_spec_saved_by_a_spreadsheet_reads_the_same(dataset, saved):
+    spec = dataset / "objects.csv"
+    spec.write_bytes(saved.encode("utf-8"))
+    assert expand([str(spec)]) == [f"{dataset / 'meshes' / 'block.stl'}#scale=0.001,mass=0.2"]
+
+
+@pytest.mark.parametrize(
     ("text", "message"),
     [
         (
@@ -61,6 +75,8 @@ def test_a_csv_spec_says_the_same(dataset):
         ("title = 'nothing'\n", "lists no object"),
         ('[[objects]]\nname = "tube"\nmass = "heavy"\n', "mass must be a number, got 'heavy'"),
         ('[[objects]]\npath = "tube"\n', "'tube' is a name, not a file: write it as name"),
+        ('objects = "tube"\n', "objects must be [[objects]] tables"),
+        ('[objects]\nname = "tube"\n', "objects must be [[objects]] tables"),
     ],
 )
 def test_a_bad_spec_is_refused_naming_the_entry(dataset, text, message):
@@ -69,6 +85,13 @@ def test_a_bad_spec_is_refused_naming_the_entry(dataset, text, message):
     with pytest.raises(ObjectError) as error:
         expand([str(spec)])
     assert message in str(error.value) and str(spec) in str(error.value)
+
+
+def test_a_csv_row_with_more_values_than_fields_is_refused(dataset):
+    spec = dataset / "objects.csv"
+    spec.write_text("path,scale\nmeshes/block.stl,0.001,0.2\n")
+    with pytest.raises(ObjectError, match="row 1 has more values than the header has fields"):
+        expand([str(spec)])
 
 
 def test_entries_round_trip_and_refuse_unknown_values():
