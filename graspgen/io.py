@@ -28,7 +28,7 @@ def load_cloud(path: str | Path) -> np.ndarray:
     """Reads the x, y, z of every point of a cloud file as an (N, 3) float64 array.
 
     Points with a non-finite coordinate (an organised cloud's pixels without a return) are
-    left out.
+    left out. A ``.npy`` holds (N, 3+) points or an organised (rows, columns, 3+) image of them.
 
     Raises:
         CloudFileError: the file is missing, unreadable, empty, without a finite point, or of
@@ -73,7 +73,10 @@ def save_ply(path: str | Path, points: np.ndarray) -> None:
 
 
 def _read_npy(path: Path) -> np.ndarray:
-    return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
+    points = np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
+    if points.ndim == 3:  # an organised cloud, (rows, columns, x y z ...) as a depth camera's
+        points = points.reshape(-1, points.shape[2])
+    return points
 
 
 def _read_text(path: Path) -> np.ndarray:

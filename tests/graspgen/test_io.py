@@ -65,6 +65,13 @@ def test_npy_xyz_and_csv_with_header(tmp_path):
         np.testing.assert_allclose(graspgen.load_cloud(tmp_path / name), POINTS)
 
 
+def test_an_organised_npy_cloud_is_read_pixel_by_pixel_without_its_holes(tmp_path):
+    image = np.full((2, 3, 3), np.nan)  # a 2 x 3 depth camera's points, two pixels with a return
+    image[0, 1], image[1, 2] = POINTS[0], POINTS[1]
+    np.save(tmp_path / "organised.npy", image)
+    np.testing.assert_allclose(graspgen.load_cloud(tmp_path / "organised.npy"), POINTS[:2])
+
+
 @pytest.mark.parametrize(
     ("name", "content", "message"),
     [
