@@ -27,7 +27,11 @@ def _compare(args: argparse.Namespace) -> int:
     comparison = compare_runs(Path(args.a), Path(args.b))
     print(markdown(comparison), end="")
     if args.json:
-        Path(args.json).write_text(json.dumps(comparison, indent=1))
+        try:
+            Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.json).write_text(json.dumps(comparison, indent=1))
+        except OSError as error:  # the comparison is printed already: only the file is lost
+            raise UserError(f"--json {args.json}: cannot write it ({error.strerror})") from None
         print(f"wrote {args.json}")
     return 0
 

@@ -81,12 +81,20 @@ def test_success_rates_and_paired_and_unpaired_tests_per_method_and_object(runs)
 
 
 def test_cli_prints_the_table_and_writes_json(runs, tmp_path, capsys):
-    out = tmp_path / "comparison.json"
+    out = tmp_path / "made" / "comparison.json"  # its folder made
     assert main(["compare", str(runs[0]), str(runs[1]), "--json", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "same grasp: 6 of 7" in printed
     assert "| tube/suzuki | 3 | 100.0% [44–100] | 0.0% [0–56] | 0.25 (3 / 0) | 0.1 |" in printed
     assert out.is_file()
+
+
+@pytest.mark.parametrize("where", ["{folder}", "{folder}/trials.parquet/c.json"])
+def test_a_json_file_that_cannot_be_written_is_a_one_line_error(runs, capsys, where):
+    where = where.format(folder=runs[0])
+    assert main(["compare", str(runs[0]), str(runs[1]), "--json", where]) == EXIT_USER_ERROR
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and f"--json {where}: cannot write it" in error
 
 
 def test_a_folder_without_a_run_is_a_one_line_error(runs, tmp_path, capsys):
