@@ -26,7 +26,6 @@ depth drop-out of dark surfaces (``eval.trial.noise``).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,14 @@ import trimesh
 
 from mjcf import objectsets
 from mjcf.decompose import DecompositionParams
-from mjcf.objects import ObjectAsset, ObjectError, build_object, load_mesh, prepare_mesh
+from mjcf.objects import (
+    ObjectAsset,
+    ObjectError,
+    build_object,
+    check_values,
+    load_mesh,
+    prepare_mesh,
+)
 
 
 @dataclass(frozen=True)
@@ -98,18 +104,6 @@ BUILTINS: dict[str, Builtin] = {
         _adversarial, 0.15, 0.6, 0.7, "Dex-Net-style adversarial polyhedron, 9 cm"
     ),
 }
-
-
-def check_values(scale: float | None, mass: float | None, friction: float | None) -> None:
-    """Refuses a scale, mass or friction (each may be left out) that is not a positive finite
-    number.
-
-    Raises:
-        ObjectError: the value at fault named.
-    """
-    for what, value in (("scale", scale), ("mass", mass), ("friction", friction)):
-        if value is not None and not 0 < value < math.inf:
-            raise ObjectError(f"{what} must be positive and finite, got {value}")
 
 
 def resolve(

@@ -106,6 +106,21 @@ def solid(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
 
 
+def check_values(
+    scale: float | None, mass: float | None, friction: float | None, owner: str = ""
+) -> None:
+    """Refuses a scale, mass or friction (each may be left out) that is not a positive finite
+    number.
+
+    Raises:
+        ObjectError: the value at fault named (after ``owner``, the object, if given).
+    """
+    for what, value in (("scale", scale), ("mass", mass), ("friction", friction)):
+        if value is not None and not 0 < value < math.inf:
+            said = f"{what} must be positive and finite, got {value}"
+            raise ObjectError(f"{owner}: {said}" if owner else said)
+
+
 def build_object(
     mesh: trimesh.Trimesh,
     name: str,
@@ -122,10 +137,7 @@ def build_object(
     inertia is that of the solid of uniform density, so the simulated body balances where the
     real one does, whatever the convex parts' overlaps.
     """
-    if mass is not None and not 0 < mass < math.inf:
-        raise ObjectError(f"{name}: mass must be positive and finite, got {mass}")
-    if not 0 < friction < math.inf:
-        raise ObjectError(f"{name}: friction must be positive and finite, got {friction}")
+    check_values(None, mass, friction, owner=name)
     hulls, cached = decompose(mesh, params or DecompositionParams())
     body = solid(mesh)
     mass = float(mass) if mass is not None else density * float(body.volume)

@@ -78,7 +78,7 @@ def build_objects(args: argparse.Namespace) -> int:
     from eval.execution.object_workers import DATASET_OBJECTS, in_workers
     from eval.progress import progress
     from mjcf.decompose import DecompositionParams
-    from mjcf.library import check_values
+    from mjcf.objects import check_values
     from mjcf.objectsets import distinct_names, expand
 
     if args.workers < 0:
