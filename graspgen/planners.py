@@ -126,6 +126,8 @@ def _entry_points() -> dict[str, metadata.EntryPoint]:
 
 def _import(target: str, name: str) -> Callable[..., Grasp]:
     module_name, _, attribute = target.partition(":")
+    if not module_name or not attribute:
+        raise UnknownPlannerError(f"planner {name!r}: write package.module:function")
     try:
         module = _import_module(module_name)
     except ImportError as exc:

@@ -26,10 +26,21 @@ def _plan(args: argparse.Namespace) -> int:
     elif args.frame == "camera":
         points, levelled = graspgen.level(points, config)
         back = np.linalg.inv(levelled)
-    if args.all:
-        grasps = graspgen.plan_candidates(points, method=args.method, config=config)
-    else:
-        grasps = [graspgen.plan(points, method=args.method, config=config)]
+    planner = graspgen.resolve(args.method)
+    try:
+        if args.all:
+            grasps = graspgen.plan_candidates(points, method=args.method, config=config)
+        else:
+            grasps = [graspgen.plan(points, method=args.method, config=config)]
+    except graspgen.GraspError:
+        raise
+    except Exception as exc:  # a plug-in's own fault, as a run records it; ours keep the traceback
+        if planner.source == "builtin":
+            raise
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise UserError(
+            f"planner {args.method!r} ({planner.source}) raised {type(exc).__name__}: {first}"
+        ) from None
     frame = "camera" if args.frame == "camera" and not args.camera_pose else "world"
     described = [{**g.transformed(back).to_dict(), "frame": frame} for g in grasps]
     print(json.dumps(described if args.all else described[0], indent=2))

@@ -77,6 +77,12 @@ def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_c
         (["plan", "{cloud}", "--method", "magic"], "unknown planner 'magic'"),
         (["plan", "{cloud}", "--crop", "5,5,5,6,6,6"], "inside the crop box"),
         (["plan", "{folder}"], "a folder; give one cloud file"),
+        (
+            ["plan", "{cloud}", "--method", "tests.eval.plugins:broken"],
+            "planner 'tests.eval.plugins:broken' (module) raised RuntimeError: index out of range "
+            "in my network",
+        ),
+        (["plan", "{cloud}", "--method", ":"], "planner ':': write package.module:function"),
         (["plan", "{cloud}", "--seed", "-1"], "seed must be 0 or more"),
         (["plan", "{cloud}", "--plane-threshold", "inf"], "plane_threshold must be a finite"),
         (["plan", "{cloud}", "--robot-position", "nan,0,0"], "robot_position must be a finite"),
