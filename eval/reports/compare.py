@@ -21,7 +21,7 @@ import pandas as pd
 from eval.config import identity
 from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
-from eval.results.files import read_json, read_trials
+from eval.results.files import SWEEP_INDEX, read_json, read_trials
 from eval.results.stats import fisher_p, mcnemar_p
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
@@ -42,7 +42,7 @@ def _rows(folder: Path) -> pd.DataFrame:
 def _identity(folder: Path) -> dict | None:
     """What the folder's trials are (its config less how it ran, and a sweep's grid), or None
     for rows without a manifest."""
-    sweep, manifest = folder / "sweep.json", folder / "manifest.json"
+    sweep, manifest = folder / SWEEP_INDEX, folder / "manifest.json"
     if sweep.is_file():
         described = read_json(sweep)
         config, grid = described["config"], described["grid"]

@@ -20,7 +20,7 @@ from eval.errors import ReportError
 from eval.reports.shapes import shape_figure
 from eval.reports.worst import write_worst
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
-from eval.results.files import RUN_REPORT_FIGURES, file_safe, read_json, read_trials
+from eval.results.files import RUN_REPORT_FIGURES, SWEEP_INDEX, file_safe, read_json, read_trials
 from eval.results.plots import MARKERS, error_bars, failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
@@ -144,7 +144,7 @@ def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
     if not trials.is_file():
         raise ReportError(f"{folder}: no trials.parquet; give a folder written by run or sweep")
     frame = read_trials(trials)
-    sweep = folder / "sweep.json"
+    sweep = folder / SWEEP_INDEX
     swept = list(read_json(sweep)["grid"]) if sweep.is_file() else []
     sections = ["# graspeval report", "", f"Source: `{folder}`, {len(frame)} rows.", ""]
     if swept:

@@ -90,6 +90,8 @@ def read_json(path: Path) -> dict:
 
 # The files whose presence says a folder holds a finished run.
 RUN_MARKERS = ("manifest.json", "trials.parquet")
+# The file that says a folder holds a sweep (``eval.studies.sweep``).
+SWEEP_INDEX = "sweep.json"
 
 
 # The files a run writes, in the order they are listed.
@@ -117,8 +119,11 @@ def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
     removes the old run's outputs instead (nothing else in the folder).
 
     Raises:
-        EvalError: naming the file found.
+        EvalError: naming the file found; a sweep's folder, even with ``overwrite`` (its
+            points would stay beside the run).
     """
+    if (out / SWEEP_INDEX).exists():
+        raise EvalError(f"{out} holds a sweep ({SWEEP_INDEX}); give a run a new --out")
     found = [name for name in RUN_MARKERS if (out / name).exists()]
     if found and not overwrite:
         raise EvalError(

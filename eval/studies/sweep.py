@@ -20,7 +20,7 @@ from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
-from eval.results.files import read_json, read_trials
+from eval.results.files import RUN_MARKERS, SWEEP_INDEX, read_json, read_trials
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -76,7 +76,9 @@ def run_sweep(
     for config in configs:  # every point refused now, not after the first has run
         config.check_planner_fields()
     description = json.loads(json.dumps(_describe(base, grid)))
-    index = out / "sweep.json"
+    index = out / SWEEP_INDEX
+    if not index.exists() and (run := [n for n in RUN_MARKERS if (out / n).exists()]):
+        raise RunConfigError(f"{out} holds a run ({run[0]}), not a sweep; give a new --out")
     if index.exists():
         previous = read_json(index)
         if previous != description:

@@ -131,6 +131,22 @@ def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
     assert "another config or grid" in capsys.readouterr().err
 
 
+def test_a_run_and_a_sweep_do_not_write_into_each_others_folders(tmp_path, capsys):
+    small = ["--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
+    run, sweep = tmp_path / "run", tmp_path / "sweep"
+    assert main(["run", *small, "--out", str(run)]) == 0
+    rows = (run / "trials.parquet").read_bytes()
+    capsys.readouterr()
+    assert main(["sweep", *small, "--grid", "h=0.25", "--out", str(run)]) == 2
+    assert "holds a run (manifest.json), not a sweep" in capsys.readouterr().err
+    assert (run / "trials.parquet").read_bytes() == rows and not (run / "sweep.json").exists()
+    assert main(["sweep", *small, "--grid", "h=0.25", "--out", str(sweep)]) == 0
+    capsys.readouterr()
+    assert main(["run", *small, "--overwrite", "--out", str(sweep)]) == 2  # its points would stay
+    assert "holds a sweep (sweep.json)" in capsys.readouterr().err
+    assert (sweep / "points" / "0000.parquet").exists()
+
+
 def test_a_grid_of_objects_keeps_each_entrys_own_values_whole():
     grid = parse_grid(["objects=tube#scale=1.5,mass=0.3,duct_tape", "hold_force=,0.5"])
     assert grid == {
