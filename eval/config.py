@@ -334,12 +334,11 @@ class RunConfig:
             raise RunConfigError(
                 f"camera_jitter must be two non-negative numbers MM,DEG, got {self.camera_jitter}"
             )
-        if not 0 <= self.softness_jitter < 1:
-            raise RunConfigError(f"softness_jitter must be in [0, 1), got {self.softness_jitter}")
+        for name in ("mass_jitter", "friction_jitter", "softness_jitter"):  # a share of ±
+            if not 0 <= getattr(self, name) < 1:
+                raise RunConfigError(f"{name} must be in [0, 1), got {getattr(self, name)}")
         if not 0 <= self.hold_jitter <= 1:
             raise RunConfigError(f"hold_jitter must be in [0, 1], got {self.hold_jitter}")
-        if not (0 <= self.mass_jitter < 1 and 0 <= self.friction_jitter < 1):
-            raise RunConfigError("mass_jitter and friction_jitter must be in [0, 1)")
         jitter = self.mass_jitter or self.friction_jitter or self.softness_jitter
         if self.backend == "mjx" and self.mjx_impl == "jax" and jitter:  # per-world: warp only
             raise RunConfigError(

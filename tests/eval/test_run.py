@@ -136,6 +136,8 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
         (["--hold-force", "1.5"], "hold_force must be in"),
         (["--close-effort", "0"], "close_effort must be in"),
         (["--softness-jitter", "1"], "softness_jitter must be in"),
+        (["--mass-jitter", "1"], "mass_jitter must be in [0, 1), got 1.0"),
+        (["--friction-jitter", "-0.1"], "friction_jitter must be in [0, 1), got -0.1"),
         (["--scale", "-0.001"], "scale must be positive"),
         (["--mass", "0"], "mass must be positive"),
         (["--min-object-points", "0"], "min_object_points must be positive"),
