@@ -26,6 +26,8 @@ depth drop-out of dark surfaces (``eval.trial.noise``).
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -178,11 +180,23 @@ def check_name(name_or_path: str) -> None:
     if path.suffix and not path.exists():
         raise ObjectError(f"{path}: no such mesh file")
     if not path.exists():
+        meant = _meant(name_or_path)
         raise ObjectError(
-            f"unknown object {name_or_path!r}: use a built-in ({', '.join(BUILTINS)}), a mesh "
-            "or URDF file, a folder, a glob, an object-spec file (.toml, .csv), pybullet:N, "
-            "pybullet:all or random_NNN (the last three with pybullet installed)"
+            f"unknown object {name_or_path!r}{f' (did you mean {meant!r}?)' if meant else ''}: "
+            f"use a built-in ({', '.join(BUILTINS)}), a mesh or URDF file, a folder, a glob, an "
+            "object-spec file (.toml, .csv), pybullet:N, pybullet:all or random_NNN (the last "
+            "three with pybullet installed)"
         )
+
+
+def _meant(text: str) -> str | None:
+    """The object name a mistyped one most likely stands for: a built-in, or a pybullet object
+    written without its leading zeros."""
+    unpadded = re.fullmatch(r"random_(\d{1,2})", text)
+    if unpadded:
+        return f"random_{int(unpadded.group(1)):03d}"
+    close = difflib.get_close_matches(text, BUILTINS, n=1)
+    return close[0] if close else None
 
 
 def load_urdf(

@@ -182,6 +182,17 @@ def test_unknown_names_are_refused():
         scene.build_scene(library.resolve("tube"), "hook")
 
 
+@pytest.mark.parametrize(
+    ("typed", "meant"),
+    [("tub", "tube"), ("duct-tape", "duct_tape"), ("random_16", "random_016"), ("teapot", None)],
+)
+def test_a_mistyped_name_is_told_the_name_it_most_likely_meant(typed, meant):
+    with pytest.raises(objects.ObjectError) as error:
+        library.check_name(typed)
+    hint = f"unknown object {typed!r} (did you mean {meant!r}?)"
+    assert (hint in str(error.value)) if meant else "did you mean" not in str(error.value)
+
+
 def test_resting_kinds_of_the_builtins_follow_their_shape():
     kinds = {
         name: [poses.resting_kind(asset, p) for p in poses.stable_poses(asset, 3)]
