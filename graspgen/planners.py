@@ -101,6 +101,13 @@ class ResolvedPlanner:
         return {"target": self.target, "source": self.source, "version": self.version}
 
 
+def failure_line(error: Exception) -> str:
+    """An exception in one line, ``Type: first line of its message``: how a run records a plug-in
+    planner's failure with its trial, and how the CLI reports one."""
+    message = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {message[0] if message else ''}".strip()
+
+
 def call(
     function: Callable[..., Grasp],
     points: np.ndarray,

@@ -26,25 +26,33 @@ def _plan(args: argparse.Namespace) -> int:
     elif args.frame == "camera":
         points, levelled = graspgen.level(points, config)
         back = np.linalg.inv(levelled)
-    planner = graspgen.resolve(args.method)
-    try:
-        if args.all:
-            grasps = graspgen.plan_candidates(points, method=args.method, config=config)
-        else:
-            grasps = [graspgen.plan(points, method=args.method, config=config)]
-    except graspgen.GraspError:
-        raise
-    except Exception as exc:  # a plug-in's own fault, as a run records it; ours keep the traceback
-        if planner.source == "builtin":
-            raise
-        first = str(exc).splitlines()[0] if str(exc) else ""
-        raise UserError(
-            f"planner {args.method!r} ({planner.source}) raised {type(exc).__name__}: {first}"
-        ) from None
+    if args.all:  # built-in planners only
+        grasps = graspgen.plan_candidates(points, method=args.method, config=config)
+    else:
+        grasps = [_plan_one(points, args.method, config)]
     frame = "camera" if args.frame == "camera" and not args.camera_pose else "world"
     described = [{**g.transformed(back).to_dict(), "frame": frame} for g in grasps]
     print(json.dumps(described if args.all else described[0], indent=2))
     return 0
+
+
+def _plan_one(points, method: str, config):
+    """The grasp of planner ``method``; a plug-in's own failure as one line, as a run records
+    it (a built-in's keeps its traceback: that fault is ours)."""
+    import graspgen
+    from graspgen.planners import failure_line
+
+    planner = graspgen.resolve(method)
+    try:
+        return graspgen.plan(points, method=planner.function, config=config)
+    except graspgen.GraspError:
+        raise
+    except Exception as exc:
+        if planner.source == "builtin":
+            raise
+        raise UserError(
+            f"planner {method!r} ({planner.source}) raised {failure_line(exc)}"
+        ) from None
 
 
 def _camera_pose(text: str):

@@ -25,6 +25,7 @@ from eval.trial.objects import prepare_objects
 from eval.trial.prepare import prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
+from graspgen.planners import failure_line
 
 
 def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
@@ -51,10 +52,9 @@ def connect(address: str):
         try:
             ray.init(address=None if address == "local" else address, log_to_driver=False)
         except (ConnectionError, RuntimeError, ValueError) as exc:
-            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise RunConfigError(
-                f"--ray {address}: cannot reach a Ray cluster there ({first}); 'local' starts one "
-                "on this machine"
+                f"--ray {address}: cannot reach a Ray cluster there ({failure_line(exc)}); "
+                "'local' starts one on this machine"
             ) from None
     return ray
 

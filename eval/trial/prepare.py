@@ -23,6 +23,7 @@ from eval.trial.protocol import ProtocolConfig, UnreachableError, build_plan, pl
 from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
 from eval.trial.sampling import TrialSpec, sample_trials
+from graspgen.planners import failure_line
 from mjcf import poses
 
 
@@ -154,12 +155,7 @@ class TrialPreparer:
                 row.update(outcome="no_grasp", detail=str(exc))
                 return None
             except Exception as exc:  # a plug-in's own failure, recorded with its row
-                message = str(exc).strip().splitlines()
-                row.update(
-                    outcome="no_grasp",
-                    detail=f"{type(exc).__name__}: {message[0] if message else ''}".strip(),
-                    planner_error=True,
-                )
+                row.update(outcome="no_grasp", detail=failure_line(exc), planner_error=True)
                 return None
         return grasp
 
