@@ -4,6 +4,7 @@ flags and files, and the default output folder."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -18,8 +19,20 @@ class UserError(EvalError):
     """A mistake in the command's input; printed as one line, exit code 2."""
 
 
+# A number, or a comma-separated list of them, that starts with a minus sign: a value such as
+# ``--crop -0.1,-0.3,0,0.9,0.3,0.5``, which argparse would otherwise take for an unknown option
+# (it knows only single negative numbers) and refuse with "expected one argument".
+_UNSIGNED = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
+_NEGATIVE_NUMBERS = re.compile(rf"^-{_UNSIGNED}(,[-+]?{_UNSIGNED})*$")
+
+
 class Parser(argparse.ArgumentParser):
-    """Reports a usage mistake in one line instead of usage text plus message."""
+    """Reports a usage mistake in one line instead of usage text plus message, and reads a
+    value list that starts with a negative number as a value."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")

@@ -49,10 +49,11 @@ def test_suzuki_method_flag(standing_cloud, capsys):
 
 def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_cloud, capsys):
     """The cloud seen from a camera 0.6 m up, turned 90 degrees about z, plans to the grasp of
-    the world cloud once its pose file is given."""
+    the world cloud once its pose is given, as a file or as X,Y,Z,QW,QX,QY,QZ (its x negative,
+    so the value starts with a minus sign)."""
     camera_to_world = np.eye(4)
     camera_to_world[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
-    camera_to_world[:3, 3] = [0.2, -0.1, 0.6]
+    camera_to_world[:3, 3] = [-0.2, -0.1, 0.6]
     world = graspgen.load_cloud(standing_cloud)
     seen = standing_cloud.parent / "seen.ply"
     graspgen.save_ply(seen, graspgen.transform_points(np.linalg.inv(camera_to_world), world))
@@ -64,6 +65,12 @@ def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_c
     grasp = json.loads(capsys.readouterr().out)
     assert grasp["frame"] == "world" and grasp["kind"] == expected["kind"]
     assert grasp["position"] == pytest.approx(expected["position"], abs=1e-6)  # float32 PLY
+    half_turn = f"{np.sqrt(0.5):.9f}"  # the quaternion of 90 degrees about z
+    pose = f"-0.2,-0.1,0.6,{half_turn},0,0,{half_turn}"
+    assert main(["plan", str(seen), *CROP_FLAG, "--camera-pose", pose]) == 0
+    assert json.loads(capsys.readouterr().out)["position"] == pytest.approx(
+        expected["position"], abs=1e-6
+    )
 
 
 @pytest.mark.parametrize(

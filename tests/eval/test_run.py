@@ -349,6 +349,19 @@ def test_run_and_plan_share_the_knobs_names():
     assert main(["run", "--crop", "0,0,0", "--out", "never"]) == 2
 
 
+def test_a_value_list_that_starts_with_a_minus_sign_is_a_value(capsys):
+    """argparse reads "-0.4,..." as an unknown option unless told it is a number list."""
+    from eval.cli import build_parser
+    from eval.cli.common import run_config
+
+    parser = build_parser({"run"})
+    config = run_config(parser.parse_args(["run", "--crop", "-0.4,-0.2,-0.05,-0.1,0.2,0.4"]))
+    assert (config.crop_x_min, config.crop_y_min, config.crop_x_max) == (-0.4, -0.2, -0.1)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["run", "--crop", "-x"])  # still an option, and an unknown one
+    assert "argument --crop: expected one argument" in capsys.readouterr().err
+
+
 def test_booleans_are_flags_with_a_no_form():
     from eval.cli import build_parser
     from eval.cli.common import run_config
