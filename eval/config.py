@@ -287,6 +287,13 @@ class RunConfig:
         from mjcf.library import check_name
 
         objects = tuple(objectsets.expand(self.objects, self.seed))
+        keys = [objectsets.identity(entry) for entry in objects]
+        repeated = next((objects[i] for i, key in enumerate(keys) if key in keys[:i]), None)
+        if repeated is not None:  # its trials would weigh twice in every rate
+            raise RunConfigError(
+                f"objects: {repeated} is named twice (a folder, glob, spec file or pybullet "
+                "sample may hold it too); name each object once"
+            )
         object.__setattr__(self, "objects", objects)
         for name in self.objects:
             check_name(name)

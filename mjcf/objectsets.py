@@ -104,6 +104,14 @@ def join_entry(base: str, values: dict[str, float]) -> str:
     return base + "#" + ",".join(f"{key}={values[key]:g}" for key in OVERRIDES if key in values)
 
 
+def identity(entry: str) -> tuple[str, tuple[tuple[str, float], ...]]:
+    """What ``entry`` names, however its path is written (``./a.obj``, ``a.obj``, absolute):
+    its file resolved (a built-in's name as is) and its own values."""
+    base, values = split_entry(entry)
+    path = Path(base)
+    return str(path.resolve()) if path.exists() else base, tuple(sorted(values.items()))
+
+
 def distinct_names(items: list[str]) -> list[str]:
     """A name for each object item (a built-in, or a file path with or without its own
     ``#values``) that no other item has: the file's stem, with as many of its folders before it

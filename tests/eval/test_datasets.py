@@ -71,3 +71,23 @@ def test_workers_stopped_early_leave_the_objects_not_yet_started_unbuilt(tmp_pat
     done.close()  # the consumer stops, as on Ctrl-C
     started = [item for item in items if (tmp_path / item).exists()]
     assert first in started and len(started) < len(items) / 2
+
+
+def test_an_object_named_twice_is_refused_however_its_path_is_written(tmp_path, monkeypatch):
+    from eval.config import RunConfig
+    from eval.errors import RunConfigError
+
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box([0.06, 0.03, 0.02]).export(tmp_path / "meshes" / "block.stl")
+    monkeypatch.chdir(tmp_path)
+    block = tmp_path / "meshes" / "block.stl"
+    written_twice = [
+        ("tube", "tube"),
+        ("meshes", "./meshes/block.stl"),
+        ("meshes/block.stl", block),
+    ]
+    for objects in written_twice:
+        with pytest.raises(RunConfigError, match=r"is named twice .* name each object once"):
+            RunConfig(objects=tuple(map(str, objects)))
+    twins = RunConfig(objects=("meshes/block.stl#mass=0.1", "meshes/block.stl#mass=0.2"))
+    assert len(twins.objects) == 2  # one mesh at two masses: two objects
