@@ -111,12 +111,14 @@ def tune(
     """Runs study trials until ``budget`` of them are complete; returns the Optuna study.
 
     Raises:
-        RunConfigError: a budget under 1, or a study of another config, search space or method
-            in that storage (resuming it would mix two studies' trials).
+        RunConfigError: a budget under 1, a storage that cannot be opened, or a study of
+            another config, search space or method in that storage (resuming it would mix two
+            studies' trials).
     """
     if budget < 1:
         raise RunConfigError(f"--budget must be at least 1 study trial, got {budget}")
     import optuna
+    from sqlalchemy.exc import SQLAlchemyError
 
     from eval.execution.dispatch import run_trials
 
@@ -126,13 +128,17 @@ def tune(
     out.mkdir(parents=True, exist_ok=True)
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
-        study_name=study_name,
-        storage=storage,
-        direction="maximize",
-        load_if_exists=True,
-        sampler=optuna.samplers.TPESampler(seed=base.seed),
-    )
+    try:
+        study = optuna.create_study(
+            study_name=study_name,
+            storage=storage,
+            direction="maximize",
+            load_if_exists=True,
+            sampler=optuna.samplers.TPESampler(seed=base.seed),
+        )
+    except (SQLAlchemyError, ImportError) as error:  # a bad URL, a missing driver, a damaged file
+        reason = str(error).splitlines()[0]
+        raise RunConfigError(f"study storage {storage}: cannot be opened ({reason})") from None
     _claim(study, base, spaces, method)
 
     def objective(trial: optuna.Trial) -> float:

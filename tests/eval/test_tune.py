@@ -72,3 +72,22 @@ def test_a_budget_under_one_is_refused_in_one_line(tmp_path, capsys, budget):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--budget must be at least 1" in err[0]
     assert not (tmp_path / "x").exists()  # refused before any study or trial
+
+
+@pytest.mark.parametrize(
+    ("storage", "message"),
+    [
+        ("not-a-url", "Could not parse SQLAlchemy URL"),
+        ("sqlite:////no/such/folder/study.db", "unable to open database file"),
+        (None, "file is not a database"),  # the study.db in --out, damaged
+    ],
+)
+def test_a_storage_that_cannot_be_opened_is_refused_in_one_line(tmp_path, capsys, storage, message):
+    out = tmp_path / "x"
+    out.mkdir()
+    (out / "study.db").write_text("not SQLite")
+    flags = [] if storage is None else ["--storage", storage]
+    assert main([*TUNE, "--budget", "1", *flags, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot be opened" in err[0] and message in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["study.db"]  # no trial ran
