@@ -183,6 +183,8 @@ def test_config_file_says_what_the_flags_say(tmp_path, tiny_run):
         ("bad.toml", "fricton = 0.5\n", "unknown field 'fricton' (did you mean 'friction'?)"),
         ("bad.toml", "poses = 'many'\n", "must be an integer"),
         ("bad.toml", "= =", "cannot read"),
+        ("bad.toml", "h = [0.3]\n", "h takes one value, not a list; got [0.3]"),
+        ("bad.toml", "mass = [0.3]\n", "mass takes one value, not a list"),  # optional: float
         ("empty.obj", "", "a config file is TOML (.toml, run fields) or a run's manifest.json"),
         ("other.json", '{"a": 1}', "not a run's manifest.json"),
     ],
