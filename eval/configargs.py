@@ -215,7 +215,7 @@ def _from_file(value: Any, kind: Any, name: str) -> Any:
     if isinstance(value, list) and get_args(kind)[1:] == (Ellipsis,):  # its items as they are
         return tuple(_from_file(item, get_args(kind)[0], name) for item in value)
     if isinstance(value, list):
-        if not _takes_several(kind):  # h = [0.3] would pass as 0.3 and [0.3, 0.4] fail as text
+        if not takes_several(kind):  # h = [0.3] would pass as 0.3 and [0.3, 0.4] fail as text
             raise ConfigValueError(f"{name} takes one value, not a list; got {value!r}")
         return parse_value(",".join(map(str, _flatten(value))), kind, name)
     if isinstance(value, bool) or value is None:
@@ -223,10 +223,10 @@ def _from_file(value: Any, kind: Any, name: str) -> Any:
     return parse_value(str(value), kind, name)
 
 
-def _takes_several(kind: Any) -> bool:
+def takes_several(kind: Any) -> bool:
     """Whether a field of type ``kind`` (optional or not) holds a tuple of values."""
     if get_origin(kind) in (typing.Union, types.UnionType):
-        return any(_takes_several(arg) for arg in get_args(kind) if arg is not type(None))
+        return any(takes_several(arg) for arg in get_args(kind) if arg is not type(None))
     return get_origin(kind) is tuple
 
 

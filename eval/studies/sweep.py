@@ -18,6 +18,7 @@ import pandas as pd
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
+from eval.errors import ConfigValueError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
 from eval.results.files import RUN_MARKERS, SWEEP_INDEX, read_json, read_trials
@@ -39,9 +40,17 @@ def parse_grid(items: list[str]) -> dict[str, list]:
             raise RunConfigError(f"--grid {name!r}: not a sweepable run field{hint}")
         if name in grid:
             raise RunConfigError(f"--grid {name!r} given twice")
-        grid[name] = [
-            configargs.parse_value(v, hints[name], name) for v in configargs.split_items(values)
-        ]
+        # A value of several (camera_jitter's MM,DEG, a point's objects) holds commas itself.
+        texts = values.split(";") if ";" in values else configargs.split_items(values)
+        try:
+            grid[name] = [configargs.parse_value(v.strip(), hints[name], name) for v in texts]
+        except ConfigValueError as error:
+            if ";" in values or not configargs.takes_several(hints[name]):
+                raise
+            raise ConfigValueError(
+                f"{error}; a value of several is written with ';' between values "
+                f"(--grid {name}=A,B;C,D)"
+            ) from None
         if len(set(map(repr, grid[name]))) < len(grid[name]):  # two points, one run
             raise RunConfigError(f"--grid {name}: a value given twice in {values!r}")
     if not grid:

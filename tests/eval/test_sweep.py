@@ -17,6 +17,7 @@ import pytest
 from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
+from eval.errors import ConfigValueError
 from eval.execution import dispatch
 from eval.studies.sweep import parse_grid
 
@@ -153,6 +154,16 @@ def test_a_grid_of_objects_keeps_each_entrys_own_values_whole():
         "objects": [("tube#scale=1.5,mass=0.3",), ("duct_tape",)],
         "hold_force": [None, 0.5],  # an empty value is none, as on the command line
     }
+
+
+def test_a_grid_value_of_several_is_written_with_semicolons_between_values():
+    grid = parse_grid(["camera_jitter=0,0;4,3", "objects=tube#scale=1.5,mass=0.3;tube,gloves"])
+    assert grid == {
+        "camera_jitter": [(0.0, 0.0), (4.0, 3.0)],
+        "objects": [("tube#scale=1.5,mass=0.3",), ("tube", "gloves")],
+    }
+    with pytest.raises(ConfigValueError, match=r"got 1 in '4'; a value of several .* ';'"):
+        parse_grid(["camera_jitter=4,3"])  # read as two values of one number each
 
 
 @pytest.mark.parametrize(
