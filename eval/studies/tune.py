@@ -32,13 +32,19 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
     hints = configargs.field_types(RunConfig)
     # the study's method is its own flag; the objects and seed fix the trials it compares on
     untunable = (*MACHINE_FIELDS, "backend", "seed", "objects", "methods")
-    tunable = [n for n in hints if n not in untunable]
+    # Optuna draws one number or word a parameter; camera_jitter's MM,DEG is two (sweep it).
+    tunable = [n for n in hints if n not in untunable and not configargs.takes_several(hints[n])]
     spaces: dict[str, SearchSpace] = {}
     for item in items:
         name, sep, spec = item.partition("=")
         name = name.strip().replace("-", "_")
         if not sep or not spec.strip():
             raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
+        if name in hints and configargs.takes_several(hints[name]) and name not in untunable:
+            raise RunConfigError(
+                f"--param {name}: a field of several values cannot be tuned (Optuna draws one "
+                f"value a parameter); sweep it: sweep --grid '{name}=A,B;C,D'"
+            )
         if name not in tunable:
             hint = configargs.did_you_mean(name, tunable) or f"; one of {', '.join(tunable)}"
             raise RunConfigError(f"--param {name!r}: not a tunable run field{hint}")

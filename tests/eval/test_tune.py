@@ -57,6 +57,8 @@ def test_study_resumes_up_to_its_budget(tmp_path):
         (["h=0.05:0.3"], "pregrasp_distance (0.05) must be at least finger_length"),
         (["poses=0:2"], "poses must be at least 1"),
         (["tool_point=palm,wrist"], "tool_point must be one of"),
+        (["camera_jitter=0:2"], "camera_jitter: a field of several values cannot be tuned"),
+        (["camera_jitter=1,2"], "sweep it: sweep --grid 'camera_jitter=A,B;C,D'"),
     ],
 )
 def test_bad_search_space_is_refused_in_one_line(tmp_path, capsys, params, message):
