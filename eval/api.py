@@ -30,7 +30,7 @@ from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
-from eval.results.files import refuse_finished_run
+from eval.results.files import RUN_FILES, refuse_finished_run
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,7 @@ class RunResult:
 
     def write(self, out_dir: str | Path, overwrite: bool = False) -> Path:
         """Writes exactly what ``graspeval run`` writes into ``out_dir``; returns the folder.
+        Stopped mid-way (Ctrl-C, a full disk), it removes what it wrote.
 
         Raises:
             EvalError: ``out_dir`` holds a run already and ``overwrite`` is false (with it,
@@ -59,12 +60,19 @@ class RunResult:
         out = Path(out_dir)
         refuse_finished_run(out, overwrite)
         frame, summary = self.trials, self.summary
-        write_atomic(out / "trials.parquet", lambda p: frame.to_parquet(p, index=False))
-        write_atomic(out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=2)))
-        write_atomic(out / "summary.md", lambda p: p.write_text(markdown(summary)))
-        plot(summary, out / "failure_rates.png")
-        record = {**self.manifest, "out": str(out)}
-        write_atomic(out / "manifest.json", lambda p: p.write_text(json.dumps(record, indent=2)))
+        record = json.dumps({**self.manifest, "out": str(out)}, indent=2)
+        try:
+            write_atomic(out / "trials.parquet", lambda p: frame.to_parquet(p, index=False))
+            write_atomic(
+                out / "summary.json", lambda p: p.write_text(json.dumps(summary, indent=2))
+            )
+            write_atomic(out / "summary.md", lambda p: p.write_text(markdown(summary)))
+            plot(summary, out / "failure_rates.png")
+            write_atomic(out / "manifest.json", lambda p: p.write_text(record))
+        except BaseException:  # Ctrl-C or a full disk mid-way: no half run that looks whole
+            for name in RUN_FILES:
+                (out / name).unlink(missing_ok=True)
+            raise
         return out
 
 

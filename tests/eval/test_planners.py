@@ -103,7 +103,7 @@ def test_an_installed_entry_point_is_listed_and_runs(tmp_path, monkeypatch, caps
     graspgen.planners.resolve.cache_clear()
 
 
-def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path):
+def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path, monkeypatch):
     result = eval.evaluate(objects=("tube",), poses=1, reps=2, seed=3, methods=("denoun",))
     assert list(result.trials["method"]) == ["denoun", "denoun"]
     assert result.summary["methods"]["denoun"]["n"] == 2
@@ -120,6 +120,14 @@ def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path):
     cli_config = json.loads((cli / "manifest.json").read_text())["config"]
     cli_config.pop("out")
     assert config == cli_config
+
+    def interrupted(*_):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("eval.api.plot", interrupted)  # Ctrl-C after the rows, before the rest
+    with pytest.raises(KeyboardInterrupt):
+        result.write(tmp_path / "cut")
+    assert list((tmp_path / "cut").iterdir()) == []  # no half run that report or show would read
 
 
 def test_evaluate_takes_a_planner_function_and_refuses_one_it_cannot_name():
