@@ -115,10 +115,18 @@ def call(
     reachable: Reachable | None = None,
     context: PlanContext | None = None,
 ) -> Grasp:
-    """Calls a planner function, with ``context`` if its signature takes one."""
+    """Calls a planner function, with ``context`` if its signature takes one.
+
+    Raises:
+        TypeError: the function returned something other than a ``Grasp``.
+    """
     if context is not None and _takes_context(function):
-        return function(points, config, reachable, context=context)
-    return function(points, config, reachable)
+        grasp = function(points, config, reachable, context=context)
+    else:
+        grasp = function(points, config, reachable)
+    if not isinstance(grasp, Grasp):
+        raise TypeError(f"returned {type(grasp).__name__}, not a graspgen.Grasp")
+    return grasp
 
 
 @functools.lru_cache(maxsize=256)

@@ -149,8 +149,6 @@ class TrialPreparer:
         with self.timer.stage("plan"):
             try:
                 grasp = planner(view.points, config, lambda g: self._reachable(g, data), context)
-                if not isinstance(grasp, graspgen.Grasp):
-                    raise TypeError(f"returned {type(grasp).__name__}, not a graspgen.Grasp")
             except graspgen.GraspError as exc:
                 row.update(outcome="no_grasp", detail=str(exc))
                 return None

@@ -89,6 +89,10 @@ def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_c
             "planner 'tests.eval.plugins:broken' (module) raised RuntimeError: index out of range "
             "in my network",
         ),
+        (
+            ["plan", "{cloud}", "--method", "tests.eval.plugins:not_a_grasp"],
+            "raised TypeError: returned dict, not a graspgen.Grasp",
+        ),
         (["plan", "{cloud}", "--method", ":"], "planner ':': write package.module:function"),
         (["plan", "{cloud}", "--seed", "-1"], "seed must be 0 or more"),
         (["plan", "{cloud}", "--plane-threshold", "inf"], "plane_threshold must be a finite"),
