@@ -70,6 +70,25 @@ class Grasp:
         """True when no issue was found."""
         return not self.issues
 
+    def check(self) -> None:
+        """Refuses a grasp no gripper can take: a point that is not three finite numbers, or a
+        ``rotation`` that is not a rotation (orthonormal to 1e-5, right-handed).
+
+        Raises:
+            ValueError: naming the field at fault.
+        """
+        for name in ("position", "pregrasp", "centroid"):
+            point = np.asarray(getattr(self, name), dtype=float)
+            if point.shape != (3,) or not np.isfinite(point).all():
+                raise ValueError(f"{name} must be 3 finite numbers, got {point.tolist()}")
+        rotation = np.asarray(self.rotation, dtype=float)
+        if rotation.shape != (3, 3) or not np.isfinite(rotation).all():
+            raise ValueError(f"rotation must be a finite 3 x 3 matrix, got shape {rotation.shape}")
+        if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-5):
+            raise ValueError("rotation is not orthonormal (its columns are the gripper's axes)")
+        if np.linalg.det(rotation) < 0:
+            raise ValueError("rotation is a reflection (det -1), not a rotation")
+
     def with_issues(self, *issues: str) -> Grasp:
         """Returns a copy with ``issues`` appended."""
         return dataclasses.replace(self, issues=self.issues + tuple(issues))

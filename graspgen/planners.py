@@ -8,8 +8,9 @@ A planner is any callable ``planner(points, config, reachable) -> Grasp``:
 - ``reachable``: ``None`` or a predicate ``reachable(grasp) -> bool`` (the robot's IK along the
   trial's waypoints); a planner may use it to skip candidates the arm cannot reach.
 
-It returns a :class:`~graspgen.Grasp` (any 6-DoF gripper frame; ``kind`` may be ``"other"``) or
-raises :class:`~graspgen.GraspError` for "no grasp in this view". A planner that also declares a
+It returns a :class:`~graspgen.Grasp` (any 6-DoF gripper frame; ``kind`` may be ``"other"``;
+finite, its ``rotation`` a rotation: :meth:`~graspgen.Grasp.check`) or raises
+:class:`~graspgen.GraspError` for "no grasp in this view". A planner that also declares a
 ``context`` parameter (or ``**kwargs``) is given a :class:`PlanContext`: the depth image, the
 intrinsics and the camera pose, what a learned planner works from.
 
@@ -119,6 +120,7 @@ def call(
 
     Raises:
         TypeError: the function returned something other than a ``Grasp``.
+        ValueError: the grasp cannot be taken (``Grasp.check``).
     """
     if context is not None and _takes_context(function):
         grasp = function(points, config, reachable, context=context)
@@ -126,6 +128,7 @@ def call(
         grasp = function(points, config, reachable)
     if not isinstance(grasp, Grasp):
         raise TypeError(f"returned {type(grasp).__name__}, not a graspgen.Grasp")
+    grasp.check()
     return grasp
 
 

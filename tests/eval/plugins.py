@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 import graspgen
@@ -29,3 +31,9 @@ def seen_views(points, config, reachable=None, context=None):
 def not_a_grasp(points, config, reachable=None):
     """A planner returning the wrong type."""
     return {"position": [0, 0, 0]}
+
+
+def nan_position(points, config, reachable=None):
+    """Denoun's grasp with a position the planner failed to compute."""
+    grasp = graspgen.denoun(points, config, reachable)
+    return dataclasses.replace(grasp, position=np.array([np.nan, 0.0, 0.0]))

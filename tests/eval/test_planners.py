@@ -38,13 +38,15 @@ def test_a_planner_raising_on_every_view_ends_its_trials_not_the_run(tmp_path, c
     ]
 
 
-def test_a_planner_returning_something_else_is_a_planner_error():
-    result = eval.evaluate(
-        objects="tube", poses=1, reps=1, methods="tests.eval.plugins:not_a_grasp"
-    )
-    row = result.trials.iloc[0]
-    assert row["outcome"] == "no_grasp" and row["planner_error"]
-    assert row["detail"] == "TypeError: returned dict, not a graspgen.Grasp"
+def test_a_planner_returning_something_else_or_a_grasp_no_gripper_takes_is_a_planner_error():
+    methods = ("tests.eval.plugins:not_a_grasp", "tests.eval.plugins:nan_position")
+    result = eval.evaluate(objects="tube", poses=1, reps=1, methods=methods)
+    rows = result.trials.set_index("method")
+    assert (rows["outcome"] == "no_grasp").all() and rows["planner_error"].all()
+    assert rows["detail"].to_dict() == {  # the NaN grasp was "unreachable: IK ends nan mm"
+        methods[0]: "TypeError: returned dict, not a graspgen.Grasp",
+        methods[1]: "ValueError: position must be 3 finite numbers, got [nan, 0.0, 0.0]",
+    }
 
 
 @pytest.mark.parametrize(

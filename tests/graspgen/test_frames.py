@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -89,3 +91,23 @@ def test_plan_in_the_camera_frame_of_a_real_kinect_scene_lands_on_an_object(kine
     # the centroid sits inside the object's horizontal extent in the camera's view
     levelled_centroid = graspgen.transform_points(transform, centroid[None])[0]
     assert 0.02 < levelled_centroid[2] < heights[near].max()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"pregrasp": np.array([0.0, np.inf, 0.0])}, "pregrasp must be 3 finite numbers"),
+        ({"centroid": np.zeros(2)}, "centroid must be 3 finite numbers"),
+        ({"rotation": 2 * np.eye(3)}, "rotation is not orthonormal"),
+        ({"rotation": np.diag([1.0, 1.0, -1.0])}, "a reflection (det -1)"),
+        ({"rotation": np.eye(4)}, "a finite 3 x 3 matrix, got shape (4, 4)"),
+    ],
+)
+def test_a_grasp_no_gripper_can_take_is_refused_naming_its_field(change, message):
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    grasp = graspgen.Grasp(
+        "other", "test", np.zeros(3), np.ones(3), quarter, np.zeros(3), 0.05, 0.1, False
+    )
+    grasp.check()  # a rotation and three finite points: takeable
+    with pytest.raises(ValueError, match=re.escape(message)):
+        dataclasses.replace(grasp, **change).check()
