@@ -205,15 +205,16 @@ def load_config_file(path: str, config_cls: type) -> Any:
                 f"{file}: unknown field {key!r}{did_you_mean(name, hints)}; see --help for the "
                 "fields"
             )
-        changes[name] = _from_file(value, hints[name], name)
+        changes[name] = value_from_file(value, hints[name], name)
     return config_cls(**changes)
 
 
-def _from_file(value: Any, kind: Any, name: str) -> Any:
+def value_from_file(value: Any, kind: Any, name: str) -> Any:
+    """A field's value as a TOML or JSON file holds it (a list for a tuple, or a flag's text)."""
     if isinstance(value, str):
         return parse_value(value, kind, name)
     if isinstance(value, list) and get_args(kind)[1:] == (Ellipsis,):  # its items as they are
-        return tuple(_from_file(item, get_args(kind)[0], name) for item in value)
+        return tuple(value_from_file(item, get_args(kind)[0], name) for item in value)
     if isinstance(value, list):
         if not takes_several(kind):  # h = [0.3] would pass as 0.3 and [0.3, 0.4] fail as text
             raise ConfigValueError(f"{name} takes one value, not a list; got {value!r}")

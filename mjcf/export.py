@@ -10,6 +10,7 @@ writer prints them: 6 significant digits.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -43,13 +44,22 @@ def export_object(asset: ObjectAsset, folder: Path, name: str | None = None) -> 
 
 
 def export_cell(
-    asset: ObjectAsset, gripper: str, state: np.ndarray, controls: np.ndarray, path: Path
+    asset: ObjectAsset,
+    gripper: str,
+    state: np.ndarray,
+    controls: np.ndarray,
+    path: Path,
+    change: Callable[[mujoco.MjModel], None] | None = None,
 ) -> Path:
     """Writes the cell of a trial (arm, gripper, camera, table, ``asset``) with its initial
-    ``state`` (``mjSTATE_FULLPHYSICS``) as the keyframe ``initial``, its first control in it.
-    """
+    ``state`` (``mjSTATE_FULLPHYSICS``) as the keyframe ``initial``, its first control in it;
+    ``change`` alters the compiled model's values first (a trial's drawn mass or friction),
+    and the XML holds them."""
     spec, _ = build_spec(asset, gripper)
     model = spec.compile()
+    if change is not None:
+        change(model)
+        spec.copy_back(model)
     data = mujoco.MjData(model)
     mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     spec.add_key(

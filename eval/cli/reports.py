@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from collections.abc import Container
 from pathlib import Path
 
@@ -37,27 +38,36 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from eval.reports.show import export_trial, replay, view_live, write_sheet, write_video
+    from eval.reports.show import (
+        export_trial,
+        replay,
+        trial_stem,
+        view_live,
+        write_sheet,
+        write_video,
+    )
     from eval.results.files import file_safe
 
     folder = Path(args.folder)
     if args.export:
         export = writable_folder(Path(args.export), "--export")
-        path = export_trial(folder, args.trial, args.method, export)
+        path = export_trial(folder, args.trial, args.method, export, args.point)
         print(f"wrote {path}")
         return 0
     if args.viewer:
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise UserError("--viewer needs a display; this machine has none (drop --viewer)")
-        view_live(folder, args.trial, args.method)
+        view_live(folder, args.trial, args.method, args.point)
         return 0
     if args.fps < 1:
         raise UserError(f"--fps must be at least 1 (got {args.fps})")
-    result = replay(folder, args.trial, args.method, args.fps)
-    method = file_safe(args.method or "")  # a plug-in's name: a:b.c
-    stem = f"trial_{args.trial:04d}" + (f"_{method}" if method else "")
+    result = replay(folder, args.trial, args.method, args.fps, args.point)
+    stem = file_safe(trial_stem(args.trial, args.method or "", args.point))  # a plug-in: a:b.c
     video = write_video(result.frames, folder / "show" / f"{stem}.{args.format}", args.fps)
     sheet = write_sheet(result, folder / "show" / f"{stem}.png")
+    if result.replayed != result.outcome:  # a marginal trial, or a replay that is not the run
+        said = f"the replay ends {result.replayed}, the run recorded {result.outcome}"
+        sys.stderr.write(f"graspeval show: {said}\n")
     print(f"{result.outcome}: wrote {video} ({len(result.frames)} frames) and {sheet}")
     return 0
 
@@ -112,8 +122,11 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
 
 
 def _show_flags(show: argparse.ArgumentParser) -> None:
-    show.add_argument("folder", help="a folder written by graspeval run")
+    show.add_argument("folder", help="a folder written by graspeval run or sweep")
     show.add_argument("--trial", type=int, required=True, help="trial number (column 'trial')")
+    show.add_argument(
+        "--point", type=int, default=None, help="a sweep's point (column 'point'; its number)"
+    )
     show.add_argument("--method", default=None, help="which method's row (default: the first)")
     show.add_argument(
         "--format", choices=("mp4", "gif"), default="mp4", help="video format (default: mp4)"

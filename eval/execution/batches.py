@@ -54,13 +54,18 @@ def trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:
     if (trial.mass_scale, trial.friction_scale, trial.softness_scale) == (1.0, 1.0, 1.0):
         return model
     model = copy.copy(model)  # this trial's object differs: its own model
+    apply_draws(model, trial)
+    return model
+
+
+def apply_draws(model: mujoco.MjModel, trial: TrialSpec) -> None:
+    """Gives ``model``'s object, in place, the trial's drawn mass, friction and softness."""
     body = model.body(scene.OBJECT).id
     model.body_mass[body] *= trial.mass_scale
     model.body_inertia[body] *= trial.mass_scale
     model.geom_friction[model.geom_bodyid == body, 0] *= trial.friction_scale
     model.geom_solref[model.geom_bodyid == body, 0] *= trial.softness_scale
     mujoco.mj_setConst(model, mujoco.MjData(model))  # derived quantities follow the new mass
-    return model
 
 
 @dataclass

@@ -8,6 +8,7 @@ the depth view, the object cloud with the chosen grasp frame, and the scene at e
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import mujoco
@@ -19,14 +20,17 @@ from eval import configargs
 from eval.backends.batch import initial_state
 from eval.config import RunConfig
 from eval.errors import ShowError
+from eval.execution.batches import apply_draws, trial_model
 from eval.progress import progress
-from eval.results.files import file_safe, read_trials
+from eval.results.files import SWEEP_INDEX, file_safe, read_trials
+from eval.studies.sweep import sweep_points
 from eval.timer import Timer
 from eval.trial.noise import make_noise
 from eval.trial.objects import prepare_objects
 from eval.trial.prepare import open_camera, prepare_trials
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
+from eval.trial.verdict import classify, read_checkpoints
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,15 +42,45 @@ class Replay:
     depth: np.ndarray
     object_points: np.ndarray | None
     grasp: graspgen.Grasp | None
-    outcome: str
+    outcome: str  # as the run recorded it
+    replayed: str  # as the replay's checkpoints classify it (the recorded one if none ran)
     label: str  # object, resting pose, method and trial, for the sheet's title
 
 
-def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, TrialSpec, pd.Series]:
-    manifest, trials = folder / "manifest.json", folder / "trials.parquet"
-    if not manifest.is_file() or not trials.is_file():
-        raise ShowError(f"{folder}: needs manifest.json and trials.parquet from graspeval run")
-    config = configargs.load_config_file(str(manifest), RunConfig)
+def _recorded(folder: Path, point: int | None) -> tuple[RunConfig, Path]:
+    """The config and rows file of a run's folder, or of point ``point`` of a sweep's."""
+    if (folder / SWEEP_INDEX).is_file():
+        configs = sweep_points(folder)
+        if point is None or not 0 <= point < len(configs):
+            said = "" if point is None else f" it has no point {point};"
+            raise ShowError(
+                f"{folder} holds a sweep;{said} name a point with --point 0 to {len(configs) - 1}"
+            )
+        rows = folder / "points" / f"{point:04d}.parquet"
+        if not rows.is_file():
+            raise ShowError(f"{folder}: point {point} has not run yet (re-run the sweep to resume)")
+        return configs[point], rows
+    if point is not None:
+        raise ShowError(f"{folder}: --point names a point of a sweep; this folder holds none")
+    manifest, rows = folder / "manifest.json", folder / "trials.parquet"
+    if not manifest.is_file() or not rows.is_file():
+        raise ShowError(
+            f"{folder}: needs manifest.json and trials.parquet from graspeval run, or a sweep's "
+            f"{SWEEP_INDEX}"
+        )
+    return configargs.load_config_file(str(manifest), RunConfig), rows
+
+
+def trial_stem(trial: int, method: str, point: int | None = None) -> str:
+    """The name a trial's replay files share: ``[point_NNNN_]trial_NNNN[_METHOD]``."""
+    where = "" if point is None else f"point_{point:04d}_"
+    return f"{where}trial_{trial:04d}" + (f"_{method}" if method else "")
+
+
+def _trial(
+    folder: Path, trial: int, method: str | None, point: int | None
+) -> tuple[RunConfig, TrialSpec, pd.Series]:
+    config, trials = _recorded(folder, point)
     every = read_trials(trials)
     if method and method not in set(every["method"]):
         methods = ", ".join(sorted(set(every["method"])))
@@ -79,58 +113,67 @@ def _trial(folder: Path, trial: int, method: str | None) -> tuple[RunConfig, Tri
     return config, spec, row
 
 
-def _rebuild(folder: Path, trial: int, method: str | None):
-    """The trial's config, scene, placed data, and its pending simulation (None: it ended early)."""
-    config, spec, row = _trial(folder, trial, method)
+def _rebuild(folder: Path, trial: int, method: str | None, point: int | None):
+    """The trial's config, scene, the model it simulated (the object's with the trial's drawn
+    mass, friction and softness), placed data, and its pending simulation (None: it ended
+    early)."""
+    config, spec, row = _trial(folder, trial, method, point)
     config = dataclasses.replace(config, objects=(spec.object,), methods=(str(row["method"]),))
     item = prepare_objects(config, Timer())[spec.object]
     data = item.built.home_data()
     item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
     _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
-    return config, spec, row, item, data, (pending[0] if pending else None)
+    model = trial_model(item, spec)
+    return config, spec, row, item, model, data, (pending[0] if pending else None)
 
 
-def export_trial(folder: Path, trial: int, method: str | None, out: Path) -> Path:
-    """Writes the trial's whole cell as MJCF (``out/trial_NNNN[_METHOD].xml``), its initial
-    state the keyframe ``initial``: a trial that ended before simulation starts as it was
-    placed, the arm at home."""
+def export_trial(
+    folder: Path, trial: int, method: str | None, out: Path, point: int | None = None
+) -> Path:
+    """Writes the trial's whole cell as MJCF (``out/[point_NNNN_]trial_NNNN_METHOD.xml``), its
+    initial state the keyframe ``initial``: a trial that ended before simulation starts as it
+    was placed, the arm at home."""
     from mjcf.export import export_cell
 
-    config, spec, row, item, data, pending = _rebuild(folder, trial, method)
+    config, spec, row, item, _, data, pending = _rebuild(folder, trial, method, point)
     if pending is not None:
         state, controls = pending.state, pending.controls
     else:
         state, controls = initial_state(item.built.model, data), data.ctrl[None].copy()
-    name = file_safe(f"trial_{spec.trial:04d}_{row['method']}")
-    return export_cell(item.asset, config.gripper, state, controls, out / f"{name}.xml")
+    name = file_safe(trial_stem(spec.trial, str(row["method"]), point))
+    drawn = functools.partial(apply_draws, trial=spec)
+    return export_cell(item.asset, config.gripper, state, controls, out / f"{name}.xml", drawn)
 
 
-def view_live(folder: Path, trial: int, method: str | None = None) -> None:
+def view_live(
+    folder: Path, trial: int, method: str | None = None, point: int | None = None
+) -> None:
     """Replays the trial in ``mujoco.viewer`` in real time (needs a display)."""
     import time
 
     import mujoco.viewer
 
-    *_, item, data, pending = _rebuild(folder, trial, method)
-    built = item.built
+    *_, model, data, pending = _rebuild(folder, trial, method, point)
     if pending is not None:
-        mujoco.mj_setState(built.model, data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    with mujoco.viewer.launch_passive(built.model, data) as viewer:
+        mujoco.mj_setState(model, data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    with mujoco.viewer.launch_passive(model, data) as viewer:
         for ctrl in pending.controls if pending is not None else []:
             if not viewer.is_running():
                 return
             start = time.perf_counter()
             data.ctrl[:] = ctrl
-            mujoco.mj_step(built.model, data)
+            mujoco.mj_step(model, data)
             viewer.sync()
-            time.sleep(max(0.0, built.model.opt.timestep - (time.perf_counter() - start)))
+            time.sleep(max(0.0, model.opt.timestep - (time.perf_counter() - start)))
 
 
-def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -> Replay:
-    """Rebuilds and re-simulates the trial, rendering ``fps`` frames per simulated second."""
-    config, spec, row, item, data, pending = _rebuild(folder, trial, method)
+def replay(
+    folder: Path, trial: int, method: str | None = None, fps: int = 25, point: int | None = None
+) -> Replay:
+    """Rebuilds and re-simulates the trial (of a sweep's ``point``), rendering ``fps`` frames
+    per simulated second."""
+    config, spec, row, item, model, data, pending = _rebuild(folder, trial, method, point)
     built = item.built
-    model = built.model
     noise = make_noise(config.noise)
     with open_camera(item) as camera:
         view = camera.view(data, noise, spec.seed, spec.camera_error())
@@ -141,7 +184,7 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
     except graspgen.GraspError:
         object_points = None
     grasp = recorded_grasp(row, built.gripper.finger_length, config.h)
-    frames, keyframes = [], {}
+    frames, keyframes, sensors = [], {}, []
     renderer = mujoco.Renderer(model, height=360, width=480)
     view = mujoco.MjvCamera()
     view.lookat[:] = [*built.cell.table_centre, 0.15]
@@ -162,16 +205,22 @@ def replay(folder: Path, trial: int, method: str | None = None, fps: int = 25) -
                     frames.append(frame)
                 if step in marks:
                     keyframes[marks[step]] = frame
+                    sensors.append(trial_data.sensordata.copy())
     else:
         renderer.update_scene(data, view)
         frames = [renderer.render()]
         keyframes["start"] = frames[0]
     renderer.close()
+    replayed = str(row["outcome"])
+    if sensors:
+        checkpoints = read_checkpoints(model, built.gripper.touch_sensors, np.array(sensors))
+        replayed = classify(checkpoints, built.cell.table_top, ProtocolConfig())
     label = (
         f"{spec.object}, pose {spec.pose} ({row.get('resting', 'resting')}), "
-        f"{row['method']}, trial {spec.trial}"
+        f"{row['method']}, trial {spec.trial}" + ("" if point is None else f" of point {point}")
     )
-    return Replay(frames, keyframes, depth, object_points, grasp, str(row["outcome"]), label)
+    outcome = str(row["outcome"])
+    return Replay(frames, keyframes, depth, object_points, grasp, outcome, replayed, label)
 
 
 def recorded_grasp(row: pd.Series, finger_length: float, h: float) -> graspgen.Grasp | None:
@@ -240,7 +289,8 @@ def write_sheet(result: Replay, path: Path) -> Path:
     for ax in (axes[0], *axes[2:]):
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.suptitle(f"{result.label}: {result.outcome}")
+    differs = "" if result.replayed == result.outcome else f" (replayed: {result.replayed})"
+    fig.suptitle(f"{result.label}: {result.outcome}{differs}")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)

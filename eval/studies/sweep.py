@@ -67,6 +67,19 @@ def points(base: RunConfig, grid: dict[str, list]) -> list[RunConfig]:
     ]
 
 
+def sweep_points(out: Path) -> list[RunConfig]:
+    """The config of every point of the sweep in ``out``, in its points' order (from
+    ``sweep.json``: the base config and the grid)."""
+    index = out / SWEEP_INDEX
+    base = configargs.load_config_file(str(index), RunConfig)  # its "config", as a manifest's
+    hints = configargs.field_types(RunConfig)
+    grid = {
+        name: [configargs.value_from_file(value, hints[name], name) for value in values]
+        for name, values in read_json(index)["grid"].items()
+    }
+    return points(base, grid)
+
+
 def _describe(base: RunConfig, grid: dict[str, list]) -> dict:
     return {"config": base.identity(), "grid": {k: list(v) for k, v in grid.items()}}
 

@@ -399,3 +399,28 @@ def test_show_exports_the_trials_cell_as_mjcf(tiny_run, tmp_path):
     placed = rows[(rows["trial"] == 0) & (rows["method"] == "suzuki")].iloc[0]
     object_xy = data.joint("object_free").qpos[:2]
     np.testing.assert_allclose(object_xy, [placed["x"], placed["y"]], atol=1e-5)
+
+
+def test_show_replays_and_exports_a_trial_with_its_own_drawn_mass_and_friction(tmp_path, capsys):
+    """Under its object's nominal model each of these trials ends unstable; under the drawn
+    one it was recorded, a failed attempt."""
+    import mujoco
+
+    from eval.reports.show import replay
+    from mjcf import library, scene
+
+    out = tmp_path / "jittered"
+    drawn = ["--friction-scale", "0.25", "--mass-jitter", "0.5", "--tool-point", "palm"]
+    one = ["--objects", "duct_tape", "--poses", "1", "--reps", "2", "--methods", "denoun"]
+    assert main(["run", *one, *drawn, "--out", str(out)]) == 0
+    rows = pd.read_parquet(out / "trials.parquet")
+    for row in rows.itertuples():
+        replayed = replay(out, row.trial, fps=1)
+        assert replayed.replayed == replayed.outcome == row.outcome, row.trial
+    capsys.readouterr()
+    assert main(["show", str(out), "--trial", "0", "--export", str(tmp_path / "cell")]) == 0
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "cell" / "trial_0000_denoun.xml"))
+    asset, body = library.resolve("duct_tape"), model.body(scene.OBJECT).id
+    assert model.body_mass[body] == pytest.approx(asset.mass * rows["mass_scale"][0], rel=1e-5)
+    parts = (model.geom_bodyid == body) & (model.geom_contype > 0)
+    np.testing.assert_allclose(model.geom_friction[parts, 0], asset.friction * 0.25, rtol=1e-5)

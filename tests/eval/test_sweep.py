@@ -213,3 +213,28 @@ def test_a_grid_point_out_of_range_is_refused_before_the_sweep_starts(tmp_path, 
     assert main([*args, "--grid", "h=0.05,0.3"]) == 2  # 0.05 m is inside the fingers
     assert "pregrasp_distance (0.05) must be at least finger_length" in capsys.readouterr().err
     assert not (out / "sweep.json").exists()  # the corrected grid may use the same folder
+
+
+def test_show_replays_a_sweeps_trial_under_its_points_config(tmp_path, capsys):
+    """Replayed under the other point's tool point, the screwdriver's trial (1) ends the other
+    way round: a success where it failed, a failed attempt where it succeeded."""
+    from eval.reports.show import replay
+    from eval.studies.sweep import sweep_points
+
+    out = tmp_path / "s"
+    one = ["--objects", "tube,screwdriver", "--poses", "1", "--reps", "1", "--methods", "denoun"]
+    grid = ["--grid", "tool_point=eg_manipulator,palm", "--hold-force", "1"]
+    assert main(["sweep", *one, *grid, "--out", str(out)]) == 0
+    assert [config.tool_point for config in sweep_points(out)] == ["eg_manipulator", "palm"]
+    rows = pd.read_parquet(out / "trials.parquet")
+    for row in rows.itertuples():
+        replayed = replay(out, row.trial, fps=1, point=row.point)
+        assert replayed.replayed == row.outcome, (row.point, row.trial)
+        assert replayed.label.endswith(f"trial {row.trial} of point {row.point}")
+    capsys.readouterr()
+    assert main(["show", str(out), "--trial", "0"]) == 2
+    assert "holds a sweep; name a point with --point 0 to 1" in capsys.readouterr().err
+    assert main(["show", str(out), "--trial", "0", "--point", "2"]) == 2
+    assert "it has no point 2" in capsys.readouterr().err
+    assert main(["show", str(out), "--trial", "0", "--point", "1", "--format", "gif"]) == 0
+    assert (out / "show" / "point_0001_trial_0000.gif").stat().st_size > 0
