@@ -38,14 +38,8 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from eval.reports.show import (
-        export_trial,
-        replay,
-        trial_stem,
-        view_live,
-        write_sheet,
-        write_video,
-    )
+    from eval.reports.sheet import write_sheet, write_video
+    from eval.reports.show import export_trial, replay, trial_stem, view_live
     from eval.results.files import file_safe
 
     folder = Path(args.folder)

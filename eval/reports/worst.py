@@ -42,7 +42,8 @@ def worst_objects(frame: pd.DataFrame, method: str, count: int) -> list[tuple[st
 def write_worst(folder: Path, frame: pd.DataFrame, count: int) -> list[str]:
     """Replays one failed trial of each method's ``count`` worst objects into
     ``folder/worst/`` and returns the report's section (empty for one object or ``count`` 0)."""
-    from eval.reports.show import replay, write_sheet
+    from eval.reports.sheet import write_sheet
+    from eval.reports.show import replay
 
     if count < 1 or frame["object"].nunique() < 2:
         return []
