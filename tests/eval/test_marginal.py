@@ -1,7 +1,9 @@
 """The row on which MuJoCo Warp and C MuJoCo disagreed on one host (a 2-core CPU, rendering and
 plan identical: ``scripts/parity_backends.py --graph-mode native``, trial 3 of the five objects,
 one pose, seed 0: duct tape, denoun; C MuJoCo failed attempt, Warp unstable) is at a bifurcation
-of the physics: C MuJoCo itself gives both outcomes from starts a float32 rounding apart."""
+of the physics: C MuJoCo itself lifts the object from some starts a float32 rounding apart. Which
+held outcome those starts end in moves with the packages' rounding too: unstable under the
+packages of the parity run, dropped under NumPy 2.4.6, SciPy 1.17.1 (2 of 80 either way)."""
 
 from __future__ import annotations
 
@@ -29,7 +31,8 @@ def test_the_row_the_backends_disagreed_on_flips_in_c_mujoco_itself():
     frame = marginal_outcomes(config, repeats=80, trials={3})  # 2 of these 80 flip
     (row,) = frame.itertuples()
     assert row.object == "duct_tape" and row.outcome == "failed_attempt"  # as the cpu ran it
-    assert "unstable" in row.perturbed  # Warp's outcome, from a start 1e-7 away
+    held = set(row.perturbed) - {"failed_attempt"}  # lifted from a start 1e-7 away, as Warp did
+    assert held and held <= {"unstable", "dropped", "success"}
     summary = summarise_marginal(frame)["denoun"]
     assert summary["rows_changed_by_any_start"] == 1.0
     assert 0 < summary["starts_that_changed_the_outcome"] < 1
