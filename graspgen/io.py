@@ -124,6 +124,8 @@ def _read_ply(path: Path) -> np.ndarray:
     names = [name for name, _ in props]
     if any(kind is None for _, kind in props) or not {"x", "y", "z"} <= set(names):
         raise CloudFileError(f"{path}: PLY vertices need scalar x, y, z properties")
+    if count == 0:
+        raise CloudFileError(f"{path}: the PLY holds no points (element vertex 0)")
     if fmt == "ascii":
         lines = data[body_start:].decode("ascii").split("\n")[:count]
         table = np.array([line.split()[: len(names)] for line in lines], dtype=np.float64)

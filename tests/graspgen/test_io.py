@@ -78,6 +78,12 @@ def test_an_organised_npy_cloud_is_read_pixel_by_pixel_without_its_holes(tmp_pat
         ("missing.ply", None, "no such file"),
         ("c.obj", "v 0 0 0", "unsupported cloud format"),
         ("c.ply", "not a ply", "not a PLY"),
+        (
+            "c.ply",
+            "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n",
+            r"the PLY holds no points \(element vertex 0\)",
+        ),
         ("c.csv", "a,b\n1,2\n", "expected N x 3"),
         ("c.xyz", "1 2 x\n", "cannot read"),
         ("c.npy", "garbage", "cannot read"),
