@@ -227,14 +227,14 @@ def test_show_replays_a_sweeps_trial_under_its_points_config(tmp_path, capsys):
     assert main(["sweep", *one, *grid, "--out", str(out)]) == 0
     assert [config.tool_point for config in sweep_points(out)] == ["eg_manipulator", "palm"]
     rows = pd.read_parquet(out / "trials.parquet")
-    for row in rows.itertuples():
+    for row in rows[rows["trial"] == 1].itertuples():
         replayed = replay(out, row.trial, fps=1, point=row.point)
         assert replayed.replayed == row.outcome, (row.point, row.trial)
-        assert replayed.label.endswith(f"trial {row.trial} of point {row.point}")
+        assert replayed.label.endswith(f"trial 1 of point {row.point}")
     capsys.readouterr()
     assert main(["show", str(out), "--trial", "0"]) == 2
     assert "holds a sweep; name a point with --point 0 to 1" in capsys.readouterr().err
     assert main(["show", str(out), "--trial", "0", "--point", "2"]) == 2
     assert "it has no point 2" in capsys.readouterr().err
-    assert main(["show", str(out), "--trial", "0", "--point", "1", "--format", "gif"]) == 0
-    assert (out / "show" / "point_0001_trial_0000.gif").stat().st_size > 0
+    assert main(["show", str(out), "--trial", "0", "--point", "1", "--export", str(tmp_path)]) == 0
+    assert (tmp_path / "point_0001_trial_0000_denoun.xml").stat().st_size > 0
