@@ -287,7 +287,7 @@ class RunConfig:
         from mjcf.library import check_name
 
         objects = tuple(objectsets.expand(self.objects, self.seed))
-        keys = [objectsets.identity(entry) for entry in objects]
+        keys = [objectsets.entry_key(entry) for entry in objects]
         repeated = next((objects[i] for i, key in enumerate(keys) if key in keys[:i]), None)
         if repeated is not None:  # its trials would weigh twice in every rate
             raise RunConfigError(

@@ -104,9 +104,9 @@ def join_entry(base: str, values: dict[str, float]) -> str:
     return base + "#" + ",".join(f"{key}={values[key]:g}" for key in OVERRIDES if key in values)
 
 
-def identity(entry: str) -> tuple[str, tuple[tuple[str, float], ...]]:
-    """What ``entry`` names, however its path is written (``./a.obj``, ``a.obj``, absolute):
-    its file resolved (a built-in's name as is) and its own values."""
+def entry_key(entry: str) -> tuple[str, tuple[tuple[str, float], ...]]:
+    """What ``entry`` names, the same however its path is written (``./a.obj``, ``a.obj``,
+    absolute): its file resolved (a built-in's name as is) and its own values."""
     base, values = split_entry(entry)
     path = Path(base)
     return str(path.resolve()) if path.exists() else base, tuple(sorted(values.items()))
