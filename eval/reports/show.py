@@ -212,7 +212,7 @@ def replay(
         frames = [renderer.render()]
         keyframes["start"] = frames[0]
     renderer.close()
-    replayed = str(row["outcome"])
+    outcome = replayed = str(row["outcome"])
     if sensors:
         checkpoints = read_checkpoints(model, built.gripper.touch_sensors, np.array(sensors))
         replayed = classify(checkpoints, built.cell.table_top, ProtocolConfig())
@@ -220,7 +220,6 @@ def replay(
         f"{spec.object}, pose {spec.pose} ({row.get('resting', 'resting')}), "
         f"{row['method']}, trial {spec.trial}" + ("" if point is None else f" of point {point}")
     )
-    outcome = str(row["outcome"])
     return Replay(frames, keyframes, depth, object_points, grasp, outcome, replayed, label)
 
 

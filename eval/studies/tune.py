@@ -127,6 +127,7 @@ def tune(
     from sqlalchemy.exc import SQLAlchemyError
 
     from eval.execution.dispatch import run_trials
+    from graspgen.planners import failure_line
 
     if method not in base.methods:
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
@@ -143,7 +144,7 @@ def tune(
             sampler=optuna.samplers.TPESampler(seed=base.seed),
         )
     except (SQLAlchemyError, ImportError) as error:  # a bad URL, a missing driver, a damaged file
-        reason = str(error).splitlines()[0]
+        reason = failure_line(error)
         raise RunConfigError(f"study storage {storage}: cannot be opened ({reason})") from None
     _claim(study, base, spaces, method)
 
