@@ -27,8 +27,8 @@ from eval.results.files import SWEEP_INDEX, file_safe, read_trials
 from eval.studies.sweep import sweep_points
 from eval.timer import Timer
 from eval.trial.noise import make_noise
-from eval.trial.objects import prepare_objects
-from eval.trial.prepare import open_camera, prepare_trials
+from eval.trial.objects import PreparedObject, prepare_objects
+from eval.trial.prepare import Pending, open_camera, prepare_trials
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from eval.trial.verdict import classify, read_checkpoints
@@ -114,10 +114,20 @@ def _trial(
     return config, spec, row
 
 
-def _rebuild(folder: Path, trial: int, method: str | None, point: int | None):
-    """The trial's config, scene, the model it simulated (the object's with the trial's drawn
-    mass, friction and softness), placed data, and its pending simulation (None: it ended
-    early)."""
+@dataclasses.dataclass(frozen=True)
+class _Rebuilt:
+    """A recorded trial made again: what it ran with and where it starts."""
+
+    config: RunConfig  # the run's, narrowed to the trial's object and method
+    spec: TrialSpec
+    row: pd.Series
+    item: PreparedObject
+    model: mujoco.MjModel  # the object's, with the trial's drawn mass, friction and softness
+    data: mujoco.MjData  # the object placed, the arm at home
+    pending: Pending | None  # None: the trial ended before simulation
+
+
+def _rebuild(folder: Path, trial: int, method: str | None, point: int | None) -> _Rebuilt:
     config, spec, row = _trial(folder, trial, method, point)
     config = dataclasses.replace(config, objects=(spec.object,), methods=(str(row["method"]),))
     item = prepare_objects(config, Timer())[spec.object]
@@ -125,7 +135,7 @@ def _rebuild(folder: Path, trial: int, method: str | None, point: int | None):
     item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
     _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
     model = trial_model(item, spec)
-    return config, spec, row, item, model, data, (pending[0] if pending else None)
+    return _Rebuilt(config, spec, row, item, model, data, pending[0] if pending else None)
 
 
 def export_trial(
@@ -136,14 +146,16 @@ def export_trial(
     was placed, the arm at home."""
     from mjcf.export import export_cell
 
-    config, spec, row, item, _, data, pending = _rebuild(folder, trial, method, point)
-    if pending is not None:
-        state, controls = pending.state, pending.controls
+    made = _rebuild(folder, trial, method, point)
+    if made.pending is not None:
+        state, controls = made.pending.state, made.pending.controls
     else:
-        state, controls = initial_state(item.built.model, data), data.ctrl[None].copy()
-    name = file_safe(trial_stem(spec.trial, str(row["method"]), point))
-    drawn = functools.partial(apply_draws, trial=spec)
-    return export_cell(item.asset, config.gripper, state, controls, out / f"{name}.xml", drawn)
+        state = initial_state(made.item.built.model, made.data)
+        controls = made.data.ctrl[None].copy()
+    name = file_safe(trial_stem(made.spec.trial, str(made.row["method"]), point))
+    drawn = functools.partial(apply_draws, trial=made.spec)
+    path = out / f"{name}.xml"
+    return export_cell(made.item.asset, made.config.gripper, state, controls, path, drawn)
 
 
 def view_live(
@@ -154,7 +166,8 @@ def view_live(
 
     import mujoco.viewer
 
-    *_, model, data, pending = _rebuild(folder, trial, method, point)
+    made = _rebuild(folder, trial, method, point)
+    model, data, pending = made.model, made.data, made.pending
     if pending is not None:
         mujoco.mj_setState(model, data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     with mujoco.viewer.launch_passive(model, data) as viewer:
@@ -173,11 +186,12 @@ def replay(
 ) -> Replay:
     """Rebuilds and re-simulates the trial (of a sweep's ``point``), rendering ``fps`` frames
     per simulated second."""
-    config, spec, row, item, model, data, pending = _rebuild(folder, trial, method, point)
-    built = item.built
+    made = _rebuild(folder, trial, method, point)
+    config, spec, row, model, pending = made.config, made.spec, made.row, made.model, made.pending
+    item, built = made.item, made.item.built
     noise = make_noise(config.noise)
     with open_camera(item) as camera:
-        view = camera.view(data, noise, spec.seed, spec.camera_error())
+        view = camera.view(made.data, noise, spec.seed, spec.camera_error())
     depth, points = view.depth, view.points
     grasp_config = config.grasp_config(built.gripper).replace(seed=spec.seed)
     try:
@@ -208,7 +222,7 @@ def replay(
                     keyframes[marks[step]] = frame
                     sensors.append(trial_data.sensordata.copy())
     else:
-        renderer.update_scene(data, view)
+        renderer.update_scene(made.data, view)
         frames = [renderer.render()]
         keyframes["start"] = frames[0]
     renderer.close()
