@@ -30,7 +30,7 @@ from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
-from eval.results.files import RUN_FILES, refuse_finished_run
+from eval.results.files import RUN_FILES, clear_run, refuse_finished_run
 
 
 @dataclass(frozen=True)
@@ -55,10 +55,12 @@ class RunResult:
 
         Raises:
             EvalError: ``out_dir`` holds a run already and ``overwrite`` is false (with it,
-                that run's outputs are removed first).
+                that run's outputs, report and replays are removed first).
         """
         out = Path(out_dir)
         refuse_finished_run(out, overwrite)
+        if overwrite:
+            clear_run(out)
         frame, summary = self.trials, self.summary
         record = json.dumps({**self.manifest, "out": str(out)}, indent=2)
         try:

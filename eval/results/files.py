@@ -115,8 +115,8 @@ RUN_OUTPUTS = (
 
 def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
     """Refuses to write a run into a folder that holds one already (its files, and anything
-    beside them such as ``show/`` sheets, would mix with the new run's); with ``overwrite``,
-    removes the old run's outputs instead (nothing else in the folder).
+    beside them such as ``show/`` sheets, would mix with the new run's), unless ``overwrite``
+    (``clear_run`` removes that run's outputs once the new one is ready to write).
 
     Raises:
         EvalError: naming the file found; a sweep's folder, even with ``overwrite`` (its
@@ -130,10 +130,14 @@ def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
             f"{out} already holds a run ({found[0]}); give a new --out, remove that folder, "
             "or pass --overwrite"
         )
-    if found:
-        for name in RUN_OUTPUTS:
-            path = out / name
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink(missing_ok=True)
+
+
+def clear_run(out: Path, outputs: tuple[str, ...] = RUN_OUTPUTS) -> None:
+    """Removes ``outputs`` (by default everything a run, its report and replays wrote) from
+    ``out``; nothing else in the folder."""
+    for name in outputs:
+        path = out / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)

@@ -336,6 +336,22 @@ def test_overwrite_replaces_a_run_and_its_replays(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["seed"] == 8
 
 
+def test_an_overwrite_stopped_before_it_is_done_leaves_the_old_run(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    args = ["run", "--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
+    assert main([*args, "--out", str(out)]) == 0
+    (out / "show").mkdir()
+    (out / "show" / "trial_0000.png").write_bytes(b"the old trial's sheet")
+
+    def interrupted(*_, **__):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("eval.api.run_trials", interrupted)
+    assert main([*args, "--seed", "8", "--out", str(out), "--overwrite"]) == 130
+    assert json.loads((out / "manifest.json").read_text())["seed"] == 0
+    assert (out / "show" / "trial_0000.png").exists() and (out / "trials.parquet").exists()
+
+
 def test_run_and_plan_share_the_knobs_names():
     from eval.cli import build_parser
     from eval.cli.common import run_config
