@@ -4,6 +4,7 @@ worker processes and a Ray cluster."""
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -12,12 +13,48 @@ from tqdm import tqdm
 
 from eval.backends import make_backend
 from eval.config import RunConfig
+from eval.errors import RunConfigError
 from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
 from eval.timer import Timer
 from eval.trial.objects import prepare_objects, warn_fewer_poses
 from eval.trial.prepare import prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
+
+# What a run holds in memory until its rows are written (measured on a 42-column run, Python
+# 3.11: a trial's spec 560 B; a row's dict 2.4 KB and its share of the frame 0.4 KB).
+TRIAL_BYTES = 600
+ROW_BYTES = 3_000
+
+
+def physical_memory() -> int | None:
+    """This machine's memory in bytes (None where the OS does not say)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # Windows has no sysconf
+        return None
+
+
+def refuse_oversized(configs: list[RunConfig]) -> None:
+    """Refuses runs (a sweep's points, held together) whose rows cannot fit in this machine's
+    memory, before any object is built: they would fail hours in, or swap.
+
+    Raises:
+        RunConfigError: naming the trials, the memory they need and the machine's.
+    """
+    trials = sum(len(c.objects) * c.poses * c.reps for c in configs)
+    rows = sum(len(c.objects) * c.poses * c.reps * len(c.methods) for c in configs)
+    needed, memory = trials * TRIAL_BYTES + rows * ROW_BYTES, physical_memory()
+    if memory is not None and needed > memory:
+        raise RunConfigError(
+            f"{trials:,} trials ({rows:,} rows) need about {_size(needed)} to hold their rows, "
+            f"more than this machine's {_size(memory)}; split them into runs of fewer --reps "
+            "or --objects, each with its own --seed"
+        )
+
+
+def _size(count: int) -> str:
+    return f"{count / 1e9:,.1f} GB" if count >= 1e9 else f"{count / 1e6:,.1f} MB"
 
 
 def run_trials(
@@ -31,6 +68,7 @@ def run_trials(
         (point,) = run_points([config], protocol)
         return point.ordered(), point.timer
     config.check_planner_fields()  # refused before any object is built
+    refuse_oversized([config])
     from eval.execution.cluster import connect, run_on_ray
 
     connect(config.ray)  # so is a cluster that does not answer
@@ -55,6 +93,7 @@ def run_points(
     that share their objects). ``finished(number, rows)`` is called as each point completes."""
     for config in configs:  # refused before any object is built
         config.check_planner_fields()
+    refuse_oversized(configs)
     protocol = protocol or ProtocolConfig()
     from eval.execution.local import process_count, run_in_processes
 
