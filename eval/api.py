@@ -30,7 +30,7 @@ from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
-from eval.results.files import RUN_FILES, clear_run, refuse_finished_run
+from eval.results.files import JOURNAL, RUN_FILES, clear_run, refuse_finished_run
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,8 @@ class RunResult:
 
     def write(self, out_dir: str | Path, overwrite: bool = False) -> Path:
         """Writes exactly what ``graspeval run`` writes into ``out_dir``; returns the folder.
-        Stopped mid-way (Ctrl-C, a full disk), it removes what it wrote.
+        Stopped mid-way (Ctrl-C, a full disk), it removes what it wrote; once written, the
+        run's journal (``OUT/journal``, its rows kept while it ran) is removed.
 
         Raises:
             EvalError: ``out_dir`` holds a run already and ``overwrite`` is false (with it,
@@ -75,6 +76,7 @@ class RunResult:
             for name in RUN_FILES:
                 (out / name).unlink(missing_ok=True)
             raise
+        clear_run(out, (JOURNAL,))  # its rows are all in trials.parquet now
         return out
 
 
@@ -101,6 +103,7 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
             "planners": {m: graspgen.resolve(m).record() for m in config.methods},
             "planner_errors": planner_errors,
             "skipped_objects": timer.skipped,
+            "resumed_rows": timer.resumed,
             "started": started,
             "finished": _now(),
             "command": sys.argv,

@@ -11,12 +11,14 @@ from dataclasses import dataclass, field
 
 @dataclass
 class Timer:
-    """Seconds spent per stage of the pipeline, what the backend reported, and the objects the
-    run went on without (each with the reason it could not be built)."""
+    """Seconds spent per stage of the pipeline, what the backend reported, the objects the
+    run went on without (each with the reason it could not be built), and the rows it resumed
+    from an earlier, stopped run of its config (their seconds are not counted here)."""
 
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     backend: dict = field(default_factory=dict)
     skipped: dict[str, str] = field(default_factory=dict)
+    resumed: int = 0
     _inner: list[float] = field(default_factory=list, repr=False)  # per open stage
 
     @contextmanager

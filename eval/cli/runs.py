@@ -13,13 +13,13 @@ def _run(args: argparse.Namespace) -> int:
 
     from eval.api import evaluate
     from eval.results import markdown
-    from eval.results.files import RUN_FILES, clear_run, refuse_finished_run
+    from eval.results.files import RUN_FILES, RUN_STATE, clear_run, refuse_finished_run
 
     config = run_config(args)
     out = out_folder(config, "")
     refuse_finished_run(out, args.overwrite)  # before any work, not after it
-    if args.overwrite:  # the old run's Ray shards, which this one would resume from
-        clear_run(out, ("shards",))
+    if args.overwrite:  # the old run's rows, which this one would resume from
+        clear_run(out, RUN_STATE)
     result = evaluate(dataclasses.replace(config, out=str(out)))
     result.write(out, args.overwrite)  # the old run stays until the new one is done
     print(markdown(result.summary).split("\n## Per ")[0])

@@ -10,7 +10,6 @@ back; a re-run with the same folder only sends the shards that are missing.
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import pandas as pd
@@ -18,8 +17,9 @@ import pandas as pd
 from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.batches import Simulation, shards
+from eval.execution.journal import claim
 from eval.progress import progress
-from eval.results.files import trials_frame, write_atomic
+from eval.results.files import SHARDS, trials_frame, write_atomic
 from eval.timer import Timer
 from eval.trial.objects import prepare_objects
 from eval.trial.prepare import prepare_trials
@@ -59,26 +59,14 @@ def connect(address: str):
     return ray
 
 
-def _claim(folder: Path, config: RunConfig) -> None:
-    """Records which run the shards in ``folder`` belong to, or refuses shards of another
-    (resuming them would mix two runs' rows)."""
-    described = config.identity()
-    index = folder / "config.json"
-    if index.exists():
-        if json.loads(index.read_text()) != described:
-            raise RunConfigError(f"{folder} holds shards of another run's config; use a new --out")
-        return
-    write_atomic(index, lambda p: p.write_text(json.dumps(described, indent=2)))
-
-
 def run_on_ray(
     config: RunConfig, trials: list[TrialSpec], out: Path, protocol: ProtocolConfig
 ) -> list[dict]:
     """Runs the trials as Ray tasks, resuming from the shards already in ``out/shards``."""
     ray = connect(config.ray)
     cut = [shard for _, shard in shards(config.objects, trials)]
-    folder = out / "shards"
-    _claim(folder, config)
+    folder = out / SHARDS
+    claim(folder, config, "shards")
     task = ray.remote(run_shard)
     futures = {}
     for number, shard in enumerate(cut):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -14,8 +15,10 @@ from tqdm import tqdm
 from eval.backends import make_backend
 from eval.config import RunConfig
 from eval.errors import RunConfigError
+from eval.execution.journal import RowJournal
 from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
+from eval.results.files import JOURNAL
 from eval.timer import Timer
 from eval.trial.objects import prepare_objects, warn_fewer_poses
 from eval.trial.prepare import prepare_trials, trial_specs
@@ -62,10 +65,17 @@ def run_trials(
 ) -> tuple[list[dict], Timer]:
     """Runs every trial of ``config``; returns the rows (dicts) and the time per stage.
 
-    With ``config.ray`` the trials run as shards on a Ray cluster, kept in ``out/shards``.
+    With ``out``, the rows are kept in ``out/journal`` as they come, and a run that finds rows
+    of its own there runs only the trials they lack; with ``config.ray`` the trials run as
+    shards on a Ray cluster, kept in ``out/shards``.
     """
     if not config.ray:
-        (point,) = run_points([config], protocol)
+        journal = None if out is None else RowJournal(out / JOURNAL, config)
+        try:
+            (point,) = run_points([config], protocol, journals=[journal])
+        finally:  # stopped too: the rows made so far are kept for the re-run
+            if journal is not None:
+                journal.flush()
         return point.ordered(), point.timer
     config.check_planner_fields()  # refused before any object is built
     refuse_oversized([config])
@@ -78,8 +88,8 @@ def run_trials(
     warn_fewer_poses(config, prepared)
     trials = trial_specs(config, prepared)
 
-    with timer.stage("ray"):
-        rows = run_on_ray(config, trials, out or Path("runs") / "ray", protocol)
+    with timer.stage("ray"), tempfile.TemporaryDirectory(prefix="graspeval-ray-") as scratch:
+        rows = run_on_ray(config, trials, out or Path(scratch), protocol)  # no out: no resume
     return ordered(rows, config), timer
 
 
@@ -87,10 +97,12 @@ def run_points(
     configs: list[RunConfig],
     protocol: ProtocolConfig | None = None,
     finished: Callable[[int, list[dict]], None] | None = None,
+    journals: list[RowJournal | None] | None = None,
 ) -> list[Point]:
     """Runs the trials of several configs together (a sweep's points; their machine fields
     are the first's): one set of workers, one backend (on MJX one pool of worlds for points
-    that share their objects). ``finished(number, rows)`` is called as each point completes."""
+    that share their objects). ``finished(number, rows)`` is called as each point completes;
+    ``journals`` (one a config, or None) keep each point's rows and resume from them."""
     for config in configs:  # refused before any object is built
         config.check_planner_fields()
     refuse_oversized(configs)
@@ -98,10 +110,18 @@ def run_points(
     from eval.execution.local import process_count, run_in_processes
 
     backend = make_backend(configs[0])
-    points = prepare_points(configs, protocol, backend, finished)
-    trials = sum(len(p.trials) for p in points)
-    processes = process_count(configs[0], trials)
+    points = prepare_points(configs, protocol, backend, finished, journals)
+    for point in points:
+        point.timer.resumed = len(point.rows)
+    resumed = sum(len(p.rows) for p in points)
+    if resumed:
+        tqdm.write(f"graspeval: resuming: {resumed:,} rows kept from before", file=sys.stderr)
+    for point in points:
+        if not point.left and point.finished is not None:  # every row resumed
+            point.finished(point.ordered())
+    processes = process_count(configs[0], sum(len(p.left) for p in points))
     with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
+        bar.update(resumed)
         if processes > 1:
             run_in_processes(points, bar, processes)
         else:
@@ -117,7 +137,7 @@ def _run_here(point: Point, bar) -> None:
     pending = []
     simulation, config = point.simulation, point.config
     for name, item in simulation.prepared.items():
-        mine = [t for t in point.trials if t.object == name]
+        mine = [t for t in point.left if t.object == name]
         done, ready = prepare_trials(item, mine, config, simulation.protocol, point.timer)
         point.add(done)
         bar.update(len(done))

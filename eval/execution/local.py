@@ -146,7 +146,7 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
     tasks = [
         (number, name, point.simulation.prepared[name].parts, shard)
         for number, point in enumerate(points)
-        for name, shard in shards(tuple(point.simulation.prepared), point.trials)
+        for name, shard in shards(tuple(point.simulation.prepared), point.left)
     ]
     batches.expect(task[:2] for task in tasks)
     start = time.perf_counter()

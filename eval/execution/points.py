@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from eval.backends import Backend
 from eval.config import RunConfig
 from eval.execution.batches import Simulation, padded_scenes
+from eval.execution.journal import RowJournal
 from eval.execution.object_workers import build_in_workers
 from eval.timer import Timer
 from eval.trial.objects import PreparedObject, prepare_objects, warn_fewer_poses, warn_skipped
@@ -30,15 +31,25 @@ class Point:
         simulation: its objects, protocol, the shared backend and its timer.
         trials: its trials.
         finished: called once with the point's rows (ordered) when the last one is in.
-        rows: the rows so far.
+        journal: where its rows are kept as they come, for a re-run to resume from.
+        rows: the rows so far (those the journal held whole, then the new ones).
+        left: the trials to run (all but those the journal held).
     """
 
     config: RunConfig
     simulation: Simulation
     trials: list[TrialSpec]
     finished: Callable[[list[dict]], None] | None = None
+    journal: RowJournal | None = None
     rows: list[dict] = field(default_factory=list)
+    left: list[TrialSpec] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.journal is None:
+            self.left = list(self.trials)
+        else:
+            self.rows, self.left = self.journal.resume(self.trials, len(self.config.methods))
 
     @property
     def expected(self) -> int:
@@ -53,6 +64,8 @@ class Point:
         """Rows of the point (from the main process or the simulation thread)."""
         with self._lock:
             self.rows.extend(rows)
+            if self.journal is not None:
+                self.journal.add(rows)
             complete = rows and len(self.rows) == self.expected
         if complete and self.finished is not None:
             self.finished(self.ordered())
@@ -78,9 +91,11 @@ def prepare_points(
     protocol: ProtocolConfig,
     backend: Backend,
     finished: Callable[[int, list[dict]], None] | None = None,
+    journals: list[RowJournal | None] | None = None,
 ) -> list[Point]:
     """The points of ``configs`` on ``backend``, objects built once per ``objects_key``;
-    ``finished(number, rows)`` is called as each point completes."""
+    ``finished(number, rows)`` is called as each point completes; ``journals`` (one a config,
+    or None) keep their rows and resume them."""
     built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScenes | None, dict]] = {}
     points = []
     for number, config in enumerate(configs):
@@ -96,5 +111,6 @@ def prepare_points(
         timer.skipped = dict(skipped)
         simulation = Simulation(prepared, protocol, backend, padded, timer)
         done = None if finished is None else (lambda rows, n=number: finished(n, rows))
-        points.append(Point(config, simulation, trial_specs(config, prepared), done))
+        journal = journals[number] if journals else None
+        points.append(Point(config, simulation, trial_specs(config, prepared), done, journal))
     return points

@@ -105,11 +105,15 @@ RUN_FILES = (
 )
 # The figures the report of a run draws (``eval.reports.report``), each as PNG and SVG.
 RUN_REPORT_FIGURES = ("report_failure_rates", "success_vs_shape")
+# The folders a run keeps its rows in while it runs: locally (``eval.execution.journal``) and
+# on Ray (``eval.execution.cluster``); a re-run resumes from them, ``--overwrite`` starts afresh.
+JOURNAL, SHARDS = "journal", "shards"
+RUN_STATE = (JOURNAL, SHARDS)
 # What a run, its report and its replays write into its folder (``--overwrite`` removes these).
 RUN_OUTPUTS = (
     *RUN_FILES, "report.md", "report.html",
     *(f"{name}.{kind}" for name in RUN_REPORT_FIGURES for kind in ("png", "svg")),
-    "show", "worst", "shards",
+    "show", "worst", *RUN_STATE,
 )  # fmt: skip
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -21,7 +22,7 @@ from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.errors import ConfigValueError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
-from eval.results.files import RUN_MARKERS, SWEEP_INDEX, read_json, read_trials
+from eval.results.files import JOURNAL, RUN_MARKERS, SWEEP_INDEX, read_json, read_trials
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -93,6 +94,7 @@ def run_sweep(
     MJX one pool of worlds), each point's rows written as soon as the point is complete; on Ray
     they run one after another."""
     from eval.execution.dispatch import run_points, run_trials
+    from eval.execution.journal import RowJournal
 
     configs = points(base, grid)
     for config in configs:  # every point refused now, not after the first has run
@@ -111,16 +113,30 @@ def run_sweep(
         write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))
     paths = [out / "points" / f"{number:04d}.parquet" for number in range(len(configs))]
     todo = [number for number, path in enumerate(paths) if not path.exists()]
+    # where a point keeps its rows while it runs (its journal, or its Ray shards)
+    states = [path.with_suffix("") for path in paths]
 
     def write(number: int, rows: list[dict]) -> None:
         frame = trials_frame(rows).assign(point=number, **_values(configs[number], grid))
         write_atomic(paths[number], lambda p: frame.to_parquet(p, index=False))
+        shutil.rmtree(states[number], ignore_errors=True)
 
     if base.ray:
         for number in progress(todo, desc="points", unit="point"):
-            write(number, run_trials(configs[number], protocol)[0])
+            write(number, run_trials(configs[number], protocol, states[number])[0])
     elif todo:
-        run_points([configs[n] for n in todo], protocol, lambda i, rows: write(todo[i], rows))
+        journals = [RowJournal(states[n] / JOURNAL, configs[n]) for n in todo]
+        try:
+            run_points(
+                [configs[n] for n in todo],
+                protocol,
+                lambda i, rows: write(todo[i], rows),
+                journals,
+            )
+        finally:  # stopped too: the rows made so far of each point not written are kept
+            for number, journal in zip(todo, journals, strict=True):
+                if not paths[number].exists():
+                    journal.flush()
     combined = pd.concat([read_trials(path) for path in paths], ignore_index=True)
     write_atomic(out / "trials.parquet", lambda p: combined.to_parquet(p, index=False))
     return combined

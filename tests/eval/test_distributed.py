@@ -45,6 +45,26 @@ def test_shards_of_another_config_are_not_resumed(cluster, tmp_path):
     assert main([*RUN, "--ray", "local", "--out", str(out)]) == 2
 
 
+def test_a_sweep_on_ray_runs_each_point_in_its_own_shards(cluster, tmp_path, monkeypatch):
+    """Its points once shared one shard folder, so the second was refused as another run's."""
+    monkeypatch.chdir(tmp_path)  # where a shared default folder would appear
+    sweep = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
+    grid = ["--grid", "h=0.15,0.2"]
+    assert main([*sweep, *grid, "--out", "local"]) == 0
+    assert main([*sweep, *grid, "--ray", "local", "--out", "ray"]) == 0
+    pandas.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "local" / "trials.parquet"),
+        pd.read_parquet(tmp_path / "ray" / "trials.parquet"),
+    )
+    assert sorted(p.name for p in (tmp_path / "ray").iterdir()) == [
+        "points", "summary.md", "sweep.json", "trials.parquet"
+    ]  # fmt: skip
+    assert sorted(p.name for p in (tmp_path / "ray" / "points").iterdir()) == [
+        "0000.parquet", "0001.parquet"
+    ]  # fmt: skip
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["local", "ray"]
+
+
 @pytest.mark.parametrize("address", ["garbage", "auto"])
 def test_a_cluster_that_cannot_be_reached_is_a_one_line_error(tmp_path, capsys, address):
     if ray.is_initialized():  # another test's cluster would be used, not the address
