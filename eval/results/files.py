@@ -92,6 +92,34 @@ def read_json(path: Path) -> dict:
 RUN_MARKERS = ("manifest.json", "trials.parquet")
 # The file that says a folder holds a sweep (``eval.studies.sweep``).
 SWEEP_INDEX = "sweep.json"
+# The files that say a folder holds a study (``eval.studies.tune``; no study.db with --storage).
+STUDY_MARKERS = ("study.db", "best.json")
+
+
+def holds(out: Path) -> tuple[str, str] | None:
+    """What ``out`` holds ("sweep", "study" or "run") and the file that says so; None for
+    none. A sweep is asked first: it writes a trials.parquet too."""
+    for kind, markers in (
+        ("sweep", (SWEEP_INDEX,)),
+        ("study", STUDY_MARKERS),
+        ("run", RUN_MARKERS),
+    ):
+        found = next((name for name in markers if (out / name).exists()), None)
+        if found is not None:
+            return kind, found
+    return None
+
+
+def refuse_other_kind(out: Path, mine: str) -> None:
+    """Refuses to write a ``mine`` ("run", "sweep" or "study") into a folder holding another
+    kind: their files would mix, and each resumes from its own.
+
+    Raises:
+        EvalError: naming what the folder holds and the file that says so.
+    """
+    found = holds(out)
+    if found is not None and found[0] != mine:
+        raise EvalError(f"{out} holds a {found[0]} ({found[1]}), not a {mine}; give a new --out")
 
 
 # The files a run writes, in the order they are listed.
@@ -126,8 +154,7 @@ def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
         EvalError: naming the file found; a sweep's folder, even with ``overwrite`` (its
             points would stay beside the run).
     """
-    if (out / SWEEP_INDEX).exists():
-        raise EvalError(f"{out} holds a sweep ({SWEEP_INDEX}); give a run a new --out")
+    refuse_other_kind(out, "run")
     found = [name for name in RUN_MARKERS if (out / name).exists()]
     if found and not overwrite:
         raise EvalError(

@@ -22,7 +22,7 @@ from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.errors import ConfigValueError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
-from eval.results.files import JOURNAL, RUN_MARKERS, SWEEP_INDEX, read_json, read_trials
+from eval.results.files import JOURNAL, SWEEP_INDEX, read_json, read_trials, refuse_other_kind
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -101,8 +101,7 @@ def run_sweep(
         config.check_planner_fields()
     description = json.loads(json.dumps(_describe(base, grid)))
     index = out / SWEEP_INDEX
-    if not index.exists() and (run := [n for n in RUN_MARKERS if (out / n).exists()]):
-        raise RunConfigError(f"{out} holds a run ({run[0]}), not a sweep; give a new --out")
+    refuse_other_kind(out, "sweep")
     if index.exists():
         previous = read_json(index)
         if previous != description:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
+from eval.results.files import refuse_other_kind
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -132,6 +133,7 @@ def tune(
     if method not in base.methods:
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
     check_space(base, spaces)
+    refuse_other_kind(out, "study")
     out.mkdir(parents=True, exist_ok=True)
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)

@@ -93,3 +93,22 @@ def test_a_storage_that_cannot_be_opened_is_refused_in_one_line(tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot be opened" in err[0] and message in err[0]
     assert sorted(p.name for p in out.iterdir()) == ["study.db"]  # no trial ran
+
+
+@pytest.mark.parametrize(
+    ("marker", "command", "message"),
+    [
+        ("manifest.json", [*TUNE, "--budget", "1"], "holds a run (manifest.json), not a study"),
+        ("sweep.json", [*TUNE, "--budget", "1"], "holds a sweep (sweep.json), not a study"),
+        ("study.db", ["run", "--objects", "tube"], "holds a study (study.db), not a run"),
+        ("best.json", ["sweep", "--grid", "h=0.2,0.3"], "holds a study (best.json), not a sweep"),
+    ],
+)
+def test_a_folder_of_another_kind_is_refused_in_one_line(
+    tmp_path, capsys, marker, command, message
+):
+    (tmp_path / marker).write_text("{}")
+    assert main([*command, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{tmp_path} {message}; give a new --out" in err[0]
+    assert [p.name for p in tmp_path.iterdir()] == [marker]  # nothing written beside it
