@@ -103,13 +103,16 @@ def build_objects(args: argparse.Namespace) -> int:
     else:
         bar = progress(items, desc="objects", unit="obj", enabled=len(items) > 1)
         done = ((item, build(item)) for item in bar)
-    print(
+    header = (
         f"{'object':24s} {'hulls':>5s} {'max verts':>9s} {'mass kg':>8s} {'mu':>5s} "
         f"{'seconds':>8s}  cache"
     )
-    failures = 0
+    failures = rows = 0
     for _, (built, text) in done:
         if built:
+            if not rows:  # over the first row: none over errors alone
+                tqdm.write(header)
+            rows += 1
             tqdm.write(text)
         else:
             failures += 1

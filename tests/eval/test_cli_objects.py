@@ -73,6 +73,15 @@ def test_objects_build_refuses_bad_flags_before_any_object(tmp_path, capsys, fla
     assert len(err) == 1 and message.format(cube=cube) in err[0]
 
 
+def test_objects_build_of_only_unbuildable_objects_prints_their_errors_alone(tmp_path, capsys):
+    missing = tmp_path / "missing.stl"
+    assert main(["objects", "build", str(missing)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # no table header over no rows
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and f"{missing}: no such mesh file" in err[0]
+
+
 def test_run_takes_a_folder_of_meshes_in_millimetres_with_their_mass(tmp_path):
     folder = tmp_path / "meshes"
     folder.mkdir()
