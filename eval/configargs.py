@@ -196,14 +196,20 @@ def load_config_file(path: str, config_cls: type) -> Any:
         if not isinstance(entries, dict) or "config" not in entries:
             raise ConfigValueError(f"{file}: not a run's manifest.json (no 'config' entry)")
         entries = entries["config"]
+    return config_from_entries(entries, config_cls, file)
+
+
+def config_from_entries(entries: dict, config_cls: type, source: Any) -> Any:
+    """A config from a file's ``field = value`` entries (``source``, the file, names it in
+    errors); unknown keys are refused."""
     hints = field_types(config_cls)
     changes = {}
     for key, value in entries.items():
         name = key.replace("-", "_")
         if name not in hints:
             raise ConfigValueError(
-                f"{file}: unknown field {key!r}{did_you_mean(name, hints)}; see --help for the "
-                "fields"
+                f"{source}: unknown field {key!r}{did_you_mean(name, hints)}; see --help for "
+                "the fields"
             )
         changes[name] = value_from_file(value, hints[name], name)
     return config_cls(**changes)

@@ -72,11 +72,14 @@ def sweep_points(out: Path) -> list[RunConfig]:
     """The config of every point of the sweep in ``out``, in its points' order (from
     ``sweep.json``: the base config and the grid)."""
     index = out / SWEEP_INDEX
-    base = configargs.load_config_file(str(index), RunConfig)  # its "config", as a manifest's
+    described = read_json(index)
+    if not isinstance(described.get("config"), dict) or not isinstance(described.get("grid"), dict):
+        raise RunConfigError(f"{index}: not what graspeval sweep writes (a config and a grid)")
+    base = configargs.config_from_entries(described["config"], RunConfig, index)
     hints = configargs.field_types(RunConfig)
     grid = {
         name: [configargs.value_from_file(value, hints[name], name) for value in values]
-        for name, values in read_json(index)["grid"].items()
+        for name, values in described["grid"].items()
     }
     return points(base, grid)
 

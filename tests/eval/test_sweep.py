@@ -238,3 +238,11 @@ def test_show_replays_a_sweeps_trial_under_its_points_config(tmp_path, capsys):
     assert "it has no point 2" in capsys.readouterr().err
     assert main(["show", str(out), "--trial", "0", "--point", "1", "--export", str(tmp_path)]) == 0
     assert (tmp_path / "point_0001_trial_0000_denoun.xml").stat().st_size > 0
+
+
+@pytest.mark.parametrize("index", ['{"grid": {"h": [0.2]}}', '{"config": {}, "grid": [1]}'])
+def test_show_refuses_a_damaged_sweep_index_in_one_line(tmp_path, capsys, index):
+    (tmp_path / "sweep.json").write_text(index)
+    assert main(["show", str(tmp_path), "--trial", "0", "--point", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sweep.json: not what graspeval sweep writes" in err[0]
