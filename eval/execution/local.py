@@ -126,6 +126,14 @@ class _Simulator:
             raise self.error
         self.jobs.put(job)
 
+    def drop_queued(self) -> None:
+        """Forgets the jobs not yet started: only the one under way is finished."""
+        try:
+            while True:
+                self.jobs.get_nowait()
+        except queue.Empty:
+            pass
+
     def close(self) -> None:
         self.jobs.put(None)
         self.thread.join()
@@ -180,6 +188,9 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
                 raise
         for point in points:
             point.timer.seconds["host_wall"] += time.perf_counter() - start
+    except BaseException:  # stopped, or failed: nor simulate the batches still waiting
+        batches.abandon()
+        raise
     finally:
         batches.close()
 
@@ -237,6 +248,10 @@ class _Batcher:
         else:
             job = number, pending
         self._simulator.put(job)
+
+    def abandon(self) -> None:
+        """Drops the batches queued and not yet started (a run stopped or failed)."""
+        self._simulator.drop_queued()
 
     def close(self) -> None:
         """Waits for the simulation thread (re-raising its error)."""

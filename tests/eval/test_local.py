@@ -75,3 +75,34 @@ def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(m
     with pytest.raises(RuntimeError, match="the planner crashed"):
         run_points([config])
     assert shards > 2 and len(started) <= 2  # the first, and at most the one after it
+
+
+def test_a_stopped_run_simulates_no_more_than_the_batch_under_way(monkeypatch):
+    from eval.backends.cpu import CpuBackend
+    from eval.execution.batches import Simulation
+
+    config = RunConfig(
+        objects=("tube", "gloves", "duct_tape", "screwdriver"), poses=1, reps=3,
+        methods=("denoun",), workers=2,
+    )  # fmt: skip
+    planned, simulated = [], []
+
+    def prepare(point, name, parts, trials):  # each object's shard a batch of its own
+        planned.append(name)
+        if len(planned) == len(config.objects):
+            raise KeyboardInterrupt  # Ctrl-C with three batches handed to the simulation
+        return [], [name], {}
+
+    def simulate(self, jobs, done) -> float:
+        while (job := jobs.get()) is not None:
+            simulated.append(job[1])
+            time.sleep(1.0)
+        return 0.0
+
+    monkeypatch.setattr(local, "ProcessPoolExecutor", _OneThreadPool)
+    monkeypatch.setattr(local, "_prepare_task", prepare)
+    monkeypatch.setattr(Simulation, "batch", lambda self, group: group)
+    monkeypatch.setattr(CpuBackend, "run_queue", simulate)
+    with pytest.raises(KeyboardInterrupt):
+        run_points([config])
+    assert len(planned) == 4 and len(simulated) <= 2  # of the 3: the first, at most another
