@@ -9,6 +9,7 @@ the cores stay busy whatever the number of objects.
 
 from __future__ import annotations
 
+import collections
 import os
 import queue
 import time
@@ -25,6 +26,7 @@ from eval.backends.batch import Batch, alone
 # set-up (its MjData, the rollout call) about a millisecond.
 PIECE_TRIALS = 4
 POLL_SECONDS = 0.05  # how often the loop looks for new batches while pieces run
+IN_FLIGHT = 2  # pieces handed to each thread at a time: one running, one ready to follow
 
 Done = Callable[[object, np.ndarray], None]  # called with a batch's key and its sensors
 
@@ -55,11 +57,15 @@ class CpuBackend:
         return self._simulate_jobs(jobs, done)
 
     def _simulate_jobs(self, jobs: queue.Queue, done: Done) -> float:
+        # A batch is taken off ``jobs`` only once the last one's pieces are all handed to the
+        # threads, and at most ``IN_FLIGHT`` pieces a thread are handed out: the batches not
+        # begun stay queued, where a stopped run drops them (``eval.execution.local``).
         running: dict[Future, tuple[_Pending, np.ndarray]] = {}
+        backlog: collections.deque[tuple[_Pending, np.ndarray]] = collections.deque()
         more, idle, start = True, 0.0, time.perf_counter()
         with ThreadPoolExecutor(self.workers, thread_name_prefix="rollout") as threads:
-            while more or running:
-                while more:
+            while more or running or backlog:
+                while more and not backlog:
                     waited = time.perf_counter()
                     try:
                         job = jobs.get(block=not running)
@@ -74,8 +80,10 @@ class CpuBackend:
                     pending = _Pending(*job, pieces=len(pieces))
                     if not pieces:  # an empty batch is done as it comes
                         done(pending.key, pending.out)
-                    for rows in pieces:
-                        running[threads.submit(_simulate, pending.batch, rows)] = pending, rows
+                    backlog.extend((pending, rows) for rows in pieces)
+                while backlog and len(running) < IN_FLIGHT * self.workers:
+                    pending, rows = backlog.popleft()
+                    running[threads.submit(_simulate, pending.batch, rows)] = pending, rows
                 finished, _ = wait(running, timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
                 for future in finished:
                     pending, rows = running.pop(future)

@@ -135,8 +135,15 @@ class _Simulator:
             pass
 
     def close(self) -> None:
+        """Waits for the jobs queued; stopped while waiting (Ctrl-C), drops them and leaves
+        the thread to end with the one under way."""
         self.jobs.put(None)
-        self.thread.join()
+        try:
+            self.thread.join()
+        except BaseException:
+            self.drop_queued()
+            self.jobs.put(None)  # the end, dropped with them
+            raise
         if self.error is not None:
             raise self.error
 

@@ -106,3 +106,27 @@ def test_a_stopped_run_simulates_no_more_than_the_batch_under_way(monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         run_points([config])
     assert len(planned) == 4 and len(simulated) <= 2  # of the 3: the first, at most another
+
+
+def test_ctrl_c_while_the_run_waits_for_its_simulation_drops_the_batches_queued():
+    import signal
+    import threading
+
+    simulated = []
+
+    def loop(jobs) -> None:
+        while (job := jobs.get()) is not None:
+            simulated.append(job)
+            time.sleep(0.5)
+
+    simulator = local._Simulator(loop)
+    for job in range(5):
+        simulator.put(job)
+    main = threading.main_thread().ident
+    threading.Timer(0.2, signal.pthread_kill, (main, signal.SIGINT)).start()  # a real Ctrl-C
+    with pytest.raises(KeyboardInterrupt):
+        simulator.close()
+    # an interrupted join may report the thread ended while it runs on: wait as long as the
+    # four jobs left would take, then count
+    time.sleep(2.5)
+    assert simulated == [0]  # the job under way, then none
