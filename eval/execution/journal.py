@@ -6,6 +6,7 @@ rows are refused, never mixed in."""
 from __future__ import annotations
 
 import json
+import threading
 import time
 from pathlib import Path
 
@@ -57,6 +58,7 @@ class RowJournal:
         self.every_seconds = every_seconds
         self._waiting: list[dict] = []
         self._written = time.monotonic()
+        self._lock = threading.Lock()  # rows come from the simulation thread, a stop's flush not
         claim(folder, config, "the rows")
         self._files = len(list(folder.glob("*.parquet")))
 
@@ -81,13 +83,18 @@ class RowJournal:
 
     def add(self, rows: list[dict]) -> None:
         """Rows just made: written once enough have come, or enough time has passed."""
-        self._waiting += rows
-        late = time.monotonic() - self._written >= self.every_seconds
-        if len(self._waiting) >= self.every_rows or (late and self._waiting):
-            self.flush()
+        with self._lock:
+            self._waiting += rows
+            late = time.monotonic() - self._written >= self.every_seconds
+            if len(self._waiting) >= self.every_rows or (late and self._waiting):
+                self._write()
 
     def flush(self) -> None:
         """Writes the rows waiting (a no-op when none are)."""
+        with self._lock:
+            self._write()
+
+    def _write(self) -> None:
         if not self._waiting:
             return
         frame = trials_frame(self._waiting)
