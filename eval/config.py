@@ -172,7 +172,13 @@ class RunConfig:
         ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
-    out: str | None = field(default=None, metadata=_help("output folder; none: runs/<timestamp>"))
+    out: str | None = field(
+        default=None,
+        metadata=_help(
+            "output folder (a run stopped part way resumes there when run again); none: "
+            "runs/<timestamp>"
+        ),
+    )
     workers: int = field(
         default=0,
         metadata=_help("processes for render, plan and IK; cpu simulation threads (0: every core)"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Container
 
 from eval.cli.common import add_command, add_run_flags, out_folder, run_config
@@ -13,14 +14,22 @@ def _run(args: argparse.Namespace) -> int:
 
     from eval.api import evaluate
     from eval.results import markdown
-    from eval.results.files import RUN_FILES, RUN_STATE, clear_run, refuse_finished_run
+    from eval.results.files import JOURNAL, RUN_FILES, RUN_STATE, clear_run, refuse_finished_run
 
     config = run_config(args)
     out = out_folder(config, "")
     refuse_finished_run(out, args.overwrite)  # before any work, not after it
     if args.overwrite:  # the old run's rows, which this one would resume from
         clear_run(out, RUN_STATE)
-    result = evaluate(dataclasses.replace(config, out=str(out)))
+    try:
+        result = evaluate(dataclasses.replace(config, out=str(out)))
+    except BaseException:  # Ctrl-C or a crash: say where the rows made so far wait
+        if any((out / JOURNAL).glob("*.parquet")):
+            sys.stderr.write(
+                f"graspeval run: the rows made so far are kept in {out / JOURNAL}; the same "
+                f"command with --out {out} resumes from them\n"
+            )
+        raise
     result.write(out, args.overwrite)  # the old run stays until the new one is done
     print(markdown(result.summary).split("\n## Per ")[0])
     print(f"\nwrote {out}/: {', '.join(RUN_FILES)}")

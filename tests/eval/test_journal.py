@@ -95,6 +95,8 @@ def test_rows_made_before_a_run_is_stopped_are_kept_for_its_re_run(tmp_path, mon
 
     monkeypatch.setattr(batches.Simulation, "run", interrupted)
     assert main([*failing, "--out", str(tmp_path)]) == 130
+    said = f"the rows made so far are kept in {tmp_path / 'journal'}; the same command with --out"
+    assert said in capsys.readouterr().err
     journaled = [pd.read_parquet(f) for f in (tmp_path / "journal").glob("*.parquet")]
     assert sum(map(len, journaled)) == 3 and not (tmp_path / "trials.parquet").exists()
     monkeypatch.undo()
