@@ -161,8 +161,10 @@ parity() {  # IMPL REPS: the same `run --reps REPS` through mjx (IMPL) and cpu o
     --json "$logs/parity_compare_$impl.json"
 }
 
-run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept
-  timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" "${@:2}"
+run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept; afresh
+  # (--overwrite): one stopped by RUN_TIMEOUT would otherwise resume, and its time mean nothing
+  timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" \
+    --overwrite "${@:2}"
   local file
   for file in manifest.json trials.parquet; do  # the rows: to compare with a cpu run, row by row
     cp "/tmp/$1/$file" "$logs/$1.$file" 2>/dev/null || true
@@ -189,6 +191,7 @@ bench() {
     run "run10k${flags:+$(echo " $flags" | tr -d '-' | tr ' ' '_')}" --reps 334 $flags
   done
   if [[ ${SWEEP:-0} != 0 ]]; then  # 4 points of 2,520 rows: one pool, one kernel build
+    rm -rf /tmp/sweep4  # afresh: a sweep stopped by RUN_TIMEOUT would resume
     timed sweep4 python3 -m eval.cli sweep --backend mjx --workers "$workers" --reps 84 \
       --grid h=0.2,0.25,0.3,0.35 --out /tmp/sweep4
     cp /tmp/sweep4/trials.parquet "$logs/sweep4.trials.parquet" 2>/dev/null || true
