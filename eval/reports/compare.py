@@ -21,7 +21,7 @@ import pandas as pd
 from eval.config import identity
 from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
-from eval.results.files import SWEEP_INDEX, read_json, read_trials
+from eval.results.files import SWEEP_INDEX, read_json, read_trials, unfinished
 from eval.results.stats import fisher_p, mcnemar_p
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
@@ -35,7 +35,10 @@ HOW_IT_RAN = ("backend", "mjx_impl")
 def _rows(folder: Path) -> pd.DataFrame:
     path = folder / "trials.parquet"
     if not path.is_file():
-        raise CompareError(f"{folder}: no trials.parquet; give folders written by graspeval run")
+        raise CompareError(
+            f"{folder}: no trials.parquet{unfinished(folder)}; give folders written by graspeval "
+            "run"
+        )
     return read_trials(path)
 
 

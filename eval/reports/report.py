@@ -20,7 +20,14 @@ from eval.errors import ReportError
 from eval.reports.shapes import shape_figure
 from eval.reports.worst import write_worst
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
-from eval.results.files import RUN_REPORT_FIGURES, SWEEP_INDEX, file_safe, read_json, read_trials
+from eval.results.files import (
+    RUN_REPORT_FIGURES,
+    SWEEP_INDEX,
+    file_safe,
+    read_json,
+    read_trials,
+    unfinished,
+)
 from eval.results.plots import MARKERS, error_bars, failure_figure, pyplot
 from eval.results.stats import wilson_interval
 
@@ -142,7 +149,10 @@ def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
     ``worst`` objects (``worst/``)."""
     trials = folder / "trials.parquet"
     if not trials.is_file():
-        raise ReportError(f"{folder}: no trials.parquet; give a folder written by run or sweep")
+        raise ReportError(
+            f"{folder}: no trials.parquet{unfinished(folder)}; give a folder written by run or "
+            "sweep"
+        )
     frame = read_trials(trials)
     sweep = folder / SWEEP_INDEX
     swept = list(read_json(sweep)["grid"]) if sweep.is_file() else []

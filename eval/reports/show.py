@@ -23,7 +23,7 @@ from eval.config import RunConfig
 from eval.errors import ShowError
 from eval.execution.batches import apply_draws, trial_model
 from eval.progress import progress
-from eval.results.files import SWEEP_INDEX, file_safe, read_trials
+from eval.results.files import SWEEP_INDEX, file_safe, read_trials, unfinished
 from eval.studies.sweep import sweep_points
 from eval.timer import Timer
 from eval.trial.noise import make_noise
@@ -67,7 +67,7 @@ def _recorded(folder: Path, point: int | None) -> tuple[RunConfig, Path]:
     if not manifest.is_file() or not rows.is_file():
         raise ShowError(
             f"{folder}: needs manifest.json and trials.parquet from graspeval run, or a sweep's "
-            f"{SWEEP_INDEX}"
+            f"{SWEEP_INDEX}{unfinished(folder)}"
         )
     return configargs.load_config_file(str(manifest), RunConfig), rows
 

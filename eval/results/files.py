@@ -145,6 +145,13 @@ RUN_OUTPUTS = (
 )  # fmt: skip
 
 
+def unfinished(folder: Path) -> str:
+    """What to say of a folder without trials.parquet: that it holds a stopped run, if it does."""
+    if (folder / JOURNAL).is_dir():
+        return f" (a run stopped part way: the same command with --out {folder} finishes it)"
+    return ""
+
+
 def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
     """Refuses to write a run into a folder that holds one already (its files, and anything
     beside them such as ``show/`` sheets, would mix with the new run's), unless ``overwrite``

@@ -97,6 +97,10 @@ def test_rows_made_before_a_run_is_stopped_are_kept_for_its_re_run(tmp_path, mon
     assert main([*failing, "--out", str(tmp_path)]) == 130
     said = f"the rows made so far are kept in {tmp_path / 'journal'}; the same command with --out"
     assert said in capsys.readouterr().err
+    for command in (["report", str(tmp_path)], ["show", str(tmp_path), "--trial", "0"]):
+        assert main(command) == 2
+        hint = f"(a run stopped part way: the same command with --out {tmp_path} finishes it)"
+        assert hint in capsys.readouterr().err
     journaled = [pd.read_parquet(f) for f in (tmp_path / "journal").glob("*.parquet")]
     assert sum(map(len, journaled)) == 3 and not (tmp_path / "trials.parquet").exists()
     monkeypatch.undo()
