@@ -123,9 +123,14 @@ def test_ctrl_c_while_the_run_waits_for_its_simulation_drops_the_batches_queued(
     for job in range(5):
         simulator.put(job)
     main = threading.main_thread().ident
-    threading.Timer(0.2, signal.pthread_kill, (main, signal.SIGINT)).start()  # a real Ctrl-C
-    with pytest.raises(KeyboardInterrupt):
-        simulator.close()
+    # a real Ctrl-C, handled as Python does from a terminal (a background job ignores SIGINT)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Timer(0.2, signal.pthread_kill, (main, signal.SIGINT)).start()
+        with pytest.raises(KeyboardInterrupt):
+            simulator.close()
+    finally:
+        signal.signal(signal.SIGINT, before)
     # an interrupted join may report the thread ended while it runs on: wait as long as the
     # four jobs left would take, then count
     time.sleep(2.5)
