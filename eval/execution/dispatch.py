@@ -113,12 +113,11 @@ def run_points(
     points = prepare_points(configs, protocol, backend, finished, journals)
     for point in points:
         point.timer.resumed = len(point.rows)
+        if not point.left and point.finished is not None:  # every row resumed
+            point.finished(point.ordered())
     resumed = sum(len(p.rows) for p in points)
     if resumed:
         tqdm.write(f"graspeval: resuming: {resumed:,} rows kept from before", file=sys.stderr)
-    for point in points:
-        if not point.left and point.finished is not None:  # every row resumed
-            point.finished(point.ordered())
     processes = process_count(configs[0], sum(len(p.left) for p in points))
     with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
         bar.update(resumed)

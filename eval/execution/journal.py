@@ -69,7 +69,7 @@ class RowJournal:
         if not files:
             return [], list(trials)
         rows = pd.concat([read_trials(f) for f in files], ignore_index=True)
-        rows = rows.drop_duplicates(["trial", "method"])  # a file written twice
+        rows = rows.drop_duplicates(["trial", "object", "seed", "method"])  # a trial run twice
         wanted = {(t.trial, t.object, t.seed): t for t in trials}
         keys = [(int(t), str(o), int(s)) for t, o, s in rows[["trial", "object", "seed"]].values]
         # a row of another draw (the run skipped other objects then) is not this run's trial

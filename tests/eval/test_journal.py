@@ -33,9 +33,19 @@ def test_the_trials_a_journal_holds_whole_are_kept_and_the_rest_left(tmp_path):
     journal.add([_row(2, 99, "denoun"), _row(2, 99, "suzuki")])  # trial 2 of another draw
     journal.flush()
     again = RowJournal(tmp_path / "journal", CONFIG)
-    rows, left = again.resume([_spec(0, 10), _spec(1, 11), _spec(2, 12)], methods=2)
+    trials = [_spec(0, 10), _spec(1, 11), _spec(2, 12), _spec(3, 13)]
+    rows, left = again.resume(trials, methods=2)
     assert sorted((r["trial"], r["method"]) for r in rows) == [(0, "denoun"), (0, "suzuki")]
-    assert [t.trial for t in left] == [1, 2]  # 1 half done, 2 drawn with another seed
+    assert [t.trial for t in left] == [1, 2, 3]  # 1 half done, 2 drawn with another seed
+    again.add([_row(2, 12, "denoun"), _row(2, 12, "suzuki"), _row(3, 13, "denoun")])
+    again.add([_row(3, 13, "denoun"), _row(3, 13, "suzuki")])  # 3 run again, whole this time
+    again.flush()
+    rows, left = RowJournal(tmp_path / "journal", CONFIG).resume(trials, methods=2)
+    assert sorted((r["trial"], r["seed"], r["method"]) for r in rows) == [
+        (0, 10, "denoun"), (0, 10, "suzuki"), (2, 12, "denoun"), (2, 12, "suzuki"),
+        (3, 13, "denoun"), (3, 13, "suzuki"),
+    ]  # fmt: skip
+    assert [t.trial for t in left] == [1]
 
 
 def test_a_journal_writes_a_file_per_batch_of_rows_or_of_seconds(tmp_path):
