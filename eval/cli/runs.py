@@ -3,10 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Container
+from collections.abc import Container, Iterator
+from pathlib import Path
 
 from eval.cli.common import add_command, add_run_flags, out_folder, run_config
+
+
+@contextlib.contextmanager
+def _resumable(command: str, out: Path, kept: Path, *patterns: str) -> Iterator[None]:
+    """Stopped (Ctrl-C, a crash) with rows kept in ``kept`` (files matching ``patterns``):
+    says where they wait and how to resume from them."""
+    try:
+        yield
+    except BaseException:
+        if any(any(kept.glob(pattern)) for pattern in patterns):
+            sys.stderr.write(
+                f"graspeval {command}: the rows made so far are kept in {kept}; the same "
+                f"command with --out {out} resumes from them\n"
+            )
+        raise
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -21,15 +38,8 @@ def _run(args: argparse.Namespace) -> int:
     refuse_finished_run(out, args.overwrite)  # before any work, not after it
     if args.overwrite:  # the old run's rows, which this one would resume from
         clear_run(out, RUN_STATE)
-    try:
+    with _resumable("run", out, out / JOURNAL, "*.parquet"):
         result = evaluate(dataclasses.replace(config, out=str(out)))
-    except BaseException:  # Ctrl-C or a crash: say where the rows made so far wait
-        if any((out / JOURNAL).glob("*.parquet")):
-            sys.stderr.write(
-                f"graspeval run: the rows made so far are kept in {out / JOURNAL}; the same "
-                f"command with --out {out} resumes from them\n"
-            )
-        raise
     result.write(out, args.overwrite)  # the old run stays until the new one is done
     print(markdown(result.summary).split("\n## Per ")[0])
     print(f"\nwrote {out}/: {', '.join(RUN_FILES)}")
@@ -43,7 +53,8 @@ def _sweep(args: argparse.Namespace) -> int:
     base = run_config(args)
     grid = parse_grid(args.grid or [])
     out = out_folder(base, "sweep-")
-    frame = run_sweep(base, grid, out)
+    with _resumable("sweep", out, out / "points", "*.parquet", "*/journal/*.parquet"):
+        frame = run_sweep(base, grid, out)
     table = sweep_markdown(frame, list(grid))
     (out / "summary.md").write_text(table)
     print(table)

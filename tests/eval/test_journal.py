@@ -148,3 +148,20 @@ def test_a_sweeps_point_stopped_part_way_resumes_from_its_own_journal(tmp_path, 
         "0000.parquet",
         "0001.parquet",
     ]
+
+
+def test_a_stopped_sweep_says_where_its_points_rows_wait(tmp_path, monkeypatch, capsys):
+    from eval.execution import batches
+
+    def interrupted(self, pending, bar=None):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(batches.Simulation, "run", interrupted)
+    sweep = ["sweep", *ARGS[1:], "--methods", "tests.eval.plugins:broken", "--workers", "1"]
+    assert main([*sweep, "--grid", "h=0.15,0.2", "--out", str(tmp_path)]) == 130
+    said = f"graspeval sweep: the rows made so far are kept in {tmp_path / 'points'}; the same"
+    assert said in capsys.readouterr().err
+    # every row is made before simulation (the planner raises), so both points were complete
+    assert sorted(p.name for p in (tmp_path / "points").iterdir()) == [
+        "0000.parquet", "0001.parquet"
+    ]  # fmt: skip
