@@ -161,7 +161,7 @@ def test_a_stopped_sweep_says_where_its_points_rows_wait(tmp_path, monkeypatch, 
     assert main([*sweep, "--grid", "h=0.15,0.2", "--out", str(tmp_path)]) == 130
     said = f"graspeval sweep: the rows made so far are kept in {tmp_path / 'points'}; the same"
     assert said in capsys.readouterr().err
-    # every row is made before simulation (the planner raises), so both points were complete
-    assert sorted(p.name for p in (tmp_path / "points").iterdir()) == [
-        "0000.parquet", "0001.parquet"
-    ]  # fmt: skip
+    # point 0's rows are all made before simulation (the planner raises): it is complete; the
+    # stop came before point 1 began
+    assert (tmp_path / "points" / "0000.parquet").is_file()
+    assert not list((tmp_path / "points").glob("0001/journal/*.parquet"))
