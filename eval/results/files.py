@@ -158,8 +158,8 @@ def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
     (``clear_run`` removes that run's outputs once the new one is ready to write).
 
     Raises:
-        EvalError: naming the file found; a sweep's folder, even with ``overwrite`` (its
-            points would stay beside the run).
+        EvalError: naming the file found; a sweep's or a study's folder, even with
+            ``overwrite`` (its points or its study would stay beside the run).
     """
     refuse_other_kind(out, "run")
     found = [name for name in RUN_MARKERS if (out / name).exists()]
