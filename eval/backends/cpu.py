@@ -2,9 +2,10 @@
 
 A batch holds one object's trials (C MuJoCo takes one model's data at a time), and a dataset run
 has few trials an object: a batch of two trials would keep two of sixteen cores busy. So every
-batch is cut into pieces of a few trials, and the pieces of all the batches that have come are
-simulated side by side on ``workers`` threads (``rollout`` releases the GIL), one thread a piece:
-the cores stay busy whatever the number of objects.
+batch is cut into pieces of a few trials, and the pieces of one batch after another are
+simulated side by side on ``workers`` threads (``rollout`` releases the GIL), one thread a piece,
+the next batch taken as the last one's pieces are handed out: the cores stay busy whatever the
+number of objects, and the batches not begun stay queued.
 """
 
 from __future__ import annotations
