@@ -18,9 +18,10 @@ from eval.results.files import read_trials, trials_frame, write_atomic
 from eval.trial.sampling import TrialSpec
 
 
-def claim(folder: Path, config: RunConfig, holds: str) -> None:
+def claim(folder: Path, config: RunConfig, holds: str, record: bool = True) -> None:
     """Records in ``folder/config.json`` which run the files there (``holds``: what they are)
-    belong to, or refuses a folder of another run's: resuming it would mix two runs' rows.
+    belong to (``record`` false: only checks), or refuses a folder of another run's: resuming
+    it would mix two runs' rows.
 
     Raises:
         RunConfigError: the folder is another config's.
@@ -28,7 +29,8 @@ def claim(folder: Path, config: RunConfig, holds: str) -> None:
     index = folder / "config.json"
     described = config.identity()
     if not index.exists():
-        write_atomic(index, lambda p: p.write_text(json.dumps(described, indent=2)))
+        if record:
+            write_atomic(index, lambda p: p.write_text(json.dumps(described, indent=2)))
     elif json.loads(index.read_text()) != described:
         raise RunConfigError(
             f"{folder} holds {holds} of a run of another config; give a new --out, or pass "
@@ -59,7 +61,10 @@ class RowJournal:
         self._waiting: list[dict] = []
         self._written = time.monotonic()
         self._lock = threading.Lock()  # rows come from the simulation thread, a stop's flush not
-        claim(folder, config, "the rows")
+        self._config = config
+        # checked now, recorded with the first rows: a run refused or stopped before any leaves
+        # no folder behind
+        claim(folder, config, "the rows", record=False)
         self._files = len(list(folder.glob("*.parquet")))
 
     def resume(self, trials: list[TrialSpec], methods: int) -> tuple[list[dict], list[TrialSpec]]:
@@ -97,6 +102,8 @@ class RowJournal:
     def _write(self) -> None:
         if not self._waiting:
             return
+        if not self._files:
+            claim(self.folder, self._config, "the rows")
         frame = trials_frame(self._waiting)
         path = self.folder / f"{self._files:06d}.parquet"
         write_atomic(path, lambda p: frame.to_parquet(p, index=False))

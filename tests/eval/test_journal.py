@@ -87,7 +87,9 @@ def test_a_stopped_run_resumes_from_its_journal_and_gives_the_whole_runs_rows(tm
 
 
 def test_a_journal_of_another_config_is_refused_and_overwrite_starts_afresh(tmp_path, capsys):
-    RowJournal(tmp_path / "journal", RunConfig(objects=("tube",), seed=6))
+    other = RowJournal(tmp_path / "journal", RunConfig(objects=("tube",), seed=6))
+    other.add([_row(0, 10, "denoun")])
+    other.flush()
     assert main([*ARGS, "--out", str(tmp_path)]) == 2
     assert "holds the rows of a run of another config" in capsys.readouterr().err
     assert main([*ARGS, "--out", str(tmp_path), "--overwrite"]) == 0

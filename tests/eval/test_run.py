@@ -352,14 +352,16 @@ def test_an_overwrite_stopped_before_it_is_done_leaves_the_old_run(tmp_path, mon
     assert (out / "show" / "trial_0000.png").exists() and (out / "trials.parquet").exists()
 
 
-def test_a_run_too_large_for_the_memory_is_refused_before_any_work(monkeypatch, capsys):
+def test_a_run_too_large_for_the_memory_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
     from eval.config import RunConfig
     from eval.errors import RunConfigError
 
     monkeypatch.setattr("eval.execution.dispatch.physical_memory", lambda: 19_000_000)
     monkeypatch.setattr("eval.execution.points.build_in_workers", pytest.fail)  # nothing built
-    args = ["run", "--objects", "tube", "--poses", "3", "--reps", "1000", "--out", "never"]
+    never = tmp_path / "never"
+    args = ["run", "--objects", "tube", "--poses", "3", "--reps", "1000", "--out", str(never)]
     assert main(args) == 2
+    assert not never.exists()  # nor a journal left behind
     # 3,000 trials x 600 B + 6,000 rows x 3,000 B = 19.8 MB, over the 19 MB given
     expected = "3,000 trials (6,000 rows) need about 19.8 MB to hold their rows, more than this "
     assert expected + "machine's 19.0 MB" in capsys.readouterr().err
