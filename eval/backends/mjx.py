@@ -147,12 +147,18 @@ class MjxBackend:
 
     def _run_pool(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
         """``run_queue`` on pools of worlds (``warp_pool``), one a model structure: each batch's
-        trials join their pool as the batch comes, and every pool steps a block in turn."""
+        trials join their pool as the batch comes, and every pool steps a block in turn.
+
+        A batch is taken only while fewer trials than the widest pool wait for worlds: enough
+        for the pools to grow to their width, and the batches not taken stay queued, where a
+        stopped run drops them (``eval.execution.local``)."""
         pools: dict[int, tuple[mujoco.MjModel, WorldPool]] = {}
         feed, start = Feed(jobs), time.perf_counter()
         while feed.more or any(pool.busy for _, pool in pools.values()):
             wait = not any(pool.busy for _, pool in pools.values())
-            while job := feed.take(wait):
+            while sum(len(pool.waiting) for _, pool in pools.values()) < self.pool and (
+                job := feed.take(wait)
+            ):
                 wait = False
                 key, batch = job
                 source = self._source(batch)  # checked per batch, copied once per pool

@@ -95,6 +95,34 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials)
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
 
 
+def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(trials, monkeypatch):
+    # A pool of two worlds: the first batch (two trials) fills what may wait, so the first block
+    # steps with the other batches still queued (a stopped run drops them there); all still run
+    # as each would alone.
+    from eval.backends.warp_pool import WorldPool
+
+    first, second = trials
+    jobs: queue.Queue = queue.Queue()
+    for job in (("first", first), ("second", second), ("again", second), None):
+        jobs.put(job)
+    queued_at_block: list[int] = []
+    advance = WorldPool.advance
+
+    def noting_queue(pool) -> None:
+        queued_at_block.append(jobs.qsize())
+        advance(pool)
+
+    monkeypatch.setattr(WorldPool, "advance", noting_queue)
+    results = {}
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
+    backend.run_queue(jobs, results.__setitem__)
+    assert queued_at_block[0] == 3  # "second", "again" and the end
+    assert queued_at_block[-1] == 0
+    np.testing.assert_allclose(results["first"], _alone(first), atol=1e-6)
+    np.testing.assert_allclose(results["second"], _alone(second), atol=1e-6)
+    np.testing.assert_allclose(results["again"], results["second"], atol=1e-6)
+
+
 def test_the_width_widens_by_half_at_least_narrows_to_fit_and_else_stays():
     from eval.backends.warp_pool import next_width
 
