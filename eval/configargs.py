@@ -125,11 +125,13 @@ def add_config_flags(parser: argparse.ArgumentParser, config_cls: type, title: s
     for field in dataclasses.fields(config_cls):
         flags = [f"--{field.name.replace('_', '-')}", *field.metadata.get("flags", ())]
         default = format_value(field.default)
-        shape = (
-            {"action": argparse.BooleanOptionalAction}  # --name / --no-name
-            if hints[field.name] is bool
-            else {"metavar": _metavar(hints[field.name])}
-        )
+        kind = hints[field.name]
+        if kind is bool:
+            shape: dict[str, Any] = {"action": argparse.BooleanOptionalAction}  # --no-name too
+        elif _any_length(kind):  # --objects a.obj b.obj, as a shell glob expands, or a,b
+            shape = {"nargs": "+", "metavar": field.name.removesuffix("s").upper()}
+        else:
+            shape = {"metavar": _metavar(kind)}
         group.add_argument(
             *flags,
             dest=f"{config_cls.__name__}.{field.name}",
@@ -146,7 +148,9 @@ def config_from_args(args: argparse.Namespace, config_cls: type, base: Any | Non
     for field in dataclasses.fields(config_cls):
         key = f"{config_cls.__name__}.{field.name}"
         if hasattr(args, key):
-            value = getattr(args, key)  # text, or a flag's bool (--name / --no-name)
+            value = getattr(args, key)  # text, a flag's bool (--name / --no-name) or texts
+            if isinstance(value, list):  # the values after a flag of several (nargs)
+                value = ",".join(value)
             changes[field.name] = (
                 value
                 if isinstance(value, bool)
@@ -154,6 +158,11 @@ def config_from_args(args: argparse.Namespace, config_cls: type, base: Any | Non
             )
     base = base if base is not None else config_cls()
     return dataclasses.replace(base, **changes)
+
+
+def _any_length(kind: Any) -> bool:
+    """Whether ``kind`` is a tuple of any length (``tuple[str, ...]``)."""
+    return get_origin(kind) is tuple and get_args(kind)[1:] == (Ellipsis,)
 
 
 def _metavar(kind: Any) -> str:

@@ -410,6 +410,24 @@ def test_booleans_are_flags_with_a_no_form():
     assert run_config(parser.parse_args(["run"])).centroid_correction is True
 
 
+def test_flags_of_several_values_take_them_apart_or_comma_separated():
+    # ``--objects meshes/*.obj`` reaches graspeval as many arguments once the shell expands it
+    from eval.cli import build_parser
+    from eval.cli.common import run_config
+
+    parser = build_parser({"run"})
+
+    def config(*args: str):
+        return run_config(parser.parse_args(["run", *args, "--poses", "1"]))
+
+    apart = config("--objects", "tube", "duct_tape#mass=0.2,scale=1.1", "--methods", "suzuki")
+    joined = config("--objects", "tube,duct_tape#mass=0.2,scale=1.1", "--methods", "suzuki")
+    assert apart == joined
+    assert apart.objects == ("tube", "duct_tape#mass=0.2,scale=1.1")
+    assert apart.methods == ("suzuki",) and apart.poses == 1
+    assert config("--methods", "suzuki", "denoun").methods == ("suzuki", "denoun")
+
+
 def test_show_refuses_an_export_folder_it_cannot_write_in_one_line(tiny_run, tmp_path, capsys):
     out, _ = tiny_run
     under_a_file = out / "manifest.json" / "cell"
