@@ -68,10 +68,32 @@ def _tune(args: argparse.Namespace) -> int:
     base = run_config(args)
     spaces = parse_space(args.param or [])
     out = out_folder(base, "tune-")
-    study = tune(base, spaces, out, args.budget, args.method or base.methods[0], args.storage)
-    print(f"best success rate {study.best_value:.3f} with {study.best_params}")
+    method = args.method or base.methods[0]
+    best = tune(base, spaces, out, args.budget, method, args.storage, held_out=args.held_out)
+    print(
+        f"best of {best['trials']} study trials (number {best['best_trial']}): {best['params']}, "
+        f"{method} {_rate_text(best['tuning'], best['value'])} on the tuning trials"
+    )
+    held = best.get("held_out")
+    if held is not None:
+        print(
+            f"held out (seed {held['seed']}): the best {_rate_text(held['best'])}, the run's own "
+            f"{held['own']['params']} {_rate_text(held['own'])}; McNemar's exact p "
+            f"{held['mcnemar_p']:.3g}"
+        )
     print(f"wrote {out}/: best.json, study_trials.csv" + ("" if args.storage else ", study.db"))
     return 0
+
+
+def _rate_text(rate: dict | None, value: float | None = None) -> str:
+    """``50.0 % [9–91] (1 of 2)``; the bare rate where no counts were kept."""
+    if rate is None:
+        return f"{100 * value:.1f} %"
+    low, high = rate["wilson95"]
+    return (
+        f"{100 * rate['rate']:.1f} % [{100 * low:.0f}–{100 * high:.0f}] "
+        f"({rate['successes']} of {rate['trials']})"
+    )
 
 
 def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str]) -> None:
@@ -131,4 +153,12 @@ def _tune_flags(tune: argparse.ArgumentParser) -> None:
     tune.add_argument("--budget", type=int, default=20, help="study trials in all (default: 20)")
     tune.add_argument("--method", default=None, help="method to maximise (default: the first)")
     tune.add_argument("--storage", default=None, help="Optuna storage URL (default: SQLite in OUT)")
+    tune.add_argument(
+        "--held-out",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="then run the best parameters and the run's own values on held-out trials (the "
+        "next seed) and compare them paired: the best of many noisy rates is optimistic "
+        "(default: on)",
+    )
     add_run_flags(tune, "run parameters (fixed for every study trial)")

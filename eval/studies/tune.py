@@ -3,6 +3,10 @@
 Every study trial evaluates one parameter set on the same randomised grasp trials (the run's
 seed fixes them). Storage is SQLite in the output folder unless a database URL is given (so
 several machines can share a study); re-running resumes it, up to the trial budget.
+
+The best of many noisy rates is an optimistic estimate of its own (the winner's curse): so the
+best parameters and the run's own values are then both evaluated on held-out trials (the same
+objects, poses and repetitions drawn from the next seed), and compared there, paired.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from pathlib import Path
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.results.files import refuse_other_kind
+from eval.results.stats import mcnemar_p, wilson_interval
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -114,8 +119,10 @@ def tune(
     storage: str | None = None,
     study_name: str = "graspeval",
     protocol: ProtocolConfig | None = None,
-):
-    """Runs study trials until ``budget`` of them are complete; returns the Optuna study.
+    held_out: bool = True,
+) -> dict:
+    """Runs study trials until ``budget`` of them are complete, then (``held_out``) the best
+    parameters and the run's own values on held-out trials; returns what ``best.json`` holds.
 
     Raises:
         RunConfigError: a budget under 1, a storage that cannot be opened, or a study of
@@ -161,12 +168,70 @@ def tune(
                 values[space.name] = trial.suggest_float(space.name, space.low, space.high)
         config = dataclasses.replace(base, methods=(method,), **values)
         rows, _ = run_trials(config, protocol)
-        return sum(r["outcome"] == "success" for r in rows) / len(rows)
+        successes = _successes(rows)
+        trial.set_user_attr("successes", sum(successes.values()))
+        trial.set_user_attr("trials", len(successes))
+        return sum(successes.values()) / len(successes)
 
     done = sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
     if done < budget:
         study.optimize(objective, n_trials=budget - done, show_progress_bar=True)
-    best = {"value": study.best_value, "params": study.best_params, "trials": len(study.trials)}
+    chosen = study.best_trial
+    best = {
+        "value": study.best_value,
+        "params": study.best_params,
+        "trials": len(study.trials),
+        "best_trial": chosen.number,
+        "tuning": _rate(chosen.user_attrs.get("successes"), chosen.user_attrs.get("trials")),
+    }
+    if held_out:
+        best["held_out"] = _held_out(study, base, spaces, method, protocol)
     (out / "best.json").write_text(json.dumps(best, indent=2))
     study.trials_dataframe().to_csv(out / "study_trials.csv", index=False)
-    return study
+    return best
+
+
+def _successes(rows: list[dict]) -> dict[int, bool]:
+    """Each grasp trial's success (one method's rows), by trial number."""
+    return {row["trial"]: row["outcome"] == "success" for row in rows}
+
+
+def _rate(successes: int | None, trials: int | None) -> dict | None:
+    """A success count as ``summary.json`` gives one: count, trials, rate, Wilson 95 %."""
+    if successes is None or not trials:  # a study trial stored before counts were kept
+        return None
+    rate = {"successes": successes, "trials": trials, "rate": successes / trials}
+    return {**rate, "wilson95": list(wilson_interval(successes, trials))}
+
+
+def _held_out(study, base: RunConfig, spaces: list[SearchSpace], method: str, protocol) -> dict:
+    """The best parameters and the run's own values on held-out trials (the next seed), with
+    McNemar's exact paired test; kept in the study, so a resumed study whose best has not
+    changed does not run them again."""
+    from eval.execution.dispatch import run_trials
+
+    chosen = study.best_trial.number
+    stored = study.user_attrs.get("held_out")
+    if stored is not None and stored["best_trial"] == chosen:
+        return stored
+    fresh = dataclasses.replace(base, methods=(method,), seed=base.seed + 1)
+    own = {space.name: getattr(base, space.name) for space in spaces}
+    best, _ = run_trials(dataclasses.replace(fresh, **study.best_params), protocol)
+    ours, _ = run_trials(fresh, protocol)
+    best_won, ours_won = _successes(best), _successes(ours)
+    paired = best_won.keys() & ours_won.keys()
+    held = {
+        "best_trial": chosen,
+        "seed": fresh.seed,
+        "best": _rate(sum(best_won.values()), len(best_won)),
+        "own": {
+            "params": json.loads(json.dumps(own)),
+            **_rate(sum(ours_won.values()), len(ours_won)),
+        },
+        "mcnemar_p": mcnemar_p(
+            sum(best_won[t] and not ours_won[t] for t in paired),
+            sum(ours_won[t] and not best_won[t] for t in paired),
+        ),
+    }
+    study.set_user_attr("held_out", held)
+    return held

@@ -40,6 +40,44 @@ def test_study_resumes_up_to_its_budget(tmp_path):
     assert json.loads((out / "best.json").read_text())["trials"] == 3
 
 
+def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from eval.execution import dispatch
+    from eval.results.stats import mcnemar_p
+
+    trials = ["--objects", "tube", "duct_tape", "--poses", "1", "--reps", "2"]
+    out = tmp_path / "t"
+    assert main(["tune", *trials, "--param", "h=0.2:0.3", "--budget", "2", "--seed", "3",
+                 "--out", str(out)]) == 0  # fmt: skip
+    best = json.loads((out / "best.json").read_text())
+    h = str(best["params"]["h"])
+
+    def run(seed: int, *flags: str) -> dict[int, bool]:
+        """Trial -> success of denoun in a plain run of the same trials."""
+        folder = tmp_path / f"run{seed}{''.join(flags)}"
+        argv = ["run", *trials, "--methods", "denoun", "--seed", str(seed), *flags]
+        assert main([*argv, "--out", str(folder)]) == 0
+        rows = pd.read_parquet(folder / "trials.parquet")
+        return dict(zip(rows["trial"], rows["outcome"] == "success", strict=True))
+
+    tuned, best_held, own_held = run(3, "--h", h), run(4, "--h", h), run(4)
+    assert best["tuning"]["successes"] == sum(tuned.values()) and best["tuning"]["trials"] == 4
+    assert best["value"] == sum(tuned.values()) / 4
+    held = best["held_out"]
+    assert held["seed"] == 4 and held["own"]["params"] == {"h": 0.25}  # the run's default h
+    assert held["best"]["successes"] == sum(best_held.values())
+    assert held["own"]["successes"] == sum(own_held.values()) and held["own"]["trials"] == 4
+    only_best = sum(best_held[t] and not own_held[t] for t in own_held)
+    only_own = sum(own_held[t] and not best_held[t] for t in own_held)
+    assert held["mcnemar_p"] == mcnemar_p(only_best, only_own)
+    # resumed with its budget spent and the same best: nothing runs again
+    monkeypatch.setattr(dispatch, "run_trials", lambda *a, **k: pytest.fail("ran trials again"))
+    assert main(["tune", *trials, "--param", "h=0.2:0.3", "--budget", "2", "--seed", "3",
+                 "--out", str(out)]) == 0  # fmt: skip
+    assert json.loads((out / "best.json").read_text()) == best
+
+
 @pytest.mark.parametrize(
     ("params", "message"),
     [
