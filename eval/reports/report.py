@@ -1,16 +1,16 @@
-"""``graspeval report DIR``: Markdown and self-contained HTML from a run or sweep folder.
+"""``graspeval report DIR``: Markdown and self-contained HTML from a run, sweep or study folder.
 
 A run: its summary (ours beside the paper's, paired tests) and the failure figure. A sweep:
 its table per point, the spread over the points, each point's own summary (points are never
 pooled: every point ran the same trials), failure rate against each swept field (lines) and
-two (heatmap). Trial sheets that ``show`` wrote (``DIR/show/*.png``) close the report. Every
-figure is written as PNG and SVG beside the report; the HTML inlines the PNGs.
+two (heatmap). A study (``tune``): ``eval.reports.study``. Trial sheets that ``show`` wrote
+(``DIR/show/*.png``) close the report. Every figure is written as PNG and SVG beside the
+report; the HTML inlines the PNGs.
 """
 
 from __future__ import annotations
 
 import base64
-import io
 import re
 from pathlib import Path
 
@@ -18,34 +18,27 @@ import pandas as pd
 
 from eval.errors import ReportError
 from eval.reports.shapes import shape_figure
+from eval.reports.study import study_report
 from eval.reports.worst import write_worst
 from eval.results import markdown, spread_markdown, summarise, sweep_markdown
 from eval.results.files import (
     RUN_REPORT_FIGURES,
     SWEEP_INDEX,
     file_safe,
+    holds,
     read_json,
     read_trials,
     unfinished,
 )
-from eval.results.plots import MARKERS, error_bars, failure_figure, pyplot
+from eval.results.plots import (
+    MARKERS,
+    axis_label,
+    encoded,
+    error_bars,
+    failure_figure,
+    pyplot,
+)
 from eval.results.stats import wilson_interval
-
-# Units of the run fields a sweep may vary, for the axes (fields not named here have none).
-UNITS = {"h": "m", "friction": "μ", "close_effort": "share of TORQUE_MAX",
-         "hold_force": "share of TORQUE_MAX", "camera_jitter": "mm, deg"}  # fmt: skip
-UNITS |= {f"crop_{axis}_{end}": "m" for axis in "xyz" for end in ("min", "max")}
-
-
-def _encoded(fig) -> dict[str, bytes]:
-    """The figure as PNG and SVG bytes."""
-    files = {}
-    for kind in ("png", "svg"):
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format=kind, dpi=90)
-        files[kind] = buffer.getvalue()
-    pyplot().close(fig)
-    return files
 
 
 def _failure(frame: pd.DataFrame) -> pd.Series:
@@ -90,7 +83,7 @@ def line_plots(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, byt
         for index, method in enumerate(methods):
             part = frame[frame["method"] == method]
             counts |= _method_line(ax, part, name, index, len(methods))
-        ax.set_xlabel(f"{name} ({UNITS[name]})" if name in UNITS else name)
+        ax.set_xlabel(axis_label(name))
         ax.set_ylabel("failure rate (%)")
         ax.set_ylim(-4, 104)  # markers at 0 % and 100 % stay in view
         n = ", ".join(map(str, sorted(counts)))
@@ -100,7 +93,7 @@ def line_plots(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, byt
                      fontsize=9)  # fmt: skip
         ax.legend(fontsize=8)
         fig.tight_layout()
-        figures[f"failure_vs_{name}"] = _encoded(fig)
+        figures[f"failure_vs_{name}"] = encoded(fig)
     return figures
 
 
@@ -119,14 +112,14 @@ def heatmaps(frame: pd.DataFrame, swept: list[str]) -> dict[str, dict[str, bytes
         image = ax.imshow(100 * table.values, vmin=0, vmax=100, cmap="magma_r", aspect="auto")
         ax.set_xticks(range(len(table.columns)), [str(c) for c in table.columns])
         ax.set_yticks(range(len(table.index)), [str(i) for i in table.index])
-        ax.set_xlabel(f"{b} ({UNITS[b]})" if b in UNITS else b)
-        ax.set_ylabel(f"{a} ({UNITS[a]})" if a in UNITS else a)
+        ax.set_xlabel(axis_label(b))
+        ax.set_ylabel(axis_label(a))
         for (i, j), value in pd.DataFrame(table.values).stack().items():
             ax.text(j, i, f"{100 * value:.0f}", ha="center", va="center", color="tab:blue")
         ax.set_title(f"{method}: failure rate (%)")
         fig.colorbar(image, ax=ax, label="failure rate (%)")
         fig.tight_layout()
-        figures[f"heatmap_{file_safe(method)}"] = _encoded(fig)
+        figures[f"heatmap_{file_safe(method)}"] = encoded(fig)
     return figures
 
 
@@ -147,6 +140,10 @@ def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
     """Writes report.md (with PNG and SVG figures beside it) and report.html (the PNGs
     inlined) into ``folder``; for a run over several objects, the sheets of each method's
     ``worst`` objects (``worst/``)."""
+    if (held := holds(folder)) is not None and held[0] == "study":
+        sections, figures = study_report(folder)
+        header = ["# graspeval report", "", f"Source: `{folder}`.", ""]
+        return _write(folder, [*header, *sections], figures, [])
     trials = folder / "trials.parquet"
     if not trials.is_file():
         raise ReportError(
@@ -166,10 +163,18 @@ def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
         summary = summarise(frame)
         sections += [markdown(summary).replace("# Failure rates", "## Failure rates", 1)]
         failure, shape = RUN_REPORT_FIGURES  # the names --overwrite clears
-        figures = {failure: _encoded(failure_figure(summary))}
+        figures = {failure: encoded(failure_figure(summary))}
         if len(summary.get("objects", {})) > 1:
-            figures[shape] = _encoded(shape_figure(summary["objects"]))
+            figures[shape] = encoded(shape_figure(summary["objects"]))
         after = write_worst(folder, frame, worst)
+    return _write(folder, sections, figures, after)
+
+
+def _write(
+    folder: Path, sections: list[str], figures: dict[str, dict[str, bytes]], after: list[str]
+) -> tuple[Path, Path]:
+    """Writes the figures, then report.md and report.html: ``sections``, the figures,
+    ``after`` and the sheets ``show`` wrote."""
     for name, files in figures.items():
         for kind, data in files.items():
             (folder / f"{name}.{kind}").write_bytes(data)

@@ -22,6 +22,30 @@ def pyplot():
 MARKERS = ("o", "s", "^", "D", "v", "P")  # one a method, in order
 
 
+# Units of the run fields a sweep or study may vary, for the axes (fields not named have none).
+UNITS = {"h": "m", "friction": "μ", "close_effort": "share of TORQUE_MAX",
+         "hold_force": "share of TORQUE_MAX", "camera_jitter": "mm, deg"}  # fmt: skip
+UNITS |= {f"crop_{axis}_{end}": "m" for axis in "xyz" for end in ("min", "max")}
+
+
+def axis_label(field: str) -> str:
+    """A run field's name as an axis label, with its unit where it has one."""
+    return f"{field} ({UNITS[field]})" if field in UNITS else field
+
+
+def encoded(fig) -> dict[str, bytes]:
+    """The figure as PNG and SVG bytes (a report writes both, and inlines the PNG)."""
+    import io
+
+    files = {}
+    for kind in ("png", "svg"):
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=kind, dpi=90)
+        files[kind] = buffer.getvalue()
+    pyplot().close(fig)
+    return files
+
+
 def error_bars(rates, bounds) -> list[list[float]]:
     """Error bar lengths (percent) below and above each rate from its Wilson bounds (0-1): a
     bound can sit a rounding error past the rate (0/n, n/n), so never below 0."""

@@ -181,6 +181,7 @@ def tune(
         "value": study.best_value,
         "params": study.best_params,
         "trials": len(study.trials),
+        "method": method,
         "best_trial": chosen.number,
         "tuning": _rate(chosen.user_attrs.get("successes"), chosen.user_attrs.get("trials")),
     }

@@ -78,6 +78,41 @@ def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_pat
     assert json.loads((out / "best.json").read_text()) == best
 
 
+def test_a_study_reports_its_trials_ranked_with_their_counts_and_a_figure_a_field(tmp_path):
+    import pandas as pd
+
+    out = tmp_path / "t"
+    params = ["--param", "axis_rule=results,literal", "--budget", "3", "--no-held-out"]
+    assert main([*TUNE, *params, "--out", str(out)]) == 0
+    best = json.loads((out / "best.json").read_text())
+    assert "held_out" not in best and best["method"] == "denoun"
+    assert main(["report", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    study = pd.read_csv(out / "study_trials.csv")
+    lines = {line.split("|")[1].strip(): line for line in text.splitlines() if line[:2] == "| "}
+    for row in study.itertuples():  # each study trial with its values and its own count
+        cells = [cell.strip() for cell in lines[str(row.number)].split("|")]
+        assert f"{row.params_h:.4g}" in cells and row.params_axis_rule in cells
+        assert cells[-2].endswith(f"({row.user_attrs_successes}/{row.user_attrs_trials})")
+    cells = [line.split("|")[1].strip() for line in text.splitlines() if line.startswith("| ")]
+    ranked = [int(cell) for cell in cells if cell.isdigit()]  # the ranking's study trials
+    rates = dict(zip(study["number"], study["value"], strict=True))
+    assert [rates[n] for n in ranked] == sorted(rates.values(), reverse=True)
+    assert f"the best for denoun is number {best['best_trial']}" in text
+    assert "No held-out check was run" in text
+    for field in ("h", "axis_rule"):
+        assert (out / f"success_vs_{field}.png").read_bytes()[:4] == b"\x89PNG"
+        assert f"![success_vs_{field}](success_vs_{field}.png)" in text
+    assert "data:image/png;base64," in (out / "report.html").read_text()
+
+
+def test_a_study_not_yet_finished_reports_in_one_line(tmp_path, capsys):
+    (tmp_path / "study.db").write_bytes(b"")
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no best.json yet; run graspeval tune there" in err[0]
+
+
 @pytest.mark.parametrize(
     ("params", "message"),
     [
