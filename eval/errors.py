@@ -25,7 +25,7 @@ class BackendUnavailableError(EvalError):
 
 
 class ReportError(EvalError):
-    """The folder holds no run or sweep to report on."""
+    """The folder holds no run, sweep or finished study to report on."""
 
 
 class CompareError(EvalError):

@@ -72,14 +72,15 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
         commands,
         "report",
         _report,
-        "Markdown and self-contained HTML report of a run or sweep folder",
+        "Markdown and self-contained HTML report of a run, sweep or tune folder",
         "Writes DIR/report.md (figures as PNG and SVG beside it) and a "
         "self-contained DIR/report.html: ours beside the paper's table, paired tests, per "
         "object and pose; for a sweep each point apart, the spread and the figures over the "
-        "swept fields; the trial sheets graspeval show wrote.",
+        "swept fields; for a study its trials ranked, the held-out check and success against "
+        "each tuned field; the trial sheets graspeval show wrote.",
     )
     if "report" in flags_for:
-        report.add_argument("folder", help="a folder written by graspeval run or sweep")
+        report.add_argument("folder", help="a folder written by graspeval run, sweep or tune")
         report.add_argument(
             "--worst",
             type=int,

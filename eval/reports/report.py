@@ -147,8 +147,8 @@ def build_report(folder: Path, worst: int = 3) -> tuple[Path, Path]:
     trials = folder / "trials.parquet"
     if not trials.is_file():
         raise ReportError(
-            f"{folder}: no trials.parquet{unfinished(folder)}; give a folder written by run or "
-            "sweep"
+            f"{folder}: no trials.parquet{unfinished(folder)}; give a folder written by run, "
+            "sweep or tune"
         )
     frame = read_trials(trials)
     sweep = folder / SWEEP_INDEX
