@@ -6,6 +6,7 @@ import itertools
 
 import pandas as pd
 
+from eval.results.stats import mcnemar_p
 from eval.results.summary import (
     PAPER_COLUMNS,
     TESTED,
@@ -200,17 +201,26 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
         point: ", ".join(f"{name}={part[name].iloc[0]}" for name in swept)
         for point, part in frame.groupby("point")
     }
+    pairs = len(label) * (len(label) - 1) // 2
     lines = [
-        "| method | lowest success [95 %] | at | highest success [95 %] | at |",
-        "| --- | ---: | --- | ---: | --- |",
+        "| method | lowest success [95 %] | at | highest success [95 %] | at | paired p |",
+        "| --- | ---: | --- | ---: | --- | ---: |",
     ]
     for method, by_point in rates.items():
         low = min(by_point, key=lambda p: by_point[p]["rate"])
         high = max(by_point, key=lambda p: by_point[p]["rate"])
+        p = _paired_p(frame[frame["method"] == method], low, high)
         lines.append(
             f"| {method} | {percent_cell(by_point[low])} | {label[low]} | "
-            f"{percent_cell(by_point[high])} | {label[high]} |"
+            f"{percent_cell(by_point[high])} | {label[high]} | {p:.3g} "
+            f"({min(1.0, p * pairs):.3g} over {pairs}) |"
         )
+    lines += [
+        "",
+        "Paired p: McNemar's exact test of the highest point against the lowest on the same "
+        "trials; the extremes are picked from every pair of points, so in brackets the "
+        "Bonferroni bound over those pairs.",
+    ]
     if len(rates) > 1:
         orders = {
             point: _ranking({m: r[point]["rate"] for m, r in rates.items()}) for point in label
@@ -222,6 +232,18 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
         if others:
             lines.append("Elsewhere: " + "; ".join(others) + ".")
     return "\n".join(lines) + "\n"
+
+
+def _paired_p(rows: pd.DataFrame, low: int, high: int) -> float:
+    """McNemar's exact p of one method's rows at point ``high`` against ``low``, paired by
+    trial (every point ran the same trials)."""
+    if low == high:  # one point
+        return 1.0
+    won = rows.assign(won=rows["outcome"] == "success").pivot(
+        index="trial", columns="point", values="won"
+    )
+    won = won[[low, high]].dropna().astype(bool)
+    return mcnemar_p(int((won[high] & ~won[low]).sum()), int((won[low] & ~won[high]).sum()))
 
 
 def _ranking(rates: dict[str, float]) -> str:

@@ -73,9 +73,16 @@ def test_the_spread_names_each_methods_extremes_and_the_points_where_the_ranking
                 )
             )
     text = spread_markdown(pd.concat(points, ignore_index=True), ["friction_scale"])
+    # denoun: trial 0 succeeds at 0.3, trials 0-3 at 1.0: 3 discordant pairs, all one way,
+    # p = 2 x 0.5^3 = 0.25; three pairs of points, so 0.75 at most over them
     assert (
-        "| denoun | 20.0% [4–62] | friction_scale=0.3 | 80.0% [38–96] | friction_scale=1.0 |"
-        in (text)
+        "| denoun | 20.0% [4–62] | friction_scale=0.3 | 80.0% [38–96] | friction_scale=1.0 | "
+        "0.25 (0.75 over 3) |" in text
+    )
+    # suzuki: trial 0 alone at 1.0 (the lowest), trials 0-1 at 0.3 and 0.6 (the first highest)
+    assert (
+        "| suzuki | 20.0% [4–62] | friction_scale=1.0 | 40.0% [12–77] | friction_scale=0.3 | "
+        "1 (1 over 3) |" in text
     )
     assert "Ranking denoun > suzuki (by success) at 2 of 3 points." in text
     assert "Elsewhere: suzuki > denoun at friction_scale=0.3." in text
