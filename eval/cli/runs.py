@@ -47,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from eval.results import sweep_markdown
+    from eval.results import spread_markdown, sweep_markdown
     from eval.studies.sweep import parse_grid, run_sweep
 
     base = run_config(args)
@@ -55,7 +55,9 @@ def _sweep(args: argparse.Namespace) -> int:
     out = out_folder(base, "sweep-")
     with _resumable("sweep", out, out / "points", "*.parquet", "*/journal/*.parquet"):
         frame = run_sweep(base, grid, out)
-    table = sweep_markdown(frame, list(grid))
+    swept = list(grid)
+    spread = spread_markdown(frame, swept)
+    table = f"{sweep_markdown(frame, swept)}\n## Spread over the sweep\n\n{spread}"
     (out / "summary.md").write_text(table)
     print(table)
     print(f"wrote {out}/: trials.parquet, points/, sweep.json, summary.md")

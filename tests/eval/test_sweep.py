@@ -188,6 +188,9 @@ def test_report_renders_from_a_small_two_field_sweep(tmp_path):
     out = tmp_path / "s"
     args = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "1", "--out", str(out)]
     assert main([*args, "--grid", "h=0.2,0.3", "--grid", "crop_z_max=0.3,0.5"]) == 0
+    summary = (out / "summary.md").read_text()  # the points' table and their spread
+    assert "| h | crop_z_max | method |" in summary and "## Spread over the sweep" in summary
+    assert "(1 over 6) |" in summary  # one trial a point: no pair of points can differ much
     assert main(["report", str(out)]) == 0
     text = (out / "report.md").read_text()
     assert "| h | crop_z_max | method |" in text and "Overall" not in text
