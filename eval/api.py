@@ -52,7 +52,8 @@ class RunResult:
     def write(self, out_dir: str | Path, overwrite: bool = False) -> Path:
         """Writes exactly what ``graspeval run`` writes into ``out_dir``; returns the folder.
         Stopped mid-way (Ctrl-C, a full disk), it removes what it wrote; once written, the
-        run's journal (``OUT/journal``, its rows kept while it ran) is removed.
+        run's journal (``OUT/journal`` of the run's ``out``, its rows kept while it ran, and
+        of ``out_dir``) is removed.
 
         Raises:
             EvalError: ``out_dir`` holds a run already and ``overwrite`` is false (with it,
@@ -76,7 +77,9 @@ class RunResult:
             for name in RUN_FILES:
                 (out / name).unlink(missing_ok=True)
             raise
-        clear_run(out, (JOURNAL,))  # its rows are all in trials.parquet now
+        kept_in = {out} | ({Path(self.config.out)} if self.config.out else set())
+        for folder in kept_in:  # its rows are all in trials.parquet now
+            clear_run(folder, (JOURNAL,))
         return out
 
 

@@ -86,6 +86,16 @@ def test_a_stopped_run_resumes_from_its_journal_and_gives_the_whole_runs_rows(tm
     assert json.loads((stopped / "manifest.json").read_text())["resumed_rows"] == 2
 
 
+def test_a_run_written_elsewhere_removes_the_journal_it_kept_while_it_ran(tmp_path):
+    import eval
+
+    result = eval.evaluate(replace(CONFIG, reps=1, out=str(tmp_path / "kept")))
+    assert (tmp_path / "kept" / "journal").is_dir()  # kept while it ran, until written
+    result.write(tmp_path / "written")
+    assert (tmp_path / "written" / "trials.parquet").is_file()
+    assert not (tmp_path / "kept" / "journal").exists()
+
+
 def test_a_journal_of_another_config_is_refused_and_overwrite_starts_afresh(tmp_path, capsys):
     other = RowJournal(tmp_path / "journal", RunConfig(objects=("tube",), seed=6))
     other.add([_row(0, 10, "denoun")])
