@@ -38,9 +38,11 @@ def trials():
     return first, dataclasses.replace(batch, initial_states=states)
 
 
-def _alone(batch) -> np.ndarray:
-    """The batch's sensors from a chunk of its own (graph mode native, no pool)."""
-    return mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=0).run(batch)
+@pytest.fixture(scope="module")
+def alone(trials) -> tuple[np.ndarray, np.ndarray]:
+    """Each batch's sensors from a chunk of its own (graph mode native, no pool)."""
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=0)
+    return tuple(backend.run(batch) for batch in trials)
 
 
 class _Trickle(queue.Queue):
@@ -59,8 +61,8 @@ class _Trickle(queue.Queue):
         return self.items.pop(0)
 
 
-def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials):
-    first, second = trials
+def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials, alone):
+    (first, second), (first_alone, second_alone) = trials, alone
     both = dataclasses.replace(
         second,
         controls=[*second.controls, first.controls[0]],
@@ -70,38 +72,40 @@ def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials)
     )
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
     ours = backend.run(both)
-    np.testing.assert_allclose(ours[:2], _alone(second), atol=1e-6)
-    np.testing.assert_allclose(ours[2:], _alone(first)[:1], atol=1e-6)
+    np.testing.assert_allclose(ours[:2], second_alone, atol=1e-6)
+    np.testing.assert_allclose(ours[2:], first_alone[:1], atol=1e-6)
     # Two worlds for four blocks; then the third trial alone, in a pool narrowed to one world.
     assert backend.stats.pool_widths == [2, 1]
     assert backend.stats.world_steps == 4 * 2 * BLOCK + BLOCK
     assert backend.stats.trial_steps == 256 + 256 + BLOCK
 
 
-def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials):
+def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials, alone):
     # Iteration 1: the first batch in two worlds; its trial 0 ends after one block. 2: the pool
     # narrows to one world, trial 1 moved from world 1 to 0. 3: the second batch comes, the pool
     # widens to three worlds (trial 1 moved again). After two more blocks trial 1 ends and the
     # pool narrows to two worlds, the second batch's trials moved from worlds 1, 2 to 0, 1.
-    first, second = trials
+    (first, second), (first_alone, second_alone) = trials, alone
     jobs = _Trickle([("first", first), ("second", second), None], at=[1, 4, 4])
     results = {}
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=4)
     backend.run_queue(jobs, results.__setitem__)
-    np.testing.assert_allclose(results["first"], _alone(first), atol=1e-6)
-    np.testing.assert_allclose(results["second"], _alone(second), atol=1e-6)
+    np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
+    np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
     assert backend.stats.pool_widths == [2, 1, 3, 2]
     blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
 
 
-def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(trials, monkeypatch):
+def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
+    trials, alone, monkeypatch
+):
     # A pool of two worlds: the first batch (two trials) fills what may wait, so the first block
     # steps with the other batches still queued (a stopped run drops them there); all still run
     # as each would alone.
     from eval.backends.warp_pool import WorldPool
 
-    first, second = trials
+    (first, second), (first_alone, second_alone) = trials, alone
     jobs: queue.Queue = queue.Queue()
     for job in (("first", first), ("second", second), ("again", second), None):
         jobs.put(job)
@@ -118,8 +122,8 @@ def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(trials
     backend.run_queue(jobs, results.__setitem__)
     assert queued_at_block[0] == 3  # "second", "again" and the end
     assert queued_at_block[-1] == 0
-    np.testing.assert_allclose(results["first"], _alone(first), atol=1e-6)
-    np.testing.assert_allclose(results["second"], _alone(second), atol=1e-6)
+    np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
+    np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
     np.testing.assert_allclose(results["again"], results["second"], atol=1e-6)
 
 
