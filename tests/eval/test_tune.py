@@ -71,6 +71,13 @@ def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_pat
     only_best = sum(best_held[t] and not own_held[t] for t in own_held)
     only_own = sum(own_held[t] and not best_held[t] for t in own_held)
     assert held["mcnemar_p"] == mcnemar_p(only_best, only_own)
+    assert main(["report", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    assert "held-out trials (seed 4:" in text and f"p = {held['mcnemar_p']:.3g}" in text
+    assert f"| the best | h={best['params']['h']:.4g} | " in text
+    own = f"({sum(own_held.values())}/4) |"
+    assert any(line.startswith("| the run's own | h=0.25 | ") and line.endswith(own)
+               for line in text.splitlines())  # fmt: skip
     # resumed with its budget spent and the same best: nothing runs again
     monkeypatch.setattr(dispatch, "run_trials", lambda *a, **k: pytest.fail("ran trials again"))
     assert main(["tune", *trials, "--param", "h=0.2:0.3", "--budget", "2", "--seed", "3",
