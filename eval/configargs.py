@@ -128,8 +128,9 @@ def add_config_flags(parser: argparse.ArgumentParser, config_cls: type, title: s
         kind = hints[field.name]
         if kind is bool:
             shape: dict[str, Any] = {"action": argparse.BooleanOptionalAction}  # --no-name too
-        elif _any_length(kind):  # --objects a.obj b.obj, as a shell glob expands, or a,b
-            shape = {"nargs": "+", "metavar": field.name.removesuffix("s").upper()}
+        elif _any_length(kind):  # --objects a.obj b.obj (a shell glob), a,b or --objects b too
+            metavar = field.name.removesuffix("s").upper()
+            shape = {"nargs": "+", "action": "extend", "metavar": metavar}
         else:
             shape = {"metavar": _metavar(kind)}
         group.add_argument(

@@ -426,6 +426,9 @@ def test_flags_of_several_values_take_them_apart_or_comma_separated():
     assert apart.objects == ("tube", "duct_tape#mass=0.2,scale=1.1")
     assert apart.methods == ("suzuki",) and apart.poses == 1
     assert config("--methods", "suzuki", "denoun").methods == ("suzuki", "denoun")
+    assert config("--objects", "tube", "--objects", "gloves,duct_tape").objects == (
+        "tube", "gloves", "duct_tape",
+    )  # fmt: skip
 
 
 def test_show_refuses_an_export_folder_it_cannot_write_in_one_line(tiny_run, tmp_path, capsys):
