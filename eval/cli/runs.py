@@ -79,8 +79,8 @@ def _tune(args: argparse.Namespace) -> int:
     held = best.get("held_out")
     if held is not None:
         print(
-            f"held out (seed {held['seed']}): the best {_rate_text(held['best'])}, the run's own "
-            f"{held['own']['params']} {_rate_text(held['own'])}; McNemar's exact p "
+            f"held out (seed {held['seed']}): the best {_rate_text(held['best'])}, the run's "
+            f"own {held['own']['params']} {_rate_text(held['own'])}; McNemar's exact p "
             f"{held['mcnemar_p']:.3g}"
         )
     print(f"wrote {out}/: best.json, study_trials.csv" + ("" if args.storage else ", study.db"))
@@ -88,14 +88,12 @@ def _tune(args: argparse.Namespace) -> int:
 
 
 def _rate_text(rate: dict | None, value: float | None = None) -> str:
-    """``50.0 % [9–91] (1 of 2)``; the bare rate where no counts were kept."""
+    """``25.0% [5–70] (1 of 4)``; the bare rate ``value`` where no counts were kept."""
+    from eval.results import percent_cell
+
     if rate is None:
-        return f"{100 * value:.1f} %"
-    low, high = rate["wilson95"]
-    return (
-        f"{100 * rate['rate']:.1f} % [{100 * low:.0f}–{100 * high:.0f}] "
-        f"({rate['successes']} of {rate['trials']})"
-    )
+        return f"{100 * value:.1f}%"
+    return f"{percent_cell(rate)} ({rate['count']} of {rate['n']})"
 
 
 def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str]) -> None:

@@ -15,6 +15,8 @@ from eval.errors import ReportError
 from eval.results.files import read_json
 from eval.results.plots import axis_label, encoded, error_bars, pyplot
 from eval.results.stats import wilson_interval
+from eval.results.summary import rate_entry
+from eval.results.tables import percent_cell
 
 STUDY_TRIALS = "study_trials.csv"
 RANKED = 20  # study trials the ranking shows
@@ -44,10 +46,10 @@ def study_trials(folder: Path) -> pd.DataFrame:
 
 
 def _rate_cell(successes: float, trials: float, rate: float) -> str:
+    """A study trial's success as a table cell; the bare rate where no counts were kept."""
     if pd.isna(trials):
-        return f"{100 * rate:.1f} %"
-    low, high = wilson_interval(int(successes), int(trials))
-    return f"{100 * rate:.1f} % [{100 * low:.0f}–{100 * high:.0f}] ({int(successes)}/{int(trials)})"
+        return f"{100 * rate:.1f}%"
+    return f"{percent_cell(rate_entry(int(successes), int(trials)))} ({successes:.0f}/{trials:.0f})"
 
 
 def _held_out_lines(best: dict) -> list[str]:
@@ -71,7 +73,7 @@ def _held_out_lines(best: dict) -> list[str]:
         "| --- | --- | ---: |",
     ]
     for name, params, rate in rows:
-        cell = _rate_cell(rate["successes"], rate["trials"], rate["rate"])
+        cell = _rate_cell(rate["count"], rate["n"], rate["rate"])
         lines.append(f"| {name} | {_values(params)} | {cell} |")
     return [*lines, ""]
 

@@ -18,7 +18,8 @@ from pathlib import Path
 from eval import configargs
 from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.results.files import refuse_other_kind
-from eval.results.stats import mcnemar_p, wilson_interval
+from eval.results.stats import mcnemar_p
+from eval.results.summary import rate_entry
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -198,11 +199,9 @@ def _successes(rows: list[dict]) -> dict[int, bool]:
 
 
 def _rate(successes: int | None, trials: int | None) -> dict | None:
-    """A success count as ``summary.json`` gives one: count, trials, rate, Wilson 95 %."""
-    if successes is None or not trials:  # a study trial stored before counts were kept
-        return None
-    rate = {"successes": successes, "trials": trials, "rate": successes / trials}
-    return {**rate, "wilson95": list(wilson_interval(successes, trials))}
+    """A success count as ``summary.json`` gives one (``rate_entry``); None for a study trial
+    stored before counts were kept."""
+    return None if successes is None or not trials else rate_entry(successes, trials)
 
 
 def _held_out(study, base: RunConfig, spaces: list[SearchSpace], method: str, protocol) -> dict:
@@ -224,10 +223,10 @@ def _held_out(study, base: RunConfig, spaces: list[SearchSpace], method: str, pr
     held = {
         "best_trial": chosen,
         "seed": fresh.seed,
-        "best": _rate(sum(best_won.values()), len(best_won)),
+        "best": rate_entry(sum(best_won.values()), len(best_won)),
         "own": {
             "params": json.loads(json.dumps(own)),
-            **_rate(sum(ours_won.values()), len(ours_won)),
+            **rate_entry(sum(ours_won.values()), len(ours_won)),
         },
         "mcnemar_p": mcnemar_p(
             sum(best_won[t] and not ours_won[t] for t in paired),

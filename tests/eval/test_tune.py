@@ -62,12 +62,12 @@ def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_pat
         return dict(zip(rows["trial"], rows["outcome"] == "success", strict=True))
 
     tuned, best_held, own_held = run(3, "--h", h), run(4, "--h", h), run(4)
-    assert best["tuning"]["successes"] == sum(tuned.values()) and best["tuning"]["trials"] == 4
+    assert best["tuning"]["count"] == sum(tuned.values()) and best["tuning"]["n"] == 4
     assert best["value"] == sum(tuned.values()) / 4
     held = best["held_out"]
     assert held["seed"] == 4 and held["own"]["params"] == {"h": 0.25}  # the run's default h
-    assert held["best"]["successes"] == sum(best_held.values())
-    assert held["own"]["successes"] == sum(own_held.values()) and held["own"]["trials"] == 4
+    assert held["best"]["count"] == sum(best_held.values())
+    assert held["own"]["count"] == sum(own_held.values()) and held["own"]["n"] == 4
     only_best = sum(best_held[t] and not own_held[t] for t in own_held)
     only_own = sum(own_held[t] and not best_held[t] for t in own_held)
     assert held["mcnemar_p"] == mcnemar_p(only_best, only_own)
