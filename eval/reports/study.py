@@ -78,9 +78,13 @@ def _held_out_lines(best: dict) -> list[str]:
     return [*lines, ""]
 
 
+def _value(value: object) -> str:
+    """A tuned field's value as the report writes it (floats to four significant digits)."""
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def _values(params: dict) -> str:
-    return ", ".join(f"{name}={value:.4g}" if isinstance(value, float) else f"{name}={value}"
-                     for name, value in params.items())  # fmt: skip
+    return ", ".join(f"{name}={_value(value)}" for name, value in params.items())
 
 
 def _figure(table: pd.DataFrame, field: str, best_number: int) -> dict[str, bytes]:
@@ -139,7 +143,7 @@ def study_report(folder: Path) -> tuple[list[str], dict[str, dict[str, bytes]]]:
         f"| ---: | {' | '.join('---' for _ in fields)} | ---: |",
     ]
     for row in ranked.itertuples(index=False):
-        cells = [_values({f: getattr(row, f)}).partition("=")[2] for f in fields]
+        cells = [_value(getattr(row, f)) for f in fields]
         rate = _rate_cell(row.successes, row.trials, row.rate)
         lines.append(f"| {row.number} | {' | '.join(cells)} | {rate} |")
     if len(table) > RANKED:
