@@ -71,7 +71,16 @@ def _tune(args: argparse.Namespace) -> int:
     spaces = parse_space(args.param or [])
     out = out_folder(base, "tune-")
     method = args.method or base.methods[0]
-    best = tune(base, spaces, out, args.budget, method, args.storage, held_out=args.held_out)
+    best = tune(
+        base,
+        spaces,
+        out,
+        args.budget,
+        method,
+        args.storage,
+        held_out=args.held_out,
+        held_out_seed=args.held_out_seed,
+    )
     print(
         f"best of {best['trials']} study trials (number {best['best_trial']}): {best['params']}, "
         f"{method} {_rate_text(best['tuning'], best['value'])} on the tuning trials"
@@ -158,7 +167,15 @@ def _tune_flags(tune: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="then run the best parameters and the run's own values on held-out trials (the "
-        "next seed) and compare them paired: the best of many noisy rates is optimistic "
-        "(default: on)",
+        "same objects, poses and repetitions drawn from --held-out-seed) and compare them "
+        "paired: the best of many noisy rates is optimistic (default: on)",
+    )
+    tune.add_argument(
+        "--held-out-seed",
+        type=int,
+        default=None,
+        metavar="N",
+        help="the seed the held-out trials are drawn from; not another study's --seed, whose "
+        "trials tuned it (default: --seed + 1)",
     )
     add_run_flags(tune, "run parameters (fixed for every study trial)")

@@ -6,7 +6,8 @@ several machines can share a study); re-running resumes it, up to the trial budg
 
 The best of many noisy rates is an optimistic estimate of its own (the winner's curse): so the
 best parameters and the run's own values are then both evaluated on held-out trials (the same
-objects, poses and repetitions drawn from the next seed), and compared there, paired.
+objects, poses and repetitions drawn from another seed, the next by default), and compared
+there, paired.
 """
 
 from __future__ import annotations
@@ -121,17 +122,26 @@ def tune(
     study_name: str = "graspeval",
     protocol: ProtocolConfig | None = None,
     held_out: bool = True,
+    held_out_seed: int | None = None,
 ) -> dict:
     """Runs study trials until ``budget`` of them are complete, then (``held_out``) the best
-    parameters and the run's own values on held-out trials; returns what ``best.json`` holds.
+    parameters and the run's own values on held-out trials drawn from ``held_out_seed``
+    (default: the run's seed + 1); returns what ``best.json`` holds.
 
     Raises:
-        RunConfigError: a budget under 1, a storage that cannot be opened, or a study of
+        RunConfigError: a budget under 1, a held-out seed that is negative or the run's own
+            (its trials are the tuning ones), a storage that cannot be opened, or a study of
             another config, search space or method in that storage (resuming it would mix two
             studies' trials).
     """
     if budget < 1:
         raise RunConfigError(f"--budget must be at least 1 study trial, got {budget}")
+    held_out_seed = base.seed + 1 if held_out_seed is None else held_out_seed
+    if held_out_seed < 0 or held_out_seed == base.seed:
+        raise RunConfigError(
+            f"--held-out-seed must be 0 or more and not the run's --seed {base.seed} (its "
+            f"trials are the tuning ones), got {held_out_seed}"
+        )
     import optuna
     from sqlalchemy.exc import SQLAlchemyError
 
@@ -187,7 +197,7 @@ def tune(
         "tuning": _rate(chosen.user_attrs.get("successes"), chosen.user_attrs.get("trials")),
     }
     if held_out:
-        best["held_out"] = _held_out(study, base, spaces, method, protocol)
+        best["held_out"] = _held_out(study, base, spaces, method, protocol, held_out_seed)
     (out / "best.json").write_text(json.dumps(best, indent=2))
     study.trials_dataframe().to_csv(out / "study_trials.csv", index=False)
     return best
@@ -204,17 +214,19 @@ def _rate(successes: int | None, trials: int | None) -> dict | None:
     return None if successes is None or not trials else rate_entry(successes, trials)
 
 
-def _held_out(study, base: RunConfig, spaces: list[SearchSpace], method: str, protocol) -> dict:
-    """The best parameters and the run's own values on held-out trials (the next seed), with
-    McNemar's exact paired test; kept in the study, so a resumed study whose best has not
-    changed does not run them again."""
+def _held_out(
+    study, base: RunConfig, spaces: list[SearchSpace], method: str, protocol, seed: int
+) -> dict:
+    """The best parameters and the run's own values on held-out trials (those of ``seed``),
+    with McNemar's exact paired test; kept in the study, so a resumed study whose best and
+    held-out seed have not changed does not run them again."""
     from eval.execution.dispatch import run_trials
 
     chosen = study.best_trial.number
     stored = study.user_attrs.get("held_out")
-    if stored is not None and stored["best_trial"] == chosen:
+    if stored is not None and (stored["best_trial"], stored["seed"]) == (chosen, seed):
         return stored
-    fresh = dataclasses.replace(base, methods=(method,), seed=base.seed + 1)
+    fresh = dataclasses.replace(base, methods=(method,), seed=seed)
     own = {space.name: getattr(base, space.name) for space in spaces}
     best, _ = run_trials(dataclasses.replace(fresh, **study.best_params), protocol)
     ours, _ = run_trials(fresh, protocol)

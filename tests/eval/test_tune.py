@@ -78,11 +78,25 @@ def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_pat
     own = f"({sum(own_held.values())}/4) |"
     assert any(line.startswith("| the run's own | h=0.25 | ") and line.endswith(own)
                for line in text.splitlines())  # fmt: skip
-    # resumed with its budget spent and the same best: nothing runs again
+    # resumed with its budget spent, the same best and held-out seed: nothing runs again
+    tune = ["tune", *trials, "--param", "h=0.2:0.3", "--budget", "2", "--seed", "3"]
     monkeypatch.setattr(dispatch, "run_trials", lambda *a, **k: pytest.fail("ran trials again"))
-    assert main(["tune", *trials, "--param", "h=0.2:0.3", "--budget", "2", "--seed", "3",
-                 "--out", str(out)]) == 0  # fmt: skip
+    assert main([*tune, "--held-out-seed", "4", "--out", str(out)]) == 0
     assert json.loads((out / "best.json").read_text()) == best
+    # another held-out seed is another check: run on that seed's trials
+    seeds = []
+
+    class RanTrialsError(Exception):
+        pass
+
+    def record(config, *args, **kwargs):
+        seeds.append(config.seed)
+        raise RanTrialsError
+
+    monkeypatch.setattr(dispatch, "run_trials", record)
+    with pytest.raises(RanTrialsError):
+        main([*tune, "--held-out-seed", "9", "--out", str(out)])
+    assert seeds == [9]
 
 
 def test_a_study_reports_its_trials_ranked_with_their_counts_and_a_figure_a_field(tmp_path):
@@ -153,6 +167,17 @@ def test_a_budget_under_one_is_refused_in_one_line(tmp_path, capsys, budget):
     assert main([*TUNE, "--budget", budget, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--budget must be at least 1" in err[0]
+    assert not (tmp_path / "x").exists()  # refused before any study or trial
+
+
+@pytest.mark.parametrize("seed", ["0", "-1"])
+def test_a_held_out_seed_that_is_the_runs_own_or_negative_is_refused(tmp_path, capsys, seed):
+    flags = ["--budget", "1", "--seed", "0", "--held-out-seed", seed]
+    assert main([*TUNE, *flags, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert (
+        len(err) == 1 and "--held-out-seed must be 0 or more and not the run's --seed 0" in err[0]
+    )
     assert not (tmp_path / "x").exists()  # refused before any study or trial
 
 
