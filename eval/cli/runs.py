@@ -65,6 +65,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
+    from eval.results import counted_cell
     from eval.studies.tune import parse_space, tune
 
     base = run_config(args)
@@ -83,26 +84,17 @@ def _tune(args: argparse.Namespace) -> int:
     )
     print(
         f"best of {best['trials']} study trials (number {best['best_trial']}): {best['params']}, "
-        f"{method} {_rate_text(best['tuning'], best['value'])} on the tuning trials"
+        f"{method} {counted_cell(best['tuning'], best['value'])} on the tuning trials"
     )
     held = best.get("held_out")
     if held is not None:
         print(
-            f"held out (seed {held['seed']}): the best {_rate_text(held['best'])}, the run's "
-            f"own {held['own']['params']} {_rate_text(held['own'])}; McNemar's exact p "
+            f"held out (seed {held['seed']}): the best {counted_cell(held['best'])}, the run's "
+            f"own {held['own']['params']} {counted_cell(held['own'])}; McNemar's exact p "
             f"{held['mcnemar_p']:.3g}"
         )
     print(f"wrote {out}/: best.json, study_trials.csv" + ("" if args.storage else ", study.db"))
     return 0
-
-
-def _rate_text(rate: dict | None, value: float | None = None) -> str:
-    """``25.0% [5–70] (1 of 4)``; the bare rate ``value`` where no counts were kept."""
-    from eval.results import percent_cell
-
-    if rate is None:
-        return f"{100 * value:.1f}%"
-    return f"{percent_cell(rate)} ({rate['count']} of {rate['n']})"
 
 
 def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str]) -> None:

@@ -16,7 +16,7 @@ from eval.results.files import read_json
 from eval.results.plots import axis_label, encoded, error_bars, pyplot
 from eval.results.stats import wilson_interval
 from eval.results.summary import rate_entry
-from eval.results.tables import percent_cell
+from eval.results.tables import counted_cell
 
 STUDY_TRIALS = "study_trials.csv"
 RANKED = 20  # study trials the ranking shows
@@ -45,13 +45,6 @@ def study_trials(folder: Path) -> pd.DataFrame:
     return table[["number", *fields.values(), "successes", "trials", "rate"]]
 
 
-def _rate_cell(successes: float, trials: float, rate: float) -> str:
-    """A study trial's success as a table cell; the bare rate where no counts were kept."""
-    if pd.isna(trials):
-        return f"{100 * rate:.1f}%"
-    return f"{percent_cell(rate_entry(int(successes), int(trials)))} ({successes:.0f}/{trials:.0f})"
-
-
 def _held_out_lines(best: dict) -> list[str]:
     held = best.get("held_out")
     if held is None:
@@ -73,8 +66,7 @@ def _held_out_lines(best: dict) -> list[str]:
         "| --- | --- | ---: |",
     ]
     for name, params, rate in rows:
-        cell = _rate_cell(rate["count"], rate["n"], rate["rate"])
-        lines.append(f"| {name} | {_values(params)} | {cell} |")
+        lines.append(f"| {name} | {_values(params)} | {counted_cell(rate)} |")
     return [*lines, ""]
 
 
@@ -144,7 +136,8 @@ def study_report(folder: Path) -> tuple[list[str], dict[str, dict[str, bytes]]]:
     ]
     for row in ranked.itertuples(index=False):
         cells = [_value(getattr(row, f)) for f in fields]
-        rate = _rate_cell(row.successes, row.trials, row.rate)
+        counted = None if pd.isna(row.trials) else rate_entry(int(row.successes), int(row.trials))
+        rate = counted_cell(counted, row.rate)
         lines.append(f"| {row.number} | {' | '.join(cells)} | {rate} |")
     if len(table) > RANKED:
         lines.append(f"\nThe {RANKED} best of {len(table)}; `{STUDY_TRIALS}` holds them all.")

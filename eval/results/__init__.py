@@ -13,12 +13,19 @@ from eval.results.summary import (
     rate_entry,
     summarise,
 )
-from eval.results.tables import markdown, percent_cell, spread_markdown, sweep_markdown
+from eval.results.tables import (
+    counted_cell,
+    markdown,
+    percent_cell,
+    spread_markdown,
+    sweep_markdown,
+)
 
 __all__ = [
     "COLUMNS",
     "PAPER_COLUMNS",
     "PAPER_TABLE",
+    "counted_cell",
     "fidelity",
     "manifest",
     "markdown",

@@ -96,6 +96,14 @@ def percent_cell(entry: dict) -> str:
     return f"{100 * entry['rate']:.1f}% [{100 * low:.0f}–{100 * high:.0f}]"
 
 
+def counted_cell(entry: dict | None, rate: float | None = None) -> str:
+    """A rate entry with its count, ``25.0% [5–70] (1/4)``; the bare ``rate`` where no counts
+    were kept (``entry`` None: a study trial stored before they were)."""
+    if entry is None:
+        return f"{100 * rate:.1f}%"
+    return f"{percent_cell(entry)} ({entry['count']}/{entry['n']})"
+
+
 def markdown(summary: dict) -> str:
     """summary.md: the paper-style table beside the paper's, breakdowns and the tests."""
     lines = [

@@ -28,3 +28,12 @@ def test_mcnemar_exact_known_values():
     assert mcnemar_p(3, 3) == 1.0  # 2 * 42 / 64 > 1: clipped
     assert mcnemar_p(0, 0) == 1.0  # no discordant pair: no evidence either way
     assert mcnemar_p(0, 6) == pytest.approx(2 / 64)
+
+
+def test_a_rate_cell_gives_the_rate_its_wilson_interval_and_count():
+    from eval.results import counted_cell, percent_cell, rate_entry
+
+    # 1 of 4: Wilson's 95 % interval by hand is [0.0456, 0.6994]
+    assert percent_cell(rate_entry(1, 4)) == "25.0% [5–70]"
+    assert counted_cell(rate_entry(1, 4)) == "25.0% [5–70] (1/4)"
+    assert counted_cell(None, 0.375) == "37.5%"  # no counts kept: the bare rate
