@@ -217,6 +217,10 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
     for method, by_point in rates.items():
         low = min(by_point, key=lambda p: by_point[p]["rate"])
         high = max(by_point, key=lambda p: by_point[p]["rate"])
+        if by_point[low]["rate"] == by_point[high]["rate"]:  # no spread to test
+            rate, at = percent_cell(by_point[low]), f"every point ({len(by_point)})"
+            lines.append(f"| {method} | {rate} | {at} | {rate} | {at} | – |")
+            continue
         p = _paired_p(frame[frame["method"] == method], low, high)
         lines.append(
             f"| {method} | {percent_cell(by_point[low])} | {label[low]} | "

@@ -96,7 +96,12 @@ def test_a_tie_is_ranked_as_one():
         ],
         ignore_index=True,
     )
-    assert "Ranking denoun = suzuki (by success) at 1 of 1 points." in spread_markdown(frame, ["h"])
+    text = spread_markdown(frame, ["h"])
+    assert "Ranking denoun = suzuki (by success) at 1 of 1 points." in text
+    # one rate at every point: no extremes to name or test
+    assert (
+        "| denoun | 50.0% [9–91] | every point (1) | 50.0% [9–91] | every point (1) | – |" in text
+    )
 
 
 def test_the_spread_of_one_method_has_no_ranking():

@@ -190,7 +190,8 @@ def test_report_renders_from_a_small_two_field_sweep(tmp_path):
     assert main([*args, "--grid", "h=0.2,0.3", "--grid", "crop_z_max=0.3,0.5"]) == 0
     summary = (out / "summary.md").read_text()  # the points' table and their spread
     assert "| h | crop_z_max | method |" in summary and "## Spread over the sweep" in summary
-    assert "(1 over 6) |" in summary  # one trial a point: no pair of points can differ much
+    spread = summary.split("## Spread over the sweep")[1]
+    assert all(f"| {method} | " in spread for method in ("denoun", "suzuki"))
     assert main(["report", str(out)]) == 0
     text = (out / "report.md").read_text()
     assert "| h | crop_z_max | method |" in text and "Overall" not in text
