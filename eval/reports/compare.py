@@ -73,7 +73,8 @@ def check_same_trials(folder_a: Path, folder_b: Path) -> bool:
         raise CompareError(f"{sweep} is a sweep and the other a run; compare two runs, or two "
                            "sweeps of one grid (point by point)")  # fmt: skip
     if a["grid"] != b["grid"]:
-        raise CompareError(f"{folder_a} and {folder_b} sweep different grids")
+        grids = " and ".join(_grid_text(side["grid"]) for side in (a, b))
+        raise CompareError(f"{folder_a} and {folder_b} sweep different grids: {grids}")
     differ = sorted(k for k in a["config"].keys() | b["config"].keys()
                     if a["config"].get(k) != b["config"].get(k))  # fmt: skip
     if differ:
@@ -82,6 +83,11 @@ def check_same_trials(folder_a: Path, folder_b: Path) -> bool:
             f"{', '.join(differ)}"
         )
     return a["grid"] is not None
+
+
+def _grid_text(grid: dict) -> str:
+    """A sweep's grid as ``--grid`` writes it: ``h=0.2,0.3 crop_z_max=0.3,0.5``."""
+    return " ".join(f"{name}={','.join(map(str, values))}" for name, values in grid.items())
 
 
 def _same_plan(joined: pd.DataFrame) -> np.ndarray:

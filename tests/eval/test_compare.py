@@ -179,5 +179,5 @@ def test_a_sweep_against_a_run_or_another_grid_is_refused(tmp_path, runs):
     _manifest(runs[0])
     with pytest.raises(CompareError, match="is a sweep and the other a run"):
         compare_runs(a, runs[0])
-    with pytest.raises(CompareError, match="sweep different grids"):
+    with pytest.raises(CompareError, match=r"sweep different grids: h=0\.2,0\.3 and h=0\.2,0\.25$"):
         compare_runs(a, b)
