@@ -118,11 +118,23 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
-def add_config_flags(parser: argparse.ArgumentParser, config_cls: type, title: str) -> None:
-    """Adds one ``--field-name`` flag per field of ``config_cls`` to ``parser``."""
-    group = parser.add_argument_group(title)
+def add_config_flags(
+    parser: argparse.ArgumentParser,
+    config_cls: type,
+    title: str,
+    sections: dict[str, tuple[str, ...]] | None = None,
+) -> None:
+    """Adds one ``--field-name`` flag per field of ``config_cls`` to ``parser``, under
+    ``title``, or under ``title — SECTION`` for the fields ``sections`` puts in a section."""
+    sections = sections or {}
+    section_of = {name: key for key, names in sections.items() for name in names}
+    groups = {key: parser.add_argument_group(f"{title} — {key}") for key in sections}
     hints = field_types(config_cls)
     for field in dataclasses.fields(config_cls):
+        key = section_of.get(field.name)
+        if key is None and None not in groups:  # the fields no section names, after them
+            groups[None] = parser.add_argument_group(title)
+        group = groups[key]
         flags = [f"--{field.name.replace('_', '-')}", *field.metadata.get("flags", ())]
         default = format_value(field.default)
         kind = hints[field.name]

@@ -71,7 +71,7 @@ def run_config(args: argparse.Namespace):
 
 def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
     """``--config FILE`` and one flag per run field (imports the run's config classes)."""
-    from eval.config import RunConfig
+    from eval.config import FLAG_SECTIONS, RunConfig
 
     parser.add_argument(
         "--config",
@@ -84,7 +84,7 @@ def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
         default=None,
         help="the workspace box at once, as plan takes it (sets the six --crop-* fields)",
     )
-    configargs.add_config_flags(parser, RunConfig, title)
+    configargs.add_config_flags(parser, RunConfig, title, FLAG_SECTIONS)
 
 
 def out_folder(config, prefix: str) -> Path:

@@ -385,6 +385,26 @@ def test_run_and_plan_share_the_knobs_names():
     assert main(["run", "--crop", "0,0,0", "--out", "never"]) == 2
 
 
+def test_run_help_puts_every_field_in_exactly_one_section(capsys):
+    import dataclasses
+    import re
+
+    from eval.config import FLAG_SECTIONS, RunConfig
+
+    named = [name for names in FLAG_SECTIONS.values() for name in names]
+    assert sorted(named) == sorted(f.name for f in dataclasses.fields(RunConfig))
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = capsys.readouterr().out
+    headings = re.findall(r"^run parameters — (.+):$", text, flags=re.MULTILINE)
+    assert headings == list(FLAG_SECTIONS)
+    parts = re.split(r"^run parameters — .+:$", text, flags=re.MULTILINE)[1:]
+    blocks = dict(zip(headings, parts, strict=True))
+    planner = set(re.findall(r"^  (--[a-z-]+)", blocks["planner"], flags=re.MULTILINE))
+    assert {"--h", "--crop-x-min", "--min-object-points", "--axis-rule"} <= planner
+    assert "--hold-force" in blocks["grasp and contact physics"] and "--hold-force" not in planner
+
+
 def test_a_value_list_that_starts_with_a_minus_sign_is_a_value(capsys):
     """argparse reads "-0.4,..." as an unknown option unless told it is a number list."""
     from eval.cli import build_parser
