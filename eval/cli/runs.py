@@ -65,7 +65,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
-    from eval.results import counted_cell
+    from eval.results import counted_cell, params_text
     from eval.studies.tune import parse_space, tune
 
     base = run_config(args)
@@ -83,15 +83,16 @@ def _tune(args: argparse.Namespace) -> int:
         held_out_seed=args.held_out_seed,
     )
     print(
-        f"best of {best['trials']} study trials (number {best['best_trial']}): {best['params']}, "
-        f"{method} {counted_cell(best['tuning'], best['value'])} on the tuning trials"
+        f"best of {best['trials']} study trials (number {best['best_trial']}): "
+        f"{params_text(best['params'])}, {method} {counted_cell(best['tuning'], best['value'])} "
+        "on the tuning trials"
     )
     held = best.get("held_out")
     if held is not None:
         print(
             f"held out (seed {held['seed']}): the best {counted_cell(held['best'])}, the run's "
-            f"own {held['own']['params']} {counted_cell(held['own'])}; McNemar's exact p "
-            f"{held['mcnemar_p']:.3g}"
+            f"own {params_text(held['own']['params'])} {counted_cell(held['own'])}; McNemar's "
+            f"exact p {held['mcnemar_p']:.3g}"
         )
     print(f"wrote {out}/: best.json, study_trials.csv" + ("" if args.storage else ", study.db"))
     return 0

@@ -16,7 +16,7 @@ from eval.results.files import read_json
 from eval.results.plots import axis_label, encoded, error_bars, pyplot
 from eval.results.stats import wilson_interval
 from eval.results.summary import rate_entry
-from eval.results.tables import counted_cell
+from eval.results.tables import counted_cell, params_text, value_text
 
 STUDY_TRIALS = "study_trials.csv"
 RANKED = 20  # study trials the ranking shows
@@ -66,17 +66,8 @@ def _held_out_lines(best: dict) -> list[str]:
         "| --- | --- | ---: |",
     ]
     for name, params, rate in rows:
-        lines.append(f"| {name} | {_values(params)} | {counted_cell(rate)} |")
+        lines.append(f"| {name} | {params_text(params)} | {counted_cell(rate)} |")
     return [*lines, ""]
-
-
-def _value(value: object) -> str:
-    """A tuned field's value as the report writes it (floats to four significant digits)."""
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
-
-
-def _values(params: dict) -> str:
-    return ", ".join(f"{name}={_value(value)}" for name, value in params.items())
 
 
 def _figure(table: pd.DataFrame, field: str, best_number: int) -> dict[str, bytes]:
@@ -126,7 +117,7 @@ def study_report(folder: Path) -> tuple[list[str], dict[str, dict[str, bytes]]]:
         "## Study",
         "",
         f"{len(table)} complete study trials, each on the same grasp trials; the best for "
-        f"{best.get('method', 'its method')} is number {chosen} ({_values(best['params'])}). "
+        f"{best.get('method', 'its method')} is number {chosen} ({params_text(best['params'])}). "
         "Each rate's interval is its "
         "own (Wilson 95 %); the best of many is optimistic, which the held-out check below "
         "measures.",
@@ -135,7 +126,7 @@ def study_report(folder: Path) -> tuple[list[str], dict[str, dict[str, bytes]]]:
         f"| ---: | {' | '.join('---' for _ in fields)} | ---: |",
     ]
     for row in ranked.itertuples(index=False):
-        cells = [_value(getattr(row, f)) for f in fields]
+        cells = [value_text(getattr(row, f)) for f in fields]
         counted = None if pd.isna(row.trials) else rate_entry(int(row.successes), int(row.trials))
         rate = counted_cell(counted, row.rate)
         lines.append(f"| {row.number} | {' | '.join(cells)} | {rate} |")

@@ -16,9 +16,11 @@ from eval.results.summary import (
 from eval.results.tables import (
     counted_cell,
     markdown,
+    params_text,
     percent_cell,
     spread_markdown,
     sweep_markdown,
+    value_text,
 )
 
 __all__ = [
@@ -30,6 +32,7 @@ __all__ = [
     "manifest",
     "markdown",
     "paper_entry",
+    "params_text",
     "percent_cell",
     "plot",
     "rate_entry",
@@ -37,5 +40,6 @@ __all__ = [
     "summarise",
     "sweep_markdown",
     "trials_frame",
+    "value_text",
     "write_atomic",
 ]

@@ -104,6 +104,16 @@ def counted_cell(entry: dict | None, rate: float | None = None) -> str:
     return f"{percent_cell(entry)} ({entry['count']}/{entry['n']})"
 
 
+def value_text(value: object) -> str:
+    """A run field's value as tables and lines write it (floats to four significant digits)."""
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def params_text(params: dict) -> str:
+    """Tuned fields and their values, ``h=0.2598, friction_scale=0.5``."""
+    return ", ".join(f"{name}={value_text(value)}" for name, value in params.items())
+
+
 def markdown(summary: dict) -> str:
     """summary.md: the paper-style table beside the paper's, breakdowns and the tests."""
     lines = [

@@ -40,7 +40,9 @@ def test_study_resumes_up_to_its_budget(tmp_path):
     assert json.loads((out / "best.json").read_text())["trials"] == 3
 
 
-def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_path, monkeypatch):
+def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(
+    tmp_path, monkeypatch, capsys
+):
     import pandas as pd
 
     from eval.execution import dispatch
@@ -52,6 +54,9 @@ def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(tmp_pat
                  "--out", str(out)]) == 0  # fmt: skip
     best = json.loads((out / "best.json").read_text())
     h = str(best["params"]["h"])
+    printed = capsys.readouterr().out  # the values as a user reads them, not Python's repr
+    assert f"(number {best['best_trial']}): h={best['params']['h']:.4g}, denoun " in printed
+    assert "the run's own h=0.25 " in printed
 
     def run(seed: int, *flags: str) -> dict[int, bool]:
         """Trial -> success of denoun in a plain run of the same trials."""
