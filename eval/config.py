@@ -60,29 +60,6 @@ PLANNER_FIELDS = (
 )  # fmt: skip
 
 
-# The sections of the run's flags in --help, a concept each; every field is in one.
-FLAG_SECTIONS = {
-    "objects": ("objects", "scale", "mass"),
-    "trials": ("poses", "reps", "methods", "seed"),
-    "where and how it runs": ("backend", "out", "workers", "decompose_timeout", "ray"),
-    "mjx backend": (
-        "mjx_impl", "mjx_chunk", "mjx_contacts", "mjx_graph_mode", "mjx_streams", "mjx_pool",
-        "mjx_objects_per_structure",
-    ),
-    "cell and camera": ("gripper", "noise"),
-    "planner": (
-        "h", "crop_x_min", "crop_x_max", "crop_y_min", "crop_y_max", "crop_z_min", "crop_z_max",
-        "axis_rule", "centroid_correction", *PLANNER_FIELDS,
-    ),
-    "grasp and contact physics": (
-        "tool_point", "close_effort", "hold_force", "friction", "friction_scale",
-    ),
-    "per-trial uncertainty": (
-        "camera_jitter", "mass_jitter", "friction_jitter", "softness_jitter", "hold_jitter",
-    ),
-}  # fmt: skip
-
-
 def _planner_field(name: str):
     """A run field that is the planner parameter ``name`` (``graspgen.GraspConfig``'s)."""
     source = _GRASP_FIELDS[name]

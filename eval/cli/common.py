@@ -69,9 +69,33 @@ def run_config(args: argparse.Namespace):
     return config
 
 
+def run_flag_sections() -> dict[str, tuple[str, ...]]:
+    """The sections of the run's flags in ``--help``, a concept each; every run field is in
+    one."""
+    from eval.config import PLANNER_FIELDS
+
+    return {
+        "objects": ("objects", "scale", "mass"),
+        "trials": ("poses", "reps", "methods", "seed"),
+        "where and how it runs": ("backend", "out", "workers", "decompose_timeout", "ray"),
+        "mjx backend": (
+            "mjx_impl", "mjx_chunk", "mjx_contacts", "mjx_graph_mode", "mjx_streams",
+            "mjx_pool", "mjx_objects_per_structure",
+        ),
+        "cell and camera": ("gripper", "noise"),
+        "planner": ("h", *CROP_FIELDS, "axis_rule", "centroid_correction", *PLANNER_FIELDS),
+        "grasp and contact physics": (
+            "tool_point", "close_effort", "hold_force", "friction", "friction_scale",
+        ),
+        "per-trial uncertainty": (
+            "camera_jitter", "mass_jitter", "friction_jitter", "softness_jitter", "hold_jitter",
+        ),
+    }  # fmt: skip
+
+
 def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
     """``--config FILE`` and one flag per run field (imports the run's config classes)."""
-    from eval.config import FLAG_SECTIONS, RunConfig
+    from eval.config import RunConfig
 
     parser.add_argument(
         "--config",
@@ -84,7 +108,7 @@ def add_run_flags(parser: argparse.ArgumentParser, title: str) -> None:
         default=None,
         help="the workspace box at once, as plan takes it (sets the six --crop-* fields)",
     )
-    configargs.add_config_flags(parser, RunConfig, title, FLAG_SECTIONS)
+    configargs.add_config_flags(parser, RunConfig, title, run_flag_sections())
 
 
 def out_folder(config, prefix: str) -> Path:

@@ -389,15 +389,17 @@ def test_run_help_puts_every_field_in_exactly_one_section(capsys):
     import dataclasses
     import re
 
-    from eval.config import FLAG_SECTIONS, RunConfig
+    from eval.cli.common import run_flag_sections
+    from eval.config import RunConfig
 
-    named = [name for names in FLAG_SECTIONS.values() for name in names]
+    sections = run_flag_sections()
+    named = [name for names in sections.values() for name in names]
     assert sorted(named) == sorted(f.name for f in dataclasses.fields(RunConfig))
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     text = capsys.readouterr().out
     headings = re.findall(r"^run parameters — (.+):$", text, flags=re.MULTILINE)
-    assert headings == list(FLAG_SECTIONS)
+    assert headings == list(sections)
     parts = re.split(r"^run parameters — .+:$", text, flags=re.MULTILINE)[1:]
     blocks = dict(zip(headings, parts, strict=True))
     planner = set(re.findall(r"^  (--[a-z-]+)", blocks["planner"], flags=re.MULTILINE))
