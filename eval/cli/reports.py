@@ -110,7 +110,8 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
         "replay one trial of a run as a video and a PNG sheet",
         "Rebuilds a recorded trial from the run's manifest and row and simulates "
         "it again: a video from a viewing camera and a sheet (the depth view, the object's "
-        "cloud with the recorded grasp, the scene at every checkpoint) under DIR/show/.",
+        "cloud with the recorded grasp, object and gripper close up at every checkpoint) "
+        "under DIR/show/.",
     )
     if "show" in flags_for:
         _show_flags(show)

@@ -1,5 +1,5 @@
 """A replayed trial's media: its video, and its sheet (the depth view, the object's cloud with the
-recorded grasp frame, the scene at every checkpoint)."""
+recorded grasp frame, object and gripper close up at every checkpoint)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int = 25) -> Path:
 
 def write_sheet(result: Replay, path: Path) -> Path:
     """PNG: depth (with its scale), the object's cloud seen from above with the recorded grasp
-    frame (metres), and the scene at every checkpoint."""
+    frame (metres), and object and gripper close up at every checkpoint."""
     import matplotlib
 
     matplotlib.use("Agg")

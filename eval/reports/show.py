@@ -32,6 +32,9 @@ from eval.trial.prepare import Pending, open_camera, prepare_trials
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from eval.trial.verdict import classify, read_checkpoints
+from mjcf.scene import OBJECT_JOINT
+
+CLOSE_UP = 0.45  # m from the sheet's camera to what it looks at: a gripper fills the frame
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,6 +207,16 @@ def replay(
     view = mujoco.MjvCamera()
     view.lookat[:] = [*built.cell.table_centre, 0.15]
     view.distance, view.azimuth, view.elevation = 1.4, 150.0, -25.0
+
+    def render(data: mujoco.MjData, camera: mujoco.MjvCamera) -> np.ndarray:
+        renderer.update_scene(data, camera)
+        return renderer.render()
+
+    def close_up(data: mujoco.MjData, checkpoint: str) -> np.ndarray:
+        place = data.joint(OBJECT_JOINT).qpos[:3]  # at the start the arm is far, at home
+        tcp = place if checkpoint == "start" else data.site(built.gripper.tcp_site).xpos
+        return render(data, checkpoint_view(place, tcp))
+
     if pending is not None:
         trial_data = mujoco.MjData(model)
         mujoco.mj_setState(model, trial_data, pending.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -213,18 +226,14 @@ def replay(
         for step, ctrl in enumerate(steps):
             trial_data.ctrl[:] = ctrl
             mujoco.mj_step(model, trial_data)
-            if step % every == 0 or step in marks:
-                renderer.update_scene(trial_data, view)
-                frame = renderer.render()
-                if step % every == 0:
-                    frames.append(frame)
-                if step in marks:
-                    keyframes[marks[step]] = frame
-                    sensors.append(trial_data.sensordata.copy())
+            if step % every == 0:
+                frames.append(render(trial_data, view))
+            if step in marks:
+                keyframes[marks[step]] = close_up(trial_data, marks[step])
+                sensors.append(trial_data.sensordata.copy())
     else:
-        renderer.update_scene(made.data, view)
-        frames = [renderer.render()]
-        keyframes["start"] = frames[0]
+        frames = [render(made.data, view)]
+        keyframes["start"] = close_up(made.data, "start")
     renderer.close()
     outcome = replayed = str(row["outcome"])
     if sensors:
@@ -235,6 +244,19 @@ def replay(
         f"{row['method']}, trial {spec.trial}" + ("" if point is None else f" of point {point}")
     )
     return Replay(frames, keyframes, depth, object_points, grasp, outcome, replayed, label)
+
+
+def checkpoint_view(object_position: np.ndarray, tcp: np.ndarray) -> mujoco.MjvCamera:
+    """The sheet's camera at a checkpoint: on the point between the object and the gripper's
+    pads, close (0.45 m) while the gripper holds the object, drawn back to keep both in view
+    once they are apart (twice their distance), so a grasp and a loss both show. It looks
+    back at the robot's base from beyond the object, so the arm is behind the gripper."""
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = (np.asarray(object_position) + np.asarray(tcp)) / 2
+    camera.distance = max(CLOSE_UP, 2.0 * float(np.linalg.norm(np.subtract(object_position, tcp))))
+    camera.azimuth = float(np.degrees(np.arctan2(-camera.lookat[1], -camera.lookat[0])))
+    camera.elevation = -25.0
+    return camera
 
 
 def recorded_grasp(row: pd.Series, finger_length: float, h: float) -> graspgen.Grasp | None:

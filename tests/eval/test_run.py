@@ -213,6 +213,34 @@ def test_show_writes_a_video_whose_frames_differ_and_a_sheet(tiny_run):
 
 
 @pytest.mark.parametrize(
+    ("tcp", "lookat", "distance"),
+    [
+        ((0.6, 0.2, 0.05), (0.6, 0.2, 0.05), 0.45),  # holding it: a close-up
+        ((0.6, 0.2, 0.45), (0.6, 0.2, 0.25), 0.8),  # 0.4 m above it: both in view
+    ],
+)
+def test_the_sheets_camera_frames_object_and_gripper_from_beyond_the_object(tcp, lookat, distance):
+    import mujoco
+
+    from eval.reports.show import checkpoint_view
+
+    camera = checkpoint_view(np.array([0.6, 0.2, 0.05]), np.array(tcp))
+    np.testing.assert_allclose(camera.lookat, lookat)
+    assert camera.distance == pytest.approx(distance)
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    data, scene = mujoco.MjData(model), mujoco.MjvScene(model, maxgeom=10)
+    mujoco.mjv_updateScene(
+        model, data, mujoco.MjvOption(), None, camera, mujoco.mjtCatBit.mjCAT_ALL, scene
+    )
+    eye = np.mean([scene.camera[i].pos for i in range(2)], axis=0)  # MuJoCo's own placement
+    assert np.linalg.norm(eye - lookat) == pytest.approx(distance, rel=1e-3)
+    away = np.array(lookat[:2]) / np.linalg.norm(lookat[:2])  # from the robot's base outwards
+    assert np.dot(eye[:2] - np.array(lookat[:2]), away) == pytest.approx(
+        distance * np.cos(np.radians(25)), rel=1e-3
+    )  # straight beyond the object, so the arm, coming from the base, is behind the gripper
+
+
+@pytest.mark.parametrize(
     ("flags", "message"),
     [
         (["--trial", "99"], "no trial 99; its trials are 0 to 1"),
