@@ -3,6 +3,7 @@ recorded grasp frame, object and gripper close up at every checkpoint)."""
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -50,6 +51,8 @@ def write_sheet(result: Replay, path: Path) -> Path:
         cloud.set_title(f"{grasp.kind} grasp as recorded (x red, z blue)", fontsize=9)
     else:
         cloud.set_title("no grasp", fontsize=9)
+        why = textwrap.fill(result.detail, width=38) if result.detail else ""
+        cloud.text(0.5, 0.5, why, ha="center", va="center", fontsize=7, transform=cloud.transAxes)
     cloud.set_aspect("equal")
     cloud.set_xlabel("x (m)", fontsize=8)
     cloud.set_ylabel("y (m)", fontsize=8)

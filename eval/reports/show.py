@@ -49,6 +49,7 @@ class Replay:
     outcome: str  # as the run recorded it
     replayed: str  # as the replay's checkpoints classify it (the recorded one if none ran)
     label: str  # object, resting pose, method and trial, for the sheet's title
+    detail: str = ""  # the row's detail: why the planner gave no grasp, or what went wrong
 
 
 def _recorded(folder: Path, point: int | None) -> tuple[RunConfig, Path]:
@@ -243,7 +244,8 @@ def replay(
         f"{spec.object}, pose {spec.pose} ({row.get('resting', 'resting')}), "
         f"{row['method']}, trial {spec.trial}" + ("" if point is None else f" of point {point}")
     )
-    return Replay(frames, keyframes, depth, object_points, grasp, outcome, replayed, label)
+    detail = "" if pd.isna(row.get("detail")) else str(row.get("detail"))
+    return Replay(frames, keyframes, depth, object_points, grasp, outcome, replayed, label, detail)
 
 
 def checkpoint_view(object_position: np.ndarray, tcp: np.ndarray) -> mujoco.MjvCamera:
