@@ -39,6 +39,7 @@ from eval.results.plots import (
     pyplot,
 )
 from eval.results.stats import wilson_interval
+from eval.results.tables import point_label
 
 
 def _failure(frame: pd.DataFrame) -> pd.Series:
@@ -131,7 +132,7 @@ def _demoted(text: str) -> str:
 def _points_sections(frame: pd.DataFrame, swept: list[str]) -> list[str]:
     sections = ["## Each point", "", "Every point ran the same trials; no table pools them.", ""]
     for point, part in frame.groupby("point", sort=True):
-        label = ", ".join(f"{name}={part[name].iloc[0]}" for name in swept)
+        label = point_label(part, swept)
         sections += [f"### Point {point}: {label}", "", _demoted(markdown(summarise(part)))]
     return sections
 

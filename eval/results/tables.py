@@ -208,6 +208,12 @@ def _p_table(label: str, rows: dict[str, dict[str, float]], columns: list[str]) 
     return lines
 
 
+def point_label(rows: pd.DataFrame, swept: list[str]) -> str:
+    """A sweep point named by its swept values as they were given (``h=0.2, noise=none``):
+    unrounded, so no two points read alike."""
+    return ", ".join(f"{name}={rows[name].iloc[0]}" for name in swept)
+
+
 def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
     """Each method's success rate over the sweep's points (its range, the points at either end)
     and whether the methods keep their order at every point."""
@@ -215,10 +221,7 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
     for (point, method), part in frame.groupby(["point", "method"], sort=True):
         rates.setdefault(method, {})[point] = rate_entry(int((part["outcome"] == "success").sum()),
                                                          len(part))  # fmt: skip
-    label = {
-        point: ", ".join(f"{name}={part[name].iloc[0]}" for name in swept)
-        for point, part in frame.groupby("point")
-    }
+    label = {point: point_label(part, swept) for point, part in frame.groupby("point")}
     pairs = len(label) * (len(label) - 1) // 2
     lines = [
         "| method | lowest success [95 %] | at | highest success [95 %] | at | paired p |",
