@@ -109,9 +109,9 @@ def add_parsers(commands: argparse._SubParsersAction, flags_for: Container[str])
         _show,
         "replay one trial of a run as a video and a PNG sheet",
         "Rebuilds a recorded trial from the run's manifest and row and simulates "
-        "it again: a video from a viewing camera and a sheet (the depth view, the object's "
-        "cloud with the recorded grasp, object and gripper close up at every checkpoint) "
-        "under DIR/show/.",
+        "it again: a video and a sheet (the depth view, the object's cloud with the recorded "
+        "grasp, the scene at every checkpoint) under DIR/show/, the camera following the "
+        "object and the gripper.",
     )
     if "show" in flags_for:
         _show_flags(show)

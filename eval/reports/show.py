@@ -34,7 +34,7 @@ from eval.trial.sampling import TrialSpec
 from eval.trial.verdict import classify, read_checkpoints
 from mjcf.scene import OBJECT_JOINT
 
-CLOSE_UP = 0.45  # m from the sheet's camera to what it looks at: a gripper fills the frame
+CLOSE_UP = 0.45  # m from the replay's camera to what it looks at: a gripper fills the frame
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,18 +205,14 @@ def replay(
     grasp = recorded_grasp(row, built.gripper.finger_length, config.h)
     frames, keyframes, sensors = [], {}, []
     renderer = mujoco.Renderer(model, height=360, width=480)
-    view = mujoco.MjvCamera()
-    view.lookat[:] = [*built.cell.table_centre, 0.15]
-    view.distance, view.azimuth, view.elevation = 1.4, 150.0, -25.0
 
-    def render(data: mujoco.MjData, camera: mujoco.MjvCamera) -> np.ndarray:
-        renderer.update_scene(data, camera)
-        return renderer.render()
-
-    def close_up(data: mujoco.MjData, checkpoint: str) -> np.ndarray:
-        place = data.joint(OBJECT_JOINT).qpos[:3]  # at the start the arm is far, at home
+    def close_up(data: mujoco.MjData, checkpoint: str | None = None) -> np.ndarray:
+        """The object and the gripper framed together; at the start the object alone (the
+        arm is far, at home)."""
+        place = data.joint(OBJECT_JOINT).qpos[:3]
         tcp = place if checkpoint == "start" else data.site(built.gripper.tcp_site).xpos
-        return render(data, checkpoint_view(place, tcp))
+        renderer.update_scene(data, replay_view(place, tcp))
+        return renderer.render()
 
     if pending is not None:
         trial_data = mujoco.MjData(model)
@@ -228,13 +224,13 @@ def replay(
             trial_data.ctrl[:] = ctrl
             mujoco.mj_step(model, trial_data)
             if step % every == 0:
-                frames.append(render(trial_data, view))
+                frames.append(close_up(trial_data))
             if step in marks:
                 keyframes[marks[step]] = close_up(trial_data, marks[step])
                 sensors.append(trial_data.sensordata.copy())
     else:
-        frames = [render(made.data, view)]
         keyframes["start"] = close_up(made.data, "start")
+        frames = [keyframes["start"]]
     renderer.close()
     outcome = replayed = str(row["outcome"])
     if sensors:
@@ -248,11 +244,12 @@ def replay(
     return Replay(frames, keyframes, depth, object_points, grasp, outcome, replayed, label, detail)
 
 
-def checkpoint_view(object_position: np.ndarray, tcp: np.ndarray) -> mujoco.MjvCamera:
-    """The sheet's camera at a checkpoint: on the point between the object and the gripper's
-    pads, close (0.45 m) while the gripper holds the object, drawn back to keep both in view
-    once they are apart (twice their distance), so a grasp and a loss both show. It looks
-    back at the robot's base from beyond the object, so the arm is behind the gripper."""
+def replay_view(object_position: np.ndarray, tcp: np.ndarray) -> mujoco.MjvCamera:
+    """The replay's camera (the video's frames, the sheet's checkpoints): on the point between
+    the object and the gripper's pads, close (0.45 m) while the gripper holds the object, drawn
+    back to keep both in view once they are apart (twice their distance), so a grasp and a loss
+    both show. It looks back at the robot's base from beyond the object, so the arm is behind
+    the gripper."""
     camera = mujoco.MjvCamera()
     camera.lookat[:] = (np.asarray(object_position) + np.asarray(tcp)) / 2
     camera.distance = max(CLOSE_UP, 2.0 * float(np.linalg.norm(np.subtract(object_position, tcp))))

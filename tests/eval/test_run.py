@@ -219,12 +219,12 @@ def test_show_writes_a_video_whose_frames_differ_and_a_sheet(tiny_run):
         ((0.6, 0.2, 0.45), (0.6, 0.2, 0.25), 0.8),  # 0.4 m above it: both in view
     ],
 )
-def test_the_sheets_camera_frames_object_and_gripper_from_beyond_the_object(tcp, lookat, distance):
+def test_the_replays_camera_frames_object_and_gripper_from_beyond_the_object(tcp, lookat, distance):
     import mujoco
 
-    from eval.reports.show import checkpoint_view
+    from eval.reports.show import replay_view
 
-    camera = checkpoint_view(np.array([0.6, 0.2, 0.05]), np.array(tcp))
+    camera = replay_view(np.array([0.6, 0.2, 0.05]), np.array(tcp))
     np.testing.assert_allclose(camera.lookat, lookat)
     assert camera.distance == pytest.approx(distance)
     model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
