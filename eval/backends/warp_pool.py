@@ -115,7 +115,7 @@ class WorldPool:
         """Loads waiting trials into free worlds (resizing the pool if the work asks), queues a
         block of steps and the read-out of the trials that end in it, and delivers the
         read-out of the block before."""
-        with on_stream(self.device, self.stream), collection_paused():
+        with on_stream(self.device, self.stream):
             self._resize()
             self._load()
             if self._running:
@@ -151,17 +151,18 @@ class WorldPool:
     def _rebuild(self, width: int, length: int, contacts: int) -> None:
         """Moves the running trials into ``width`` new worlds."""
         old, running = self.worlds, [w for w, t in enumerate(self._trial) if t is not None]
-        new = Worlds(
-            self.model,
-            self.device_model,
-            self.fields,
-            width,
-            length,
-            self.checkpoints,
-            contacts,
-            constraint_rows(self.model, contacts),
-            self.stream,
-        )
+        with collection_paused():  # the new worlds capture their step; replays need no pause
+            new = Worlds(
+                self.model,
+                self.device_model,
+                self.fields,
+                width,
+                length,
+                self.checkpoints,
+                contacts,
+                constraint_rows(self.model, contacts),
+                self.stream,
+            )
         trials, left = [None] * width, np.zeros(width, dtype=int)
         if old is not None:
             src, dst = self.staging.indices(running), self.staging.indices(range(len(running)))

@@ -5,6 +5,7 @@ of their own; the steps stepped are the hand-counted ones."""
 from __future__ import annotations
 
 import dataclasses
+import gc
 import queue
 
 import numpy as np
@@ -80,7 +81,9 @@ def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials,
     assert backend.stats.trial_steps == 256 + 256 + BLOCK
 
 
-def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials, alone):
+def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
+    trials, alone, monkeypatch
+):
     # Iteration 1: the first batch in two worlds; its trial 0 ends after one block. 2: the pool
     # narrows to one world, trial 1 moved from world 1 to 0. 3: the second batch comes, the pool
     # widens to three worlds (trial 1 moved again). After two more blocks trial 1 ends and the
@@ -89,12 +92,40 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(trials,
     jobs = _Trickle([("first", first), ("second", second), None], at=[1, 4, 4])
     results = {}
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=4)
+    collecting_while_capturing = _watch_captures(monkeypatch)
     backend.run_queue(jobs, results.__setitem__)
     np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
     np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
     assert backend.stats.pool_widths == [2, 1, 3, 2]
     blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
+    # Garbage is collected before each capture of new worlds, with collection off during it,
+    # and not at every block: a full collection costs more than a block of steps.
+    assert collecting_while_capturing == [False] * len(backend.stats.pool_widths)
+    assert gc.isenabled()
+
+
+def _watch_captures(monkeypatch) -> list[bool]:
+    """Whether the collector was on at each capture of a new set of worlds' step, filled
+    in as they come; a collection outside a pause before a capture fails the test."""
+    from eval.backends import mjx_device, warp_worlds
+
+    seen, collections = [], []
+    capture = warp_worlds.Worlds._step_function
+    collect = mjx_device.gc.collect
+
+    def watched(self):
+        assert len(collections) == len(seen) + 1  # one collection just before
+        seen.append(gc.isenabled())
+        return capture(self)
+
+    def counted(*args):
+        collections.append(1)
+        return collect(*args)
+
+    monkeypatch.setattr(warp_worlds.Worlds, "_step_function", watched)
+    monkeypatch.setattr(mjx_device.gc, "collect", counted)
+    return seen
 
 
 def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
