@@ -173,12 +173,19 @@ def _import_module(module_name: str):
 
 def _version(module_name: str) -> str | None:
     top = module_name.split(".")[0]
-    for distribution in metadata.packages_distributions().get(top, []):
+    for distribution in _distributions().get(top, []):
         try:
             return metadata.version(distribution)
         except metadata.PackageNotFoundError:
             continue
     return None
+
+
+@functools.cache
+def _distributions() -> dict[str, list[str]]:
+    """Each importable top-level name's distributions: read once a process, as it reads every
+    installed package's file list (0.5 s here, paid again for each planner before)."""
+    return dict(metadata.packages_distributions())
 
 
 @functools.cache

@@ -29,11 +29,11 @@ def _resumable(command: str, out: Path, kept: Path, *patterns: str) -> Iterator[
 def _run(args: argparse.Namespace) -> int:
     import dataclasses
 
+    config = run_config(args)  # a bad flag is told before the 2 s of imports below
     from eval.api import evaluate
     from eval.results import markdown
     from eval.results.files import JOURNAL, RUN_FILES, RUN_STATE, clear_run, refuse_finished_run
 
-    config = run_config(args)
     out = out_folder(config, "")
     refuse_finished_run(out, args.overwrite)  # before any work, not after it
     if args.overwrite:  # the old run's rows, which this one would resume from
