@@ -47,10 +47,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
+    base = run_config(args)  # as in run, before the imports
     from eval.results import spread_markdown, sweep_markdown
     from eval.studies.sweep import parse_grid, run_sweep
 
-    base = run_config(args)
     grid = parse_grid(args.grid or [])
     out = out_folder(base, "sweep-")
     with _resumable("sweep", out, out / "points", "*.parquet", "*/journal/*.parquet"):
@@ -65,10 +65,10 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
+    base = run_config(args)  # as in run, before the imports
     from eval.results import counted_cell, params_text
     from eval.studies.tune import parse_space, tune
 
-    base = run_config(args)
     spaces = parse_space(args.param or [])
     out = out_folder(base, "tune-")
     method = args.method or base.methods[0]
