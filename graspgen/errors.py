@@ -32,4 +32,5 @@ class CloudFileError(GraspError):
 
 
 class UnknownPlannerError(ConfigError):
-    """A planner name resolves to no function (not built in, installed or importable)."""
+    """A planner name resolves to no function of the planner interface (not built in,
+    installed or importable, or not callable as ``planner(points, config, reachable)``)."""

@@ -155,7 +155,25 @@ def _import(target: str, name: str) -> Callable[..., Grasp]:
         function = getattr(function, part, None)
     if not callable(function):
         raise UnknownPlannerError(f"planner {name!r}: {module_name} has no function {attribute!r}")
+    _check_interface(function, name, attribute)
     return function
+
+
+def _check_interface(function: Callable[..., Grasp], name: str, attribute: str) -> None:
+    """Refuses a function the trials could not call as ``planner(points, config, reachable)``:
+    told once before any work, not once per view as a planner error."""
+    try:
+        signature = inspect.signature(function)
+    except (TypeError, ValueError):  # a compiled callable without one: called as it is
+        return
+    context = {"context": None} if _takes_context(function) else {}  # a run always gives one
+    try:
+        signature.bind(None, None, None, **context)
+    except TypeError:
+        raise UnknownPlannerError(
+            f"planner {name!r}: {attribute}{signature} cannot be called as "
+            "planner(points, config, reachable) (graspgen.Planner)"
+        ) from None
 
 
 def _import_module(module_name: str):

@@ -37,3 +37,13 @@ def nan_position(points, config, reachable=None):
     """Denoun's grasp with a position the planner failed to compute."""
     grasp = graspgen.denoun(points, config, reachable)
     return dataclasses.replace(grasp, position=np.array([np.nan, 0.0, 0.0]))
+
+
+def two_arguments(points, config):
+    """A planner written against the wrong interface: it takes no ``reachable``."""
+    return graspgen.denoun(points, config)
+
+
+def needs_context(points, config, reachable, context):
+    """A planner that cannot work without the view (a run always gives it one)."""
+    return seen_views(points, config, reachable, context)

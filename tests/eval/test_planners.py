@@ -55,6 +55,10 @@ def test_a_planner_returning_something_else_or_a_grasp_no_gripper_takes_is_a_pla
         ("nosuch.module:fn", "cannot import nosuch.module"),
         ("tests.eval.plugins:missing", "has no function 'missing'"),
         ("magic", "unknown planner 'magic'; available: denoun, suzuki"),
+        (
+            "tests.eval.plugins:two_arguments",
+            "two_arguments(points, config) cannot be called as planner(points, config, reachable)",
+        ),
     ],
 )
 def test_a_planner_name_that_does_not_resolve_is_one_line_before_any_work(
@@ -68,13 +72,13 @@ def test_a_planner_name_that_does_not_resolve_is_one_line_before_any_work(
 
 
 def test_the_context_carries_the_view_the_cloud_came_from():
-    result = eval.evaluate(
-        objects=("tube",), poses=1, reps=1, methods=("denoun", "tests.eval.plugins:seen_views")
-    )
+    views = ("tests.eval.plugins:seen_views", "tests.eval.plugins:needs_context")
+    result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=("denoun", *views))
     rows = result.trials
     assert not rows["planner_error"].any()
-    ours, theirs = rows.iloc[0], rows.iloc[1]
-    assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
+    ours = rows.iloc[0]
+    for _, theirs in rows.iloc[1:].iterrows():
+        assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
 
 
 def install_entry_point(folder, name: str, target: str) -> None:
