@@ -132,7 +132,6 @@ def call(
     return grasp
 
 
-@functools.lru_cache(maxsize=256)
 def _takes_context(function: Callable[..., Grasp]) -> bool:
     parameters = inspect.signature(function).parameters.values()
     return any(p.name == "context" or p.kind is p.VAR_KEYWORD for p in parameters)

@@ -47,3 +47,16 @@ def two_arguments(points, config):
 def needs_context(points, config, reachable, context):
     """A planner that cannot work without the view (a run always gives it one)."""
     return seen_views(points, config, reachable, context)
+
+
+@dataclasses.dataclass
+class Configured:
+    """A planner object holding its settings; a dataclass compares by value, so it is unhashable."""
+
+    reachable_only: bool = True
+
+    def __call__(self, points, config, reachable=None):
+        return graspgen.denoun(points, config, reachable if self.reachable_only else None)
+
+
+configured = Configured()

@@ -81,6 +81,14 @@ def test_the_context_carries_the_view_the_cloud_came_from():
         assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
 
 
+def test_a_planner_object_with_settings_runs_like_the_function_it_wraps():
+    methods = ("denoun", "tests.eval.plugins:configured")
+    rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods).trials
+    assert not rows["planner_error"].any(), rows["detail"].tolist()
+    ours, theirs = rows.iloc[0], rows.iloc[1]
+    assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
+
+
 def install_entry_point(folder, name: str, target: str) -> None:
     """A distribution installed in ``folder`` whose entry point ``name`` names ``target``."""
     info = folder / "userplanners-1.2.3.dist-info"
