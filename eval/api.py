@@ -86,8 +86,8 @@ class RunResult:
 def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
     """Runs the trials of ``config`` with ``fields`` (any ``RunConfig`` field) set over it.
 
-    ``methods`` may hold planner functions beside names; a lone string is taken as a one-item
-    tuple for ``objects`` and ``methods``.
+    ``methods`` may hold planner functions or objects (bound at a module's top level) beside
+    names; a lone string is taken as a one-item tuple for ``objects`` and ``methods``.
 
     Raises:
         RunConfigError: an unknown field or a value out of range (the message names it).

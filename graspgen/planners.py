@@ -238,15 +238,18 @@ def available_names() -> list[str]:
 
 
 def name_of(planner: str | Callable[..., Grasp]) -> str:
-    """A planner's name: a name as it is, a function as ``module:function`` (which must
-    resolve back to it, so a worker process can import it: define it at a module's top level).
+    """A planner's name: a name as it is, a function as ``module:function``, a planner object
+    as ``module:name`` of its class's module binding it (which must resolve back to it, so a
+    worker process can import it: define it at a module's top level).
 
     Raises:
         UnknownPlannerError: a function that cannot be found again by its name.
     """
     if isinstance(planner, str):
         return planner
-    target = f"{getattr(planner, '__module__', None)}:{getattr(planner, '__qualname__', None)}"
+    module = getattr(planner, "__module__", None)
+    qualname = getattr(planner, "__qualname__", None) or _global_name(planner, module)
+    target = f"{module}:{qualname}"
     try:
         found = _import(target, target)
     except UnknownPlannerError:
@@ -257,3 +260,10 @@ def name_of(planner: str | Callable[..., Grasp]) -> str:
             "top level of a module"
         )
     return target
+
+
+def _global_name(value: object, module_name: str | None) -> str | None:
+    """The name module ``module_name``'s top level binds ``value`` to, if it does."""
+    module = sys.modules.get(module_name or "")
+    names = vars(module).items() if module is not None else ()
+    return next((name for name, bound in names if bound is value), None)

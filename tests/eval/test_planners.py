@@ -144,16 +144,19 @@ def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path, monk
     assert list((tmp_path / "cut").iterdir()) == []  # no half run that report or show would read
 
 
-def test_evaluate_takes_a_planner_function_and_refuses_one_it_cannot_name():
-    from tests.eval.plugins import broken
+def test_evaluate_takes_a_planner_function_or_object_and_refuses_one_it_cannot_name():
+    from tests.eval.plugins import broken, configured
 
-    result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=(broken,))
-    assert result.trials["method"].tolist() == ["tests.eval.plugins:broken"]
+    result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=(broken, configured))
+    names = ["tests.eval.plugins:broken", "tests.eval.plugins:configured"]
+    assert result.trials["method"].tolist() == names
 
     def local(points, config, reachable=None):
         raise AssertionError("never called")
 
     with pytest.raises(graspgen.UnknownPlannerError, match="top level of a module"):
         eval.evaluate(objects=("tube",), methods=(local,))
+    with pytest.raises(graspgen.UnknownPlannerError, match="top level of a module"):
+        eval.evaluate(objects=("tube",), methods=(type(configured)(),))  # bound to no name
     with pytest.raises(RunConfigError, match="unknown run field"):
         eval.evaluate(objects=("tube",), no_such_field=1)
