@@ -5,6 +5,7 @@ row of a trial that ended before simulation (no_grasp, unreachable)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -143,12 +144,14 @@ class TrialPreparer:
     ) -> graspgen.Grasp | None:
         """The method's grasp, or ``None`` with ``row`` marked no_grasp: the planner found none
         (``GraspError``) or failed in any other way (``planner_error``, its one-line message
-        in ``detail``): a plug-in's bug ends its own trials, not the run."""
-        context = graspgen.PlanContext(view.depth, view.intrinsics, view.pose)
+        in ``detail``): a plug-in's bug ends its own trials, not the run. Each planner is given
+        its own copy of the view: one writing into its cloud changes no other method's."""
+        context = graspgen.PlanContext(view.depth.copy(), view.intrinsics, view.pose.copy())
         config = self.grasp_config.replace(seed=trial.seed)
+        reachable = functools.partial(self._reachable, data=data)
         with self.timer.stage("plan"):
             try:
-                grasp = planner(view.points, config, lambda g: self._reachable(g, data), context)
+                grasp = planner(view.points.copy(), config, reachable, context)
             except graspgen.GraspError as exc:
                 row.update(outcome="no_grasp", detail=str(exc))
                 return None

@@ -60,3 +60,12 @@ class Configured:
 
 
 configured = Configured()
+
+
+def scribbles(points, config, reachable=None, context=None):
+    """Denoun's grasp, after which it writes over the cloud and the depth image it was given."""
+    grasp = graspgen.denoun(points.copy(), config, reachable)
+    points += 1.0
+    context.depth[:] = 0.0
+    context.camera_pose[:3, 3] = 0.0
+    return grasp

@@ -81,6 +81,13 @@ def test_the_context_carries_the_view_the_cloud_came_from():
         assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
 
 
+def test_a_planner_writing_into_its_view_changes_no_other_planners():
+    methods = ("tests.eval.plugins:scribbles", "tests.eval.plugins:seen_views")
+    rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods).trials
+    assert not rows["planner_error"].any() and (rows["outcome"] != "no_grasp").all()
+    assert rows["grasp_x"].iloc[0] == rows["grasp_x"].iloc[1]
+
+
 def test_a_planner_object_with_settings_runs_like_the_function_it_wraps():
     methods = ("denoun", "tests.eval.plugins:configured")
     rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods).trials
