@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import random
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -145,10 +146,14 @@ class TrialPreparer:
         """The method's grasp, or ``None`` with ``row`` marked no_grasp: the planner found none
         (``GraspError``) or failed in any other way (``planner_error``, its one-line message
         in ``detail``): a plug-in's bug ends its own trials, not the run. Each planner is given
-        its own copy of the view: one writing into its cloud changes no other method's."""
+        its own copy of the view, so one writing into its cloud changes no other method's, and
+        the global random states seeded by the trial, so a plug-in drawing from
+        ``np.random`` or ``random`` draws the same in any worker and any run."""
         context = graspgen.PlanContext(view.depth.copy(), view.intrinsics, view.pose.copy())
         config = self.grasp_config.replace(seed=trial.seed)
         reachable = functools.partial(self._reachable, data=data)
+        np.random.seed(trial.seed % 2**32)
+        random.seed(trial.seed)
         with self.timer.stage("plan"):
             try:
                 grasp = planner(view.points.copy(), config, reachable, context)

@@ -69,3 +69,12 @@ def scribbles(points, config, reachable=None, context=None):
     context.depth[:] = 0.0
     context.camera_pose[:3, 3] = 0.0
     return grasp
+
+
+def global_draws(points, config, reachable=None):
+    """Denoun's grasp moved by draws from NumPy's and Python's global random states."""
+    import random
+
+    grasp = graspgen.denoun(points, config, reachable)
+    shift = np.random.uniform(-0.005, 0.005, 3) + random.uniform(-0.005, 0.005)
+    return dataclasses.replace(grasp, position=grasp.position + shift)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -86,6 +87,18 @@ def test_a_planner_writing_into_its_view_changes_no_other_planners():
     rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods).trials
     assert not rows["planner_error"].any() and (rows["outcome"] != "no_grasp").all()
     assert rows["grasp_x"].iloc[0] == rows["grasp_x"].iloc[1]
+
+
+def test_a_planner_drawing_from_the_global_random_state_draws_the_same_for_the_same_trial():
+    def grasps():
+        methods = ("denoun", "tests.eval.plugins:global_draws")
+        rows = eval.evaluate(objects=("tube",), poses=1, reps=2, methods=methods).trials
+        return rows.pivot(index="trial", columns="method", values="grasp_x").to_numpy()
+
+    first = grasps()
+    assert (first[:, 0] != first[:, 1]).all()  # it drew
+    np.random.seed(1)  # whatever the global states hold between runs
+    assert np.array_equal(grasps(), first)
 
 
 def test_a_planner_object_with_settings_runs_like_the_function_it_wraps():
