@@ -26,6 +26,7 @@ import functools
 import importlib
 import inspect
 import os
+import random
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -100,6 +101,13 @@ class ResolvedPlanner:
     def record(self) -> dict:
         """The manifest's entry for this planner."""
         return {"target": self.target, "source": self.source, "version": self.version}
+
+
+def seed_global_random(seed: int) -> None:
+    """Seeds NumPy's and Python's global random states: a run does before each planner call, so
+    a plug-in drawing from them (not from ``config.seed``) draws the same for the same trial."""
+    np.random.seed(seed % 2**32)
+    random.seed(seed)
 
 
 def failure_line(error: Exception) -> str:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import random
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -25,7 +24,7 @@ from eval.trial.protocol import ProtocolConfig, UnreachableError, build_plan, pl
 from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
 from eval.trial.sampling import TrialSpec, sample_trials
-from graspgen.planners import failure_line
+from graspgen.planners import failure_line, seed_global_random
 from mjcf import poses
 
 
@@ -152,8 +151,7 @@ class TrialPreparer:
         context = graspgen.PlanContext(view.depth.copy(), view.intrinsics, view.pose.copy())
         config = self.grasp_config.replace(seed=trial.seed)
         reachable = functools.partial(self._reachable, data=data)
-        np.random.seed(trial.seed % 2**32)
-        random.seed(trial.seed)
+        seed_global_random(trial.seed)
         with self.timer.stage("plan"):
             try:
                 grasp = planner(view.points.copy(), config, reachable, context)

@@ -47,6 +47,20 @@ def test_suzuki_method_flag(standing_cloud, capsys):
     assert json.loads(capsys.readouterr().out)["kind"] == "top"
 
 
+def test_a_plug_in_drawing_from_the_global_random_state_plans_the_same_for_the_same_seed(
+    standing_cloud, capsys
+):
+    states = iter(range(3))
+
+    def planned(*seed: str) -> list[float]:
+        np.random.seed(next(states))  # another global state before each call
+        args = ["plan", str(standing_cloud), *CROP_FLAG, *seed]
+        assert main([*args, "--method", "tests.eval.plugins:global_draws"]) == 0
+        return json.loads(capsys.readouterr().out)["position"]
+
+    assert planned() == planned() != planned("--seed", "1")
+
+
 def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_cloud, capsys):
     """The cloud seen from a camera 0.6 m up, turned 90 degrees about z, plans to the grasp of
     the world cloud once its pose is given, as a file or as X,Y,Z,QW,QX,QY,QZ (its x negative,
