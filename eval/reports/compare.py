@@ -37,7 +37,7 @@ def _rows(folder: Path) -> pd.DataFrame:
     if not path.is_file():
         raise CompareError(
             f"{folder}: no trials.parquet{unfinished(folder)}; give folders written by graspeval "
-            "run"
+            "run or sweep"
         )
     return read_trials(path)
 

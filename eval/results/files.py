@@ -146,7 +146,10 @@ RUN_OUTPUTS = (
 
 
 def unfinished(folder: Path) -> str:
-    """What to say of a folder without trials.parquet: that it holds a stopped run, if it does."""
+    """What to say of a folder without trials.parquet: that there is no such folder, or that it
+    holds a stopped run."""
+    if not folder.is_dir():
+        return " (no such folder)"
     if (folder / JOURNAL).is_dir():
         return f" (a run stopped part way: the same command with --out {folder} finishes it)"
     return ""

@@ -101,6 +101,17 @@ def test_a_folder_without_a_run_is_a_one_line_error(runs, tmp_path, capsys):
     assert main(["compare", str(runs[0]), str(tmp_path)]) == EXIT_USER_ERROR
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "no trials.parquet" in error
+    assert "written by graspeval run or sweep" in error
+
+
+@pytest.mark.parametrize("command", ["compare", "report", "show"])
+def test_a_mistyped_folder_is_said_to_be_missing(runs, tmp_path, capsys, command):
+    missing = tmp_path / "no_such_run"
+    args = {"compare": [str(runs[0]), str(missing)], "show": [str(missing), "--trial", "0"]}
+    assert main([command, *args.get(command, [str(missing)])]) == EXIT_USER_ERROR
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and error.startswith(f"graspeval {command}: error: {missing}: ")
+    assert "trials.parquet" in error and "(no such folder)" in error
 
 
 @pytest.mark.parametrize("command", ["compare", "report", "show"])
