@@ -15,6 +15,11 @@ def test_wilson_interval_known_values():
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
+@pytest.mark.parametrize("n", [1, 3, 7, 75, 10020])
+def test_no_or_every_success_bounds_the_interval_exactly(n):
+    assert wilson_interval(0, n)[0] == 0.0 and wilson_interval(n, n)[1] == 1.0
+
+
 def test_fisher_exact_known_value():
     # [[1, 9], [11, 3]]: the classic tea-tasting-sized table, two-sided p = 0.002759
     assert fisher_p(1, 10, 11, 14) == pytest.approx(0.002759, abs=1e-5)
