@@ -34,3 +34,8 @@ class CompareError(EvalError):
 
 class ShowError(EvalError):
     """The folder or trial cannot be replayed; the message says why."""
+
+
+class WorkerDiedError(EvalError):
+    """A worker process died (a signal, the out-of-memory killer) where no planner can be
+    blamed, or a planner killed its process on too many trials; the message says where."""

@@ -156,7 +156,7 @@ def warn_planner_errors(rows: list[dict]) -> dict[str, int]:
     for method, count in counts.items():
         total = sum(r["method"] == method for r in rows)
         tqdm.write(
-            f"graspeval: planner {method} raised on {count} of {total} views, recorded as "
+            f"graspeval: planner {method} failed on {count} of {total} views, recorded as "
             f"no_grasp (first: {first[method]})",
             file=sys.stderr,
         )

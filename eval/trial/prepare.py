@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -41,6 +42,16 @@ def trial_specs(config: RunConfig, prepared: dict[str, PreparedObject]) -> list[
     )
 
 
+def trial_columns(item: PreparedObject, config: RunConfig, trial: TrialSpec) -> dict:
+    """The columns every method's row of ``trial`` shares: its pose's resting kind, its holding
+    force and the object's shape features."""
+    return {
+        "resting": poses.resting_kind(item.asset, item.resting[trial.pose]),
+        "hold_force": trial.hold_force(tool.hold_force(config, item.built.gripper)),
+        **item.shape,
+    }
+
+
 def open_camera(item: PreparedObject) -> DepthCamera:
     """The depth camera of ``item``'s scene, with the object's and the table's reflectivity."""
     return scene_camera(item.built, item.asset)
@@ -64,18 +75,22 @@ def prepare_trials(
     protocol: ProtocolConfig,
     timer: Timer,
     camera: DepthCamera | None = None,
+    starting: Callable[[int], None] | None = None,
 ) -> tuple[list[dict], list[Pending]]:
     """Renders, plans and solves the IK of ``trials``: the rows of the trials that ended before
     simulation, and the trials left to simulate.
 
     ``camera`` (on ``item``'s model) is kept open by a caller that comes back with more
     trials (an OpenGL context costs tens of milliseconds); by default one is opened here.
+    ``starting(index)`` is called before each trial.
     """
     preparer = TrialPreparer(item, config, protocol, timer)
     done: list[dict] = []
     pending: list[Pending] = []
     with nullcontext(camera) if camera is not None else open_camera(item) as camera:
-        for trial in trials:
+        for index, trial in enumerate(trials):
+            if starting is not None:
+                starting(index)
             for result in preparer.prepare(trial, camera):
                 (pending if isinstance(result, Pending) else done).append(result)
     return done, pending
@@ -90,8 +105,6 @@ class TrialPreparer:
         built = item.built
         self.item, self.config, self.protocol, self.timer = item, config, protocol, timer
         self.ik = ArmIK(built.model, tool.tool_site(config, built.gripper))
-        self.hold = tool.hold_force(config, built.gripper)
-        self.kinds = [poses.resting_kind(item.asset, pose) for pose in item.resting]
         self.noise = make_noise(config.noise)
         self.grasp_config = config.grasp_config(built.gripper)
         self.gripper_index = built.model.actuator(built.gripper.actuator).id
@@ -104,14 +117,10 @@ class TrialPreparer:
         built.place_object(data, self.item.resting[trial.pose], trial.xy, trial.yaw)
         with self.timer.stage("render"):
             view = camera.view(data, self.noise, trial.seed, trial.camera_error())
+        drawn = trial_columns(self.item, self.config, trial)
         gripping = dataclasses.replace(
-            self.protocol,
-            close_effort=self.config.close_effort,
-            hold_force=trial.hold_force(self.hold),
+            self.protocol, close_effort=self.config.close_effort, hold_force=drawn["hold_force"]
         )
-        drawn = {
-            "resting": self.kinds[trial.pose], "hold_force": gripping.hold_force, **self.item.shape,
-        }  # fmt: skip
         results: list[Pending | dict] = []
         for planner in self.planners:
             row = trial_row(trial, planner.name) | drawn

@@ -78,3 +78,33 @@ def global_draws(points, config, reachable=None):
     grasp = graspgen.denoun(points, config, reachable)
     shift = np.random.uniform(-0.005, 0.005, 3) + random.uniform(-0.005, 0.005)
     return dataclasses.replace(grasp, position=grasp.position + shift)
+
+
+SEGFAULT_EVERY = "GRASPEVAL_TEST_SEGFAULT_EVERY"
+KILLED_ONCE_IN = "GRASPEVAL_TEST_KILLED_ONCE_IN"
+
+
+def segfaults(points, config, reachable=None):
+    """Denoun's grasp, except on the views whose seed ``$GRASPEVAL_TEST_SEGFAULT_EVERY``
+    divides: there its process dies as it would of a C extension's segfault."""
+    import os
+    import signal
+
+    if config.seed % int(os.environ[SEGFAULT_EVERY]) == 0:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return graspgen.denoun(points, config, reachable)
+
+
+def killed_once(points, config, reachable=None):
+    """Denoun's grasp, except that the first time it plans a view whose seed is 1 modulo 4 its
+    process is killed (as the out-of-memory killer does: SIGKILL), noted in a file of
+    ``$GRASPEVAL_TEST_KILLED_ONCE_IN`` so that it plans that view the next time."""
+    import os
+    import signal
+    from pathlib import Path
+
+    seen = Path(os.environ[KILLED_ONCE_IN]) / str(config.seed)
+    if config.seed % 4 == 1 and not seen.exists():
+        seen.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return graspgen.denoun(points, config, reachable)

@@ -39,7 +39,7 @@ def test_a_batch_is_taken_only_once_the_last_ones_pieces_are_handed_out(twelve_t
 
     def done(key, sensors) -> None:
         results[key] = sensors
-        if key == 0:  # the run stops: what is still queued is dropped (local._Simulator)
+        if key == 0:  # the run stops: what is still queued is dropped (feeding.Simulator)
             while not jobs.empty():
                 jobs.get_nowait()
             jobs.put(None)

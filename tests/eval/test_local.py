@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from eval.config import RunConfig
-from eval.execution import local
+from eval.execution import feeding, local
 from eval.execution.dispatch import run_points
+from eval.execution.whereabouts import Whereabouts
 from eval.timer import Timer
 from eval.trial import objects
 from eval.trial.objects import prepare_objects
@@ -21,10 +22,10 @@ from eval.trial.protocol import ProtocolConfig
 
 def test_only_full_batches_are_taken_and_the_rest_waits():
     ready = list(range(37))
-    batches = local.take_full_batches(ready, 16)
+    batches = feeding.take_full_batches(ready, 16)
     assert batches == [list(range(16)), list(range(16, 32))]
     assert ready == [32, 33, 34, 35, 36]
-    assert local.take_full_batches(ready, 16) == [] and len(ready) == 5
+    assert feeding.take_full_batches(ready, 16) == [] and len(ready) == 5
 
 
 def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkeypatch):
@@ -39,9 +40,9 @@ def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkey
 
     monkeypatch.setattr(objects, "object_parts", rebuild)
     monkeypatch.setattr(local, "_worker", {})
-    local._start_worker([config], ProtocolConfig())
+    local._start_worker([config], ProtocolConfig(), Whereabouts(1))
     try:
-        done, pending, seconds = local._prepare_task(0, "tube", item.parts, trials)
+        done, pending, seconds = local._prepare_task(0, 0, "tube", item.parts, trials)
     finally:  # the worker's camera, once it has opened it
         if "camera" in local._worker:
             local._worker["camera"][1].close()
@@ -61,7 +62,7 @@ class _OneThreadPool(ThreadPoolExecutor):
 def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(monkeypatch):
     started = []
 
-    def prepare(point, name, parts, trials):
+    def prepare(task, point, name, parts, trials):
         started.append(name)
         if len(started) == 1:
             raise RuntimeError("the planner crashed")
@@ -87,7 +88,7 @@ def test_a_stopped_run_simulates_no_more_than_the_batch_under_way(monkeypatch):
     )  # fmt: skip
     planned, simulated = [], []
 
-    def prepare(point, name, parts, trials):  # each object's shard a batch of its own
+    def prepare(task, point, name, parts, trials):  # each object's shard a batch of its own
         planned.append(name)
         if len(planned) == len(config.objects):
             raise KeyboardInterrupt  # Ctrl-C with three batches handed to the simulation
@@ -119,7 +120,7 @@ def test_ctrl_c_while_the_run_waits_for_its_simulation_drops_the_batches_queued(
             simulated.append(job)
             time.sleep(0.5)
 
-    simulator = local._Simulator(loop)
+    simulator = feeding.Simulator(loop)
     for job in range(5):
         simulator.put(job)
     main = threading.main_thread().ident

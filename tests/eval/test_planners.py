@@ -32,9 +32,9 @@ def test_a_planner_raising_on_every_view_ends_its_trials_not_the_run(tmp_path, c
     assert not rows.loc[rows["method"] == "denoun", "planner_error"].any()
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["planner_errors"] == {"tests.eval.plugins:broken": 2}
-    warnings = [line for line in capfd.readouterr().err.splitlines() if "raised on" in line]
+    warnings = [line for line in capfd.readouterr().err.splitlines() if "failed on" in line]
     assert warnings == [
-        "graspeval: planner tests.eval.plugins:broken raised on 2 of 2 views, recorded as "
+        "graspeval: planner tests.eval.plugins:broken failed on 2 of 2 views, recorded as "
         "no_grasp (first: RuntimeError: index out of range in my network)"
     ]
 

@@ -1,0 +1,85 @@
+"""Where each worker process of a pool is (its shard, the trial in it, the stage), kept in shared
+memory so that it can still be read once a process has died and taken the pool with it."""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from eval.timer import Timer
+
+STAGES = ("start", "render", "plan", "ik")  # where a worker is in a shard; "start": its scene
+
+
+class Whereabouts:
+    """Where each process of a pool is: its shard (task number), the trial's index in it and the
+    stage, one slot of shared memory per process, still readable once the pool has died.
+
+    Created in the parent and handed to each worker as it starts (``claim``)."""
+
+    def __init__(self, processes: int) -> None:
+        context = multiprocessing.get_context("spawn")
+        self._slots = context.Array("q", [-1] * (3 * processes), lock=False)
+        self._claimed = context.Value("i", 0)
+        self._slot = -1
+        self._stages: list[int] = []
+
+    def claim(self) -> None:
+        """Takes this process's slot (called once, in the worker)."""
+        with self._claimed.get_lock():
+            self._slot = self._claimed.value
+            self._claimed.value += 1
+
+    def task(self, task: int) -> None:
+        """The worker starts shard ``task`` (building its object's scene first)."""
+        self._stages = []
+        self._write(task, -1, 0)
+
+    def trial(self, index: int) -> None:
+        """The worker starts the shard's trial ``index``."""
+        self._stages = []
+        self._write(self._slots[3 * self._slot], index, 0)
+
+    def enter(self, stage: str) -> None:
+        """The worker enters ``stage`` (nested: the planner's reachability check is IK; a
+        stage not in ``STAGES`` counts as ``start``)."""
+        self._stages.append(STAGES.index(stage) if stage in STAGES else 0)
+        self._slots[3 * self._slot + 2] = self._stages[-1]
+
+    def leave(self) -> None:
+        """The worker is back in the stage around the one it leaves."""
+        self._stages.pop()
+        self._slots[3 * self._slot + 2] = self._stages[-1] if self._stages else 0
+
+    def _write(self, task: int, index: int, stage: int) -> None:
+        base = 3 * self._slot
+        self._slots[base : base + 3] = [task, index, stage]
+
+    def read(self) -> dict[int, tuple[int, str]]:
+        """Task number -> (index of the trial it was in, -1 while building; its stage) for each
+        process that had started one."""
+        slots = list(self._slots)
+        return {
+            slots[i]: (slots[i + 1], STAGES[slots[i + 2]])
+            for i in range(0, len(slots), 3)
+            if slots[i] >= 0
+        }
+
+
+@dataclass
+class WatchedTimer(Timer):
+    """A worker's timer that keeps its ``Whereabouts`` at each stage it times."""
+
+    whereabouts: Whereabouts | None = None
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Times the block as ``name`` (see ``Timer.stage``), the process noted in it."""
+        self.whereabouts.enter(name)
+        try:
+            with super().stage(name):
+                yield
+        finally:
+            self.whereabouts.leave()

@@ -1,0 +1,115 @@
+"""A worker process that dies (a plug-in's C extension segfaulting, the kernel's out-of-memory
+killer) takes its whole ``ProcessPoolExecutor`` with it: every shard under way fails as
+``BrokenProcessPool``, the one that killed it among them.
+
+So each worker keeps where it is (its shard, the trial in it, the stage: a slot of shared
+memory, ``Whereabouts``). After a death the run prepares each trial that was under way again,
+once per method, alone in a process of its own (``SoloWorker``): a method whose trial kills that
+process too in its planner gets the trial's row as ``no_grasp`` with ``planner_error`` and the
+signal, the other methods their rows as they would have been, and the shards' other trials go to
+a new pool. A death that is not a planner's (rendering, IK), or a planner that kills its process
+on ``DEATHS_BEFORE_STOP`` trials, stops the run with one line (its rows kept in the journal).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from eval.errors import WorkerDiedError
+from eval.execution.solo import Death, SoloWorker
+
+DEATHS_BEFORE_STOP = 10  # trials a planner kills its process on, alone, before the run stops
+
+
+def refuse_death(death: Death, where: str) -> WorkerDiedError:
+    """The error of a death that is not a planner's (``where``: the object and trial)."""
+    doing = {"start": "building the scene", "render": "rendering", "ik": "solving the IK"}
+    return WorkerDiedError(
+        f"a worker process died ({death.cause}) {doing.get(death.stage, death.stage)} of {where}, "
+        "also when it ran alone"
+    )
+
+
+Task = tuple  # (point number, object name, its parts, the shard's trials)
+Delivery = Callable[[int, str, tuple[list[dict], list, dict], int], None]
+
+
+class Isolation:
+    """Prepares, method by method in a ``SoloWorker``, the trial each shard of a dead pool was
+    in, and says which of the shards' trials are left for the next pool.
+
+    Args:
+        points: the run's points (their configs, prepared objects).
+        worker: the solo process, running the pool's task function.
+    """
+
+    def __init__(self, points: list, worker: SoloWorker) -> None:
+        self._points = points
+        self._worker = worker
+        self._deaths: dict[str, list[str]] = {}
+
+    def retry(
+        self, left: dict[int, Task], where: dict[int, tuple[int, str]], deliver: Delivery
+    ) -> dict[int, Task]:
+        """The tasks of ``left`` (those the dead pool had not finished) less the trial each of
+        them was in (``where``: task -> trial index, stage), which is prepared here and handed to
+        ``deliver(point, object, (rows, pending, seconds), 1)``.
+
+        Raises:
+            WorkerDiedError: a trial's process died alone outside its planner, or a planner has
+                killed its process on ``DEATHS_BEFORE_STOP`` trials.
+        """
+        started = [task for task in left if task in where]
+        if not started:  # died as it started, before taking a shard: nothing to set aside
+            raise WorkerDiedError("a worker process died as it started, before any trial")
+        left = dict(left)
+        for task in started:
+            number, name, parts, trials = left[task]
+            index = max(where[task][0], 0)  # died building the scene: its first trial alone
+            trial = trials[index]
+            deliver(number, name, self._alone(task, number, name, parts, trial), 1)
+            rest = [*trials[:index], *trials[index + 1 :]]
+            if rest:
+                left[task] = (number, name, parts, rest)
+            else:
+                del left[task]
+        return left
+
+    def close(self) -> None:
+        """Ends the solo process, if one was started."""
+        self._worker.close()
+
+    def _alone(self, task: int, number: int, name: str, parts, trial) -> tuple:
+        """``trial`` prepared method by method; a method whose process dies gets its row."""
+        from eval.trial.prepare import trial_columns
+        from eval.trial.rows import trial_row
+
+        point = self._points[number]
+        rows, pending, seconds = [], [], {}
+        for method in point.config.methods:
+            result = self._worker.run(task, number, name, parts, [trial], (method,))
+            if isinstance(result, Death):
+                where = f"object {name}'s trial {trial.trial} ({method})"
+                if result.stage != "plan":
+                    raise refuse_death(result, where)
+                self._count(method, result, where)
+                item = point.simulation.prepared[name]
+                row = trial_row(trial, method) | trial_columns(item, point.config, trial)
+                detail = f"the worker process died in the planner ({result.cause}), also alone"
+                rows.append(row | {"outcome": "no_grasp", "detail": detail, "planner_error": True})
+                continue
+            rows += result[0]
+            pending += result[1]
+            for stage, value in result[2].items():
+                seconds[stage] = seconds.get(stage, 0.0) + value
+        return rows, pending, seconds
+
+    def _count(self, method: str, death: Death, where: str) -> None:
+        deaths = self._deaths.setdefault(method, [])
+        deaths.append(where)
+        if len(deaths) >= DEATHS_BEFORE_STOP:
+            raise WorkerDiedError(
+                f"planner {method} killed its worker process ({death.cause}) on {len(deaths)} "
+                f"trials, each also when it ran alone (the first: {deaths[0]}); mend it or "
+                "leave it out of --methods"
+            )

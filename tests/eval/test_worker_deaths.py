@@ -1,0 +1,140 @@
+"""A worker process that dies (a segfaulting planner, the out-of-memory killer): the trials it
+was in are prepared again alone, a planner that kills its process alone too loses only its own
+rows, and a death that no planner can be blamed for stops the run in one line."""
+
+from __future__ import annotations
+
+import os
+import signal
+from types import SimpleNamespace
+
+import pandas as pd
+import pytest
+
+import eval
+from eval.cli import EXIT_USER_ERROR, main
+from eval.errors import WorkerDiedError
+from eval.execution import worker_deaths
+from eval.execution.solo import Death, SoloWorker
+from eval.execution.whereabouts import Whereabouts
+from tests.eval import plugins, solo_tasks
+
+SEGFAULTS = "tests.eval.plugins:segfaults"
+KILLED_ONCE = "tests.eval.plugins:killed_once"
+RUN = {"objects": ("tube",), "poses": 1, "reps": 9, "seed": 3}  # two shards (8 and 1)
+GRASP = ["grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width", "outcome"]
+
+
+def _by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:
+    return rows[rows["method"] == method].set_index("trial").sort_index()
+
+
+def test_a_dying_planner_loses_its_own_trials_and_no_other_row(monkeypatch, tmp_path):
+    monkeypatch.setenv(plugins.SEGFAULT_EVERY, "4")
+    monkeypatch.setenv(plugins.KILLED_ONCE_IN, str(tmp_path))
+    methods = ("denoun", SEGFAULTS, KILLED_ONCE)
+    rows = eval.evaluate(**RUN, methods=methods, workers=2).trials
+    alone = eval.evaluate(**RUN, methods=("denoun",), workers=1).trials
+    reference = _by_trial(alone, "denoun")
+    assert len(reference) == 9
+    dying = reference["seed"] % 4 == 0
+    killed = reference["seed"] % 4 == 1
+    assert dying.any() and killed.any(), "the seeds must make both plug-ins die"
+    pd.testing.assert_frame_equal(_by_trial(rows, "denoun")[GRASP], reference[GRASP])
+    # killed once, it planned the view alone: every row as if it had never died
+    pd.testing.assert_frame_equal(_by_trial(rows, KILLED_ONCE)[GRASP], reference[GRASP])
+    assert len(list(tmp_path.iterdir())) == killed.sum()
+    mine = _by_trial(rows, SEGFAULTS)
+    pd.testing.assert_frame_equal(mine.loc[~dying, GRASP], reference.loc[~dying, GRASP])
+    died = mine.loc[dying]
+    assert (died["outcome"] == "no_grasp").all() and died["planner_error"].all()
+    assert set(died["detail"]) == {"the worker process died in the planner (SIGSEGV), also alone"}
+    shared = ["seed", "x", "y", "yaw", "resting", "hold_force"]
+    pd.testing.assert_frame_equal(died[shared], reference.loc[dying, shared])
+    assert not rows.loc[rows["method"] != SEGFAULTS, "planner_error"].fillna(False).any()
+
+
+def test_a_planner_dying_on_every_view_stops_the_run_in_one_line(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv(plugins.SEGFAULT_EVERY, "1")
+    monkeypatch.setattr(worker_deaths, "DEATHS_BEFORE_STOP", 2)
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "9", "--workers", "2"]
+    code = main([*run, "--methods", f"denoun,{SEGFAULTS}", "--out", str(tmp_path / "run")])
+    assert code == EXIT_USER_ERROR
+    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert error.startswith(
+        f"graspeval run: error: planner {SEGFAULTS} killed its worker process (SIGSEGV) on 2 "
+        "trials, each also when it ran alone (the first: object tube's trial "
+    )
+    assert error.endswith("mend it or leave it out of --methods")
+
+
+def test_a_death_outside_the_planners_stops_the_run_and_says_where():
+    class Dies:
+        def run(self, *task):
+            return Death(-signal.SIGSEGV, "render")
+
+    point = SimpleNamespace(config=SimpleNamespace(methods=("denoun",)))
+    isolation = worker_deaths.Isolation([point], Dies())
+    task = (0, "tube", None, [SimpleNamespace(trial=7), SimpleNamespace(trial=8)])
+    with pytest.raises(WorkerDiedError) as raised:
+        isolation.retry({3: task}, {3: (1, "render")}, deliver=None)
+    assert str(raised.value) == (
+        "a worker process died (SIGSEGV) rendering of object tube's trial 8 (denoun), also when "
+        "it ran alone"
+    )
+
+
+def test_a_death_before_any_shard_began_is_not_blamed_on_a_trial():
+    isolation = worker_deaths.Isolation([], SoloWorker(solo_tasks.keep, (), solo_tasks.work))
+    with pytest.raises(WorkerDiedError, match="died as it started, before any trial"):
+        isolation.retry({0: (0, "tube", None, [])}, {}, deliver=None)
+
+
+def test_the_trials_left_are_the_shards_less_the_one_each_was_in():
+    class Lives:
+        def run(self, task, number, name, parts, trials, methods):
+            return [{"trial": trials[0], "method": methods[0]}], [], {"plan": 1.0}
+
+    point = SimpleNamespace(config=SimpleNamespace(methods=("a", "b")))
+    isolation = worker_deaths.Isolation([point], Lives())
+    delivered = []
+    left = {0: (0, "tube", None, [10, 11, 12]), 1: (0, "tube", None, [20]), 2: (0, "x", None, [30])}
+    where = {0: (1, "plan"), 1: (-1, "start"), 5: (0, "plan")}  # 1: died building its scene
+    rest = isolation.retry(left, where, lambda *args: delivered.append(args))
+    assert rest == {0: (0, "tube", None, [10, 12]), 2: (0, "x", None, [30])}
+    assert [(d[1], [r["trial"] for r in d[2][0]], d[3]) for d in delivered] == [
+        ("tube", [11, 11], 1), ("tube", [20, 20], 1),
+    ]  # fmt: skip
+    assert delivered[0][2][2] == {"plan": 2.0}  # both methods' seconds
+
+
+def test_a_solo_worker_returns_raises_or_tells_its_death_and_starts_again():
+    worker = SoloWorker(solo_tasks.keep, (), solo_tasks.work)
+    try:
+        first = worker.run("live")
+        assert first != os.getpid() and worker.run("live") == first  # one process, kept
+        with pytest.raises(KeyError, match="a bug in the task"):
+            worker.run("raise")
+        assert worker.run("SIGSEGV", "ik") == Death(-signal.SIGSEGV, "ik")
+        assert Death(-signal.SIGSEGV, "ik").cause == "SIGSEGV"
+        assert worker.run("SIGKILL").cause == "SIGKILL"
+        assert worker.run("live") not in (first, os.getpid())  # a fresh process
+    finally:
+        worker.close()
+    assert Death(3, "plan").cause == "exit status 3"
+
+
+def test_whereabouts_follow_nested_stages_and_outlive_the_writer():
+    where = Whereabouts(2)
+    assert where.read() == {}
+    where.claim()
+    where.task(4)
+    assert where.read() == {4: (-1, "start")}
+    where.trial(2)
+    where.enter("plan")
+    where.enter("ik")  # the planner's reachability check
+    assert where.read() == {4: (2, "ik")}
+    where.leave()
+    assert where.read() == {4: (2, "plan")}
+    where.enter("build")  # a stage it does not tell apart
+    assert where.read() == {4: (2, "start")}
