@@ -21,12 +21,12 @@ from eval.execution.solo import Death, SoloWorker
 DEATHS_BEFORE_STOP = 10  # trials a planner kills its process on, alone, before the run stops
 
 
-def refuse_death(death: Death, where: str) -> WorkerDiedError:
+def _death_error(death: Death, where: str) -> WorkerDiedError:
     """The error of a death that is not a planner's (``where``: the object and trial)."""
-    doing = {"start": "building the scene", "render": "rendering", "ik": "solving the IK"}
+    doing = {"start": "building the scene", "render": "rendering the view", "ik": "solving the IK"}
     return WorkerDiedError(
-        f"a worker process died ({death.cause}) {doing.get(death.stage, death.stage)} of {where}, "
-        "also when it ran alone"
+        f"a worker process died ({death.cause}) {doing.get(death.stage, death.stage)} for "
+        f"{where}, also when it ran alone"
     )
 
 
@@ -91,7 +91,7 @@ class Isolation:
             if isinstance(result, Death):
                 where = f"object {name}'s trial {trial.trial} ({method})"
                 if result.stage != "plan":
-                    raise refuse_death(result, where)
+                    raise _death_error(result, where)
                 self._count(method, result, where)
                 item = point.simulation.prepared[name]
                 row = trial_row(trial, method) | trial_columns(item, point.config, trial)

@@ -79,8 +79,8 @@ def test_a_death_outside_the_planners_stops_the_run_and_says_where():
     with pytest.raises(WorkerDiedError) as raised:
         isolation.retry({3: task}, {3: (1, "render")}, deliver=None)
     assert str(raised.value) == (
-        "a worker process died (SIGSEGV) rendering of object tube's trial 8 (denoun), also when "
-        "it ran alone"
+        "a worker process died (SIGSEGV) rendering the view for object tube's trial 8 (denoun), "
+        "also when it ran alone"
     )
 
 
