@@ -6,7 +6,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -14,6 +13,7 @@ import trimesh
 
 from mjcf import COACD_TIMEOUT
 from mjcf.cache import cache_dir, write_cached
+from mjcf.child import in_child
 from mjcf.errors import ObjectError
 
 
@@ -71,26 +71,13 @@ def decompose(mesh: trimesh.Trimesh, params: DecompositionParams) -> tuple[list[
 def _coacd_with_timeout(
     vertices: np.ndarray, faces: np.ndarray, params: DecompositionParams
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """CoACD's parts of the mesh, computed in a child process that is killed after
-    ``params.timeout`` seconds (CoACD cannot be interrupted in the process that runs it).
-
-    The child forks from a fork server (safe beside threads, ~30 ms a child once it runs).
+    """CoACD's parts of the mesh, computed in a child process (``in_child``): CoACD cannot be
+    interrupted in the process that runs it, and a mesh that crashes it must not take the run.
 
     Raises:
-        ObjectError: CoACD took longer than the timeout, or failed.
+        ObjectError: CoACD took longer than ``params.timeout``, failed or crashed.
     """
-    context = multiprocessing.get_context("forkserver")
-    with context.Pool(1) as pool:
-        result = pool.apply_async(_coacd, (vertices, faces, params))
-        try:
-            return result.get(params.timeout)
-        except multiprocessing.TimeoutError:
-            raise ObjectError(
-                f"CoACD took more than {params.timeout:g} s; raise --decompose-timeout or "
-                "simplify the mesh"
-            ) from None
-        except Exception as exc:  # CoACD's own errors come back pickled from the child
-            raise ObjectError(f"CoACD failed ({type(exc).__name__}: {exc})") from exc
+    return in_child(_coacd, (vertices, faces, params), params.timeout, "CoACD")
 
 
 def _coacd(

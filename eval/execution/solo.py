@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from eval.execution.whereabouts import Whereabouts
+from mjcf.child import exit_cause
 
 
 @dataclass(frozen=True)
@@ -22,12 +23,7 @@ class Death:
     def cause(self) -> str:
         """The signal that killed it (``SIGSEGV``; ``SIGKILL`` is what the OOM killer sends), or
         its exit status."""
-        if self.exitcode is not None and self.exitcode < 0:
-            try:
-                return signal.Signals(-self.exitcode).name
-            except ValueError:
-                return f"signal {-self.exitcode}"
-        return f"exit status {self.exitcode}"
+        return exit_cause(self.exitcode)
 
 
 def _serve(connection, whereabouts: Whereabouts, initializer: Callable, initargs: tuple, work):

@@ -1,0 +1,60 @@
+"""Work run in a child process that may hang or crash (CoACD on a bad mesh), so that neither
+takes the process that asked for it."""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+from collections.abc import Callable
+
+from mjcf.errors import ObjectError
+
+
+def in_child(function: Callable, args: tuple, timeout: float, what: str):
+    """``function(*args)`` in a child process, killed after ``timeout`` seconds. The child forks
+    from a fork server (safe beside threads, ~30 ms a child once it runs).
+
+    Raises:
+        ObjectError: it took longer, raised (the exception named) or died (the signal named).
+    """
+    context = multiprocessing.get_context("forkserver")
+    receiving, sending = context.Pipe(duplex=False)
+    child = context.Process(target=_send, args=(sending, function, args), daemon=True)
+    child.start()
+    sending.close()  # the child's end: closed here, so the child's death reads as EOF
+    try:
+        if not receiving.poll(timeout):
+            raise ObjectError(
+                f"{what} took more than {timeout:g} s; raise --decompose-timeout or simplify "
+                "the mesh"
+            )
+        try:
+            finished, value = receiving.recv()
+        except EOFError:
+            child.join()
+            raise ObjectError(f"{what} crashed ({exit_cause(child.exitcode)})") from None
+    finally:
+        if child.is_alive():
+            child.kill()
+        child.join()
+        receiving.close()
+    if not finished:  # its own error, pickled back from the child
+        raise ObjectError(f"{what} failed ({type(value).__name__}: {value})") from value
+    return value
+
+
+def _send(connection, function: Callable, args: tuple) -> None:
+    try:
+        connection.send((True, function(*args)))
+    except Exception as error:
+        connection.send((False, error))
+
+
+def exit_cause(exitcode: int | None) -> str:
+    """The signal that ended a process (``SIGSEGV``), or its exit status."""
+    if exitcode is not None and exitcode < 0:
+        try:
+            return signal.Signals(-exitcode).name
+        except ValueError:
+            return f"signal {-exitcode}"
+    return f"exit status {exitcode}"
