@@ -80,31 +80,41 @@ def global_draws(points, config, reachable=None):
     return dataclasses.replace(grasp, position=grasp.position + shift)
 
 
-SEGFAULT_EVERY = "GRASPEVAL_TEST_SEGFAULT_EVERY"
-KILLED_ONCE_IN = "GRASPEVAL_TEST_KILLED_ONCE_IN"
+SEGFAULT_ON = "GRASPEVAL_TEST_SEGFAULT_ON"
+KILLED_ONCE_ON, KILLED_ONCE_IN = "GRASPEVAL_TEST_KILLED_ONCE_ON", "GRASPEVAL_TEST_KILLED_ONCE_IN"
+
+
+def _seeds(variable: str) -> set[int] | None:
+    """The view seeds an environment variable names (``1,5``), or None for ``all``."""
+    import os
+
+    value = os.environ[variable]
+    return None if value == "all" else {int(seed) for seed in value.split(",")}
 
 
 def segfaults(points, config, reachable=None):
-    """Denoun's grasp, except on the views whose seed ``$GRASPEVAL_TEST_SEGFAULT_EVERY``
-    divides: there its process dies as it would of a C extension's segfault."""
+    """Denoun's grasp, except on the views whose seeds ``$GRASPEVAL_TEST_SEGFAULT_ON`` names (or
+    ``all``): there its process dies as it would of a C extension's segfault."""
     import os
     import signal
 
-    if config.seed % int(os.environ[SEGFAULT_EVERY]) == 0:
+    seeds = _seeds(SEGFAULT_ON)
+    if seeds is None or config.seed in seeds:
         os.kill(os.getpid(), signal.SIGSEGV)
     return graspgen.denoun(points, config, reachable)
 
 
 def killed_once(points, config, reachable=None):
-    """Denoun's grasp, except that the first time it plans a view whose seed is 1 modulo 4 its
-    process is killed (as the out-of-memory killer does: SIGKILL), noted in a file of
-    ``$GRASPEVAL_TEST_KILLED_ONCE_IN`` so that it plans that view the next time."""
+    """Denoun's grasp, except that the first time it plans a view whose seed
+    ``$GRASPEVAL_TEST_KILLED_ONCE_ON`` names its process is killed (as the out-of-memory killer
+    does: SIGKILL), noted in a file of ``$GRASPEVAL_TEST_KILLED_ONCE_IN`` so that it plans that
+    view the next time."""
     import os
     import signal
     from pathlib import Path
 
     seen = Path(os.environ[KILLED_ONCE_IN]) / str(config.seed)
-    if config.seed % 4 == 1 and not seen.exists():
+    if config.seed in _seeds(KILLED_ONCE_ON) and not seen.exists():
         seen.touch()
         os.kill(os.getpid(), signal.SIGKILL)
     return graspgen.denoun(points, config, reachable)

@@ -21,43 +21,53 @@ from tests.eval import plugins, solo_tasks
 
 SEGFAULTS = "tests.eval.plugins:segfaults"
 KILLED_ONCE = "tests.eval.plugins:killed_once"
-RUN = {"objects": ("tube",), "poses": 1, "reps": 9, "seed": 3}  # two shards (8 and 1)
+RUN = {"objects": ("tube",), "poses": 1, "reps": 4, "seed": 3}
 GRASP = ["grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width", "outcome"]
+
+
+@pytest.fixture
+def small_shards(monkeypatch):
+    """Shards of two trials, so that four make two workers' work."""
+    from eval.execution import batches, local
+
+    monkeypatch.setattr(batches, "SHARD_TRIALS", 2)
+    monkeypatch.setattr(local, "SHARD_TRIALS", 2)
 
 
 def _by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:
     return rows[rows["method"] == method].set_index("trial").sort_index()
 
 
-def test_a_dying_planner_loses_its_own_trials_and_no_other_row(monkeypatch, tmp_path):
-    monkeypatch.setenv(plugins.SEGFAULT_EVERY, "4")
-    monkeypatch.setenv(plugins.KILLED_ONCE_IN, str(tmp_path))
-    methods = ("denoun", SEGFAULTS, KILLED_ONCE)
-    rows = eval.evaluate(**RUN, methods=methods, workers=2).trials
+def test_a_dying_planner_loses_its_own_trials_and_no_other_row(small_shards, monkeypatch, tmp_path):
     alone = eval.evaluate(**RUN, methods=("denoun",), workers=1).trials
     reference = _by_trial(alone, "denoun")
-    assert len(reference) == 9
-    dying = reference["seed"] % 4 == 0
-    killed = reference["seed"] % 4 == 1
-    assert dying.any() and killed.any(), "the seeds must make both plug-ins die"
+    assert len(reference) == 4
+    seeds = reference["seed"]
+    monkeypatch.setenv(plugins.SEGFAULT_ON, str(seeds[1]))  # the first shard's second trial
+    monkeypatch.setenv(plugins.KILLED_ONCE_ON, str(seeds[2]))  # the second shard's first
+    monkeypatch.setenv(plugins.KILLED_ONCE_IN, str(tmp_path))
+    rows = eval.evaluate(**RUN, methods=("denoun", SEGFAULTS, KILLED_ONCE), workers=2).trials
     pd.testing.assert_frame_equal(_by_trial(rows, "denoun")[GRASP], reference[GRASP])
     # killed once, it planned the view alone: every row as if it had never died
     pd.testing.assert_frame_equal(_by_trial(rows, KILLED_ONCE)[GRASP], reference[GRASP])
-    assert len(list(tmp_path.iterdir())) == killed.sum()
+    assert [p.name for p in tmp_path.iterdir()] == [str(seeds[2])]
     mine = _by_trial(rows, SEGFAULTS)
-    pd.testing.assert_frame_equal(mine.loc[~dying, GRASP], reference.loc[~dying, GRASP])
-    died = mine.loc[dying]
-    assert (died["outcome"] == "no_grasp").all() and died["planner_error"].all()
-    assert set(died["detail"]) == {"the worker process died in the planner (SIGSEGV), also alone"}
+    lived = [0, 2, 3]
+    pd.testing.assert_frame_equal(mine.loc[lived, GRASP], reference.loc[lived, GRASP])
+    died = mine.loc[1]
+    assert died["outcome"] == "no_grasp" and died["planner_error"]
+    assert died["detail"] == "the worker process died in the planner (SIGSEGV), also alone"
     shared = ["seed", "x", "y", "yaw", "resting", "hold_force"]
-    pd.testing.assert_frame_equal(died[shared], reference.loc[dying, shared])
+    assert died[shared].to_dict() == reference.loc[1, shared].to_dict()
     assert not rows.loc[rows["method"] != SEGFAULTS, "planner_error"].fillna(False).any()
 
 
-def test_a_planner_dying_on_every_view_stops_the_run_in_one_line(monkeypatch, tmp_path, capsys):
-    monkeypatch.setenv(plugins.SEGFAULT_EVERY, "1")
+def test_a_planner_dying_on_every_view_stops_the_run_in_one_line(
+    small_shards, monkeypatch, tmp_path, capsys
+):
+    monkeypatch.setenv(plugins.SEGFAULT_ON, "all")
     monkeypatch.setattr(worker_deaths, "DEATHS_BEFORE_STOP", 2)
-    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "9", "--workers", "2"]
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "4", "--workers", "2"]
     code = main([*run, "--methods", f"denoun,{SEGFAULTS}", "--out", str(tmp_path / "run")])
     assert code == EXIT_USER_ERROR
     (error,) = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
