@@ -13,7 +13,10 @@ on ``DEATHS_BEFORE_STOP`` trials, stops the run with one line (its rows kept in 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
+
+from tqdm import tqdm
 
 from eval.errors import WorkerDiedError
 from eval.execution.solo import Death, SoloWorker
@@ -62,6 +65,12 @@ class Isolation:
         started = [task for task in left if task in where]
         if not started:  # died as it started, before taking a shard: nothing to set aside
             raise WorkerDiedError("a worker process died as it started, before any trial")
+        others = sum(len(left[task][3]) for task in left) - len(started)
+        tqdm.write(
+            f"graspeval: a worker process died with {len(started)} trial(s) under way: each is "
+            f"prepared again alone, method by method, and the other {others} in a new pool",
+            file=sys.stderr,
+        )
         left = dict(left)
         for task in started:
             number, name, parts, trials = left[task]

@@ -38,7 +38,9 @@ def _by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:
     return rows[rows["method"] == method].set_index("trial").sort_index()
 
 
-def test_a_dying_planner_loses_its_own_trials_and_no_other_row(small_shards, monkeypatch, tmp_path):
+def test_a_dying_planner_loses_its_own_trials_and_no_other_row(
+    small_shards, monkeypatch, tmp_path, capsys
+):
     alone = eval.evaluate(**RUN, methods=("denoun",), workers=1).trials
     reference = _by_trial(alone, "denoun")
     assert len(reference) == 4
@@ -46,7 +48,11 @@ def test_a_dying_planner_loses_its_own_trials_and_no_other_row(small_shards, mon
     monkeypatch.setenv(plugins.SEGFAULT_ON, str(seeds[1]))  # the first shard's second trial
     monkeypatch.setenv(plugins.KILLED_ONCE_ON, str(seeds[2]))  # the second shard's first
     monkeypatch.setenv(plugins.KILLED_ONCE_IN, str(tmp_path))
+    capsys.readouterr()
     rows = eval.evaluate(**RUN, methods=("denoun", SEGFAULTS, KILLED_ONCE), workers=2).trials
+    died = "graspeval: a worker process died with "
+    told = [line for line in capsys.readouterr().err.splitlines() if line.startswith(died)]
+    assert told and all("trial(s) under way: each is prepared again alone" in t for t in told)
     pd.testing.assert_frame_equal(_by_trial(rows, "denoun")[GRASP], reference[GRASP])
     # killed once, it planned the view alone: every row as if it had never died
     pd.testing.assert_frame_equal(_by_trial(rows, KILLED_ONCE)[GRASP], reference[GRASP])
