@@ -64,7 +64,11 @@ class Isolation:
         """
         started = [task for task in left if task in where]
         if not started:  # died as it started, before taking a shard: nothing to set aside
-            raise WorkerDiedError("a worker process died as it started, before any trial")
+            raise WorkerDiedError(
+                "a worker process died as it started, before any trial; a script that calls "
+                'eval.evaluate must call it under `if __name__ == "__main__":` (each worker '
+                "imports the script again), or pass workers=1"
+            )
         others = sum(len(left[task][3]) for task in left) - len(started)
         tqdm.write(
             f"graspeval: a worker process died with {len(started)} trial(s) under way: each is "

@@ -100,6 +100,27 @@ def test_a_death_outside_the_planners_stops_the_run_and_says_where():
     )
 
 
+def test_a_script_calling_evaluate_without_a_main_guard_is_told_how_to(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "sweep_mine.py"
+    script.write_text(
+        "import eval\n"
+        "eval.evaluate(objects=('tube',), poses=1, reps=9, methods=('denoun',), workers=2)\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    assert done.returncode != 0
+    assert (
+        done.stderr.strip()
+        .splitlines()[-1]
+        .startswith(
+            "eval.errors.WorkerDiedError: a worker process died as it started, before any trial; a "
+            'script that calls eval.evaluate must call it under `if __name__ == "__main__":`'
+        )
+    )
+
+
 def test_a_death_before_any_shard_began_is_not_blamed_on_a_trial():
     isolation = worker_deaths.Isolation([], SoloWorker(solo_tasks.keep, (), solo_tasks.work))
     with pytest.raises(WorkerDiedError, match="died as it started, before any trial"):
