@@ -3,6 +3,7 @@ alone, told with its signal and the stage the process was in."""
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import signal
 from collections.abc import Callable
@@ -83,7 +84,8 @@ class SoloWorker:
     def close(self) -> None:
         """Ends the process, if one runs."""
         if self._process is not None:
-            self._connection.send(None)
+            with contextlib.suppress(OSError):  # it may have died since its last task
+                self._connection.send(None)
             self._process.join(timeout=10)
             if self._process.is_alive():
                 self._process.kill()

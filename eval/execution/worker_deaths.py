@@ -22,6 +22,7 @@ from eval.errors import WorkerDiedError
 from eval.execution.solo import Death, SoloWorker
 
 DEATHS_BEFORE_STOP = 10  # trials a planner kills its process on, alone, before the run stops
+IDLE_DEATHS_BEFORE_STOP = 3  # pools in a row that die between trials before the run stops
 
 
 def _death_error(death: Death, where: str) -> WorkerDiedError:
@@ -50,6 +51,7 @@ class Isolation:
         self._points = points
         self._worker = worker
         self._deaths: dict[str, list[str]] = {}
+        self._idle_deaths = 0
 
     def retry(
         self, left: dict[int, Task], where: dict[int, tuple[int, str]], deliver: Delivery
@@ -59,16 +61,31 @@ class Isolation:
         ``deliver(point, object, (rows, pending, seconds), 1)``.
 
         Raises:
-            WorkerDiedError: a trial's process died alone outside its planner, or a planner has
-                killed its process on ``DEATHS_BEFORE_STOP`` trials.
+            WorkerDiedError: no process had started a shard (a script without a main guard),
+                pools died between trials ``IDLE_DEATHS_BEFORE_STOP`` times in a row, a
+                trial's process died alone outside its planner, or a planner has killed its
+                process on ``DEATHS_BEFORE_STOP`` trials.
         """
         started = [task for task in left if task in where]
-        if not started:  # died as it started, before taking a shard: nothing to set aside
+        if not where:  # no process had taken a shard: they died as they started
             raise WorkerDiedError(
                 "a worker process died as it started, before any trial; a script that calls "
                 'eval.evaluate must call it under `if __name__ == "__main__":` (each worker '
                 "imports the script again), or pass workers=1"
             )
+        if not started:  # it died between shards: no trial to set aside
+            self._idle_deaths += 1
+            if self._idle_deaths >= IDLE_DEATHS_BEFORE_STOP:
+                raise WorkerDiedError(
+                    f"worker processes died {self._idle_deaths} times in a row between trials "
+                    "(the out-of-memory killer?); give fewer --workers"
+                )
+            tqdm.write(
+                "graspeval: a worker process died between trials: the trials left go to a new pool",
+                file=sys.stderr,
+            )
+            return dict(left)
+        self._idle_deaths = 0
         others = sum(len(left[task][3]) for task in left) - len(started)
         tqdm.write(
             f"graspeval: a worker process died with {len(started)} trial(s) under way: each is "

@@ -127,6 +127,17 @@ def test_a_death_before_any_shard_began_is_not_blamed_on_a_trial():
         isolation.retry({0: (0, "tube", None, [])}, {}, deliver=None)
 
 
+def test_a_death_between_shards_sends_them_all_to_a_new_pool_until_it_repeats(capsys):
+    isolation = worker_deaths.Isolation([], SoloWorker(solo_tasks.keep, (), solo_tasks.work))
+    left = {1: (0, "tube", None, [10, 11]), 2: (0, "tube", None, [12])}
+    finished_only = {0: (7, "ik")}  # the dead process's last shard had come back
+    for _ in range(worker_deaths.IDLE_DEATHS_BEFORE_STOP - 1):
+        assert isolation.retry(left, finished_only, deliver=None) == left
+    assert "died between trials: the trials left go to a new pool" in capsys.readouterr().err
+    with pytest.raises(WorkerDiedError, match="died 3 times in a row between trials"):
+        isolation.retry(left, finished_only, deliver=None)
+
+
 def test_the_trials_left_are_the_shards_less_the_one_each_was_in():
     class Lives:
         def run(self, task, number, name, parts, trials, methods):
