@@ -22,6 +22,7 @@ from eval.errors import WorkerDiedError
 from eval.execution.solo import Death, SoloWorker
 
 DEATHS_BEFORE_STOP = 10  # trials a planner kills its process on, alone, before the run stops
+PLANNER_DEATH = "the worker process died in the planner"  # how such a row's detail begins
 IDLE_DEATHS_BEFORE_STOP = 3  # pools in a row that die between trials before the run stops
 
 
@@ -125,7 +126,7 @@ class Isolation:
                 self._count(method, result, where)
                 item = point.simulation.prepared[name]
                 row = trial_row(trial, method) | trial_columns(item, point.config, trial)
-                detail = f"the worker process died in the planner ({result.cause}), also alone"
+                detail = f"{PLANNER_DEATH} ({result.cause}), also alone"
                 rows.append(row | {"outcome": "no_grasp", "detail": detail, "planner_error": True})
                 continue
             rows += result[0]

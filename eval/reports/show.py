@@ -22,6 +22,7 @@ from eval.backends.batch import initial_state
 from eval.config import RunConfig
 from eval.errors import ShowError
 from eval.execution.batches import apply_draws, trial_model
+from eval.execution.worker_deaths import PLANNER_DEATH
 from eval.progress import progress
 from eval.results.files import SWEEP_INDEX, file_safe, read_trials, unfinished
 from eval.studies.sweep import sweep_points
@@ -137,7 +138,10 @@ def _rebuild(folder: Path, trial: int, method: str | None, point: int | None) ->
     item = prepare_objects(config, Timer())[spec.object]
     data = item.built.home_data()
     item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
-    _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
+    if str(row.get("detail") or "").startswith(PLANNER_DEATH):
+        pending = []  # planned again, its planner would kill this process as it did its worker's
+    else:
+        _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
     model = trial_model(item, spec)
     return _Rebuilt(config, spec, row, item, model, data, pending[0] if pending else None)
 

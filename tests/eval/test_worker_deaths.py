@@ -186,3 +186,23 @@ def test_whereabouts_follow_nested_stages_and_outlive_the_writer():
     assert where.read() == {4: (2, "plan")}
     where.enter("build")  # a stage it does not tell apart
     assert where.read() == {4: (2, "start")}
+
+
+def test_show_replays_a_planner_death_without_planning_it_again(monkeypatch, tmp_path):
+    import subprocess
+    import sys
+
+    monkeypatch.setenv(plugins.SEGFAULT_ON, "1")  # no view's seed: the run plans as denoun
+    run = tmp_path / "run"
+    eval.evaluate(objects=("tube",), poses=1, reps=1, methods=(SEGFAULTS,), workers=1).write(run)
+    rows = pd.read_parquet(run / "trials.parquet")
+    rows.loc[0, "outcome"], rows.loc[0, "planner_error"] = "no_grasp", True
+    rows.loc[0, "detail"] = f"{worker_deaths.PLANNER_DEATH} (SIGSEGV), also alone"
+    rows.loc[0, [c for c in GRASP if c != "outcome"]] = float("nan")
+    rows.to_parquet(run / "trials.parquet", index=False)
+    show = "import sys; from eval.cli import main; sys.exit(main(sys.argv[1:]))"
+    command = [sys.executable, "-c", show, "show", str(run), "--trial", "0", "--format", "gif"]
+    environment = {**os.environ, plugins.SEGFAULT_ON: "all"}  # planned again, it would die
+    done = subprocess.run(command, env=environment, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert [p.suffix for p in sorted((run / "show").iterdir())] == [".gif", ".png"]
