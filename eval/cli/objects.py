@@ -70,6 +70,10 @@ def _build_one(item: str, build: _Build) -> tuple[bool, str]:
     )
 
 
+def _died(item: str, cause: str) -> tuple[bool, str]:
+    return False, f"{item}: its worker process died building it ({cause}), also alone"
+
+
 def build_objects(args: argparse.Namespace) -> int:
     """Builds each object (a dataset's on ``--workers`` processes), compiles it into the cell,
     and prints its collision budget, a row per object as it is done."""
@@ -99,7 +103,7 @@ def build_objects(args: argparse.Namespace) -> int:
     )
     processes = args.workers or os.cpu_count() or 1
     if processes > 1 and len(items) > DATASET_OBJECTS:
-        done = in_workers(build, items, processes)
+        done = in_workers(build, items, processes, _died)
     else:
         bar = progress(items, desc="objects", unit="obj", enabled=len(items) > 1)
         done = ((item, build(item)) for item in bar)

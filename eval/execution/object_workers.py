@@ -11,14 +11,22 @@ back as its reason, and the run goes on without it.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import TypeVar
 
+from tqdm import tqdm
+
 from eval.config import RunConfig
+from eval.execution.solo import Death, SoloWorker
+from eval.execution.whereabouts import Whereabouts
+from eval.execution.worker_deaths import start_death
 from eval.progress import progress
 from eval.trial.objects import ObjectParts, object_parts, skip_reason
 
@@ -30,22 +38,93 @@ Result = TypeVar("Result")
 
 
 def in_workers(
-    work: Callable[[str], Result], items: list[str], processes: int
+    work: Callable[[str], Result],
+    items: list[str],
+    processes: int,
+    died: Callable[[str, str], Result],
 ) -> Iterator[tuple[str, Result]]:
     """``(item, work(item))`` for each of ``items``, computed in ``processes`` fresh processes
     (``work`` must pickle: a module-level function or a partial of one), in the order they
-    finish, under one progress bar."""
+    finish, under one progress bar.
+
+    A process that dies (the out-of-memory killer, a crash) takes its pool with it: the items it
+    and the others were building are built again alone, ``died(item, signal)`` where that process
+    dies too, and the rest in a new pool.
+    """
     if not items:
         return
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(min(processes, len(items)), mp_context=context)
+    left = list(items)
+    solo = SoloWorker(_keep, (), _marked)
+    bar = progress(total=len(items), desc="objects", unit="obj")
     try:
-        futures = {pool.submit(work, item): item for item in items}
-        done = as_completed(futures)
-        for future in progress(done, total=len(futures), desc="objects", unit="obj"):
-            yield futures[future], future.result()
+        while left:
+            where: dict[int, tuple[int, str]] = {}
+            finished: set[int] = set()
+            with contextlib.closing(_pool(work, left, processes, where)) as done:
+                for index, result in done:
+                    finished.add(index)
+                    bar.update()
+                    yield left[index], result
+            if len(finished) == len(left):
+                return
+            suspects = [index for index in where if index not in finished]
+            if not suspects and not finished:
+                raise start_death("object")
+            tqdm.write(
+                f"graspeval: a worker process died with {len(suspects)} object(s) under way: "
+                "each is built again alone, the others in a new pool",
+                file=sys.stderr,
+            )
+            for index in suspects:
+                result = solo.run(work, index, left[index])
+                bar.update()
+                yield (
+                    left[index],
+                    died(left[index], result.cause) if isinstance(result, Death) else result,
+                )
+            left = [item for i, item in enumerate(left) if i not in finished and i not in suspects]
     finally:  # stopped early (Ctrl-C, an error): the objects not yet started are not built
+        solo.close()
+        bar.close()
+
+
+def _pool(
+    work: Callable[[str], Result], items: list[str], processes: int, where: dict
+) -> Iterator[tuple[int, Result]]:
+    """``(index, work(item))`` as each is done, until all are or a process dies; then ``where``
+    holds each process's item (index) under way."""
+    whereabouts = Whereabouts(min(processes, len(items)))
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(
+        min(processes, len(items)), mp_context=context, initializer=_keep, initargs=(whereabouts,)
+    )
+    try:
+        futures = {pool.submit(_marked, work, i, item): i for i, item in enumerate(items)}
+        dead = False
+        for future in as_completed(futures):
+            try:
+                result = future.result()
+            except BrokenProcessPool:  # the others' results still come
+                dead = True
+                continue
+            yield futures[future], result
+        if dead:
+            where.update(whereabouts.read())
+    finally:
         pool.shutdown(cancel_futures=True)
+
+
+_kept: list[Whereabouts] = []
+
+
+def _keep(whereabouts: Whereabouts) -> None:
+    whereabouts.claim()
+    _kept.append(whereabouts)
+
+
+def _marked(work: Callable[[str], Result], index: int, item: str) -> Result:
+    _kept[0].task(index)
+    return work(item)
 
 
 def _build(name: str, config: RunConfig) -> ObjectParts | str:
@@ -54,6 +133,10 @@ def _build(name: str, config: RunConfig) -> ObjectParts | str:
         return object_parts(name, config)
     except ValueError as exc:  # ObjectError, or MuJoCo or trimesh refusing the mesh
         return skip_reason(name, exc)
+
+
+def _died(name: str, cause: str) -> str:
+    return f"its worker process died building it ({cause}), also alone"
 
 
 def build_in_workers(config: RunConfig) -> tuple[dict[str, ObjectParts], dict[str, str]]:
@@ -65,7 +148,7 @@ def build_in_workers(config: RunConfig) -> tuple[dict[str, ObjectParts], dict[st
         return {}, {}
     parts, reasons = {}, {}
     build = functools.partial(_build, config=config)
-    for name, result in in_workers(build, list(config.objects), processes):
+    for name, result in in_workers(build, list(config.objects), processes, _died):
         if isinstance(result, str):
             reasons[name] = result
         else:

@@ -26,6 +26,15 @@ PLANNER_DEATH = "the worker process died in the planner"  # how such a row's det
 IDLE_DEATHS_BEFORE_STOP = 3  # pools in a row that die between trials before the run stops
 
 
+def start_death(what: str) -> WorkerDiedError:
+    """The error of worker processes that died before any ``what`` was under way."""
+    return WorkerDiedError(
+        f"a worker process died as it started, before any {what}; a script that calls "
+        'eval.evaluate must call it under `if __name__ == "__main__":` (each worker imports the '
+        "script again), or pass workers=1"
+    )
+
+
 def _death_error(death: Death, where: str) -> WorkerDiedError:
     """The error of a death that is not a planner's (``where``: the object and trial)."""
     doing = {"start": "building the scene", "render": "rendering the view", "ik": "solving the IK"}
@@ -69,11 +78,7 @@ class Isolation:
         """
         started = [task for task in left if task in where]
         if not where:  # no process had taken a shard: they died as they started
-            raise WorkerDiedError(
-                "a worker process died as it started, before any trial; a script that calls "
-                'eval.evaluate must call it under `if __name__ == "__main__":` (each worker '
-                "imports the script again), or pass workers=1"
-            )
+            raise start_death("trial")
         if not started:  # it died between shards: no trial to set aside
             self._idle_deaths += 1
             if self._idle_deaths >= IDLE_DEATHS_BEFORE_STOP:

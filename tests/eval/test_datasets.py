@@ -66,11 +66,35 @@ def test_workers_stopped_early_leave_the_objects_not_yet_started_unbuilt(tmp_pat
     from eval.execution.object_workers import in_workers
 
     items = [str(tmp_path / f"object_{i}") for i in range(40)]
-    done = in_workers(_mark_and_wait, items, processes=2)
+    done = in_workers(_mark_and_wait, items, processes=2, died=pytest.fail)
     first, _ = next(done)
     done.close()  # the consumer stops, as on Ctrl-C
     started = [item for item in items if (tmp_path / item).exists()]
     assert first in started and len(started) < len(items) / 2
+
+
+def _dies_building(item: str) -> str:
+    """A build whose process is killed on ``*_dies`` (every time) and ``*_once`` (the first)."""
+    import os
+    import signal
+    from pathlib import Path
+
+    first = not Path(item).exists()
+    Path(item).touch()
+    if item.endswith("_dies") or (item.endswith("_once") and first):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return item.upper()
+
+
+def test_an_object_whose_worker_dies_is_built_alone_and_the_others_in_a_new_pool(tmp_path):
+    from eval.execution.object_workers import in_workers
+
+    names = ["a", "b_once", "c", "d_dies", "e", "f", "g"]
+    items = [str(tmp_path / name) for name in names]
+    built = dict(in_workers(_dies_building, items, 2, lambda item, cause: f"died: {cause}"))
+    assert built == {
+        item: "died: SIGKILL" if item.endswith("_dies") else item.upper() for item in items
+    }
 
 
 def test_an_object_named_twice_is_refused_however_its_path_is_written(tmp_path, monkeypatch):
