@@ -3,6 +3,7 @@ takes the process that asked for it."""
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import signal
 from collections.abc import Callable
@@ -45,9 +46,11 @@ def in_child(function: Callable, args: tuple, timeout: float, what: str):
 
 def _send(connection, function: Callable, args: tuple) -> None:
     try:
-        connection.send((True, function(*args)))
+        message = (True, function(*args))
     except Exception as error:
-        connection.send((False, error))
+        message = (False, error)
+    with contextlib.suppress(OSError):  # the process that asked has died: nobody reads it
+        connection.send(message)
 
 
 def exit_cause(exitcode: int | None) -> str:

@@ -31,11 +31,19 @@ def _serve(connection, whereabouts: Whereabouts, initializer: Callable, initargs
     """The solo process: ``work(*task)`` for each task it is sent, until ``None``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it ends this one
     initializer(*initargs, whereabouts)
-    while (task := connection.recv()) is not None:
+    while (task := _receive(connection)) is not None:
         try:
             connection.send((True, work(*task)))
         except Exception as error:  # raised again in the parent, as a pool's future would
             connection.send((False, error))
+
+
+def _receive(connection):
+    """The next task, or ``None`` once the parent has said so or died."""
+    try:
+        return connection.recv()
+    except EOFError:
+        return None
 
 
 class SoloWorker:
@@ -56,7 +64,8 @@ class SoloWorker:
         self._connection, child = context.Pipe()
         self._whereabouts = Whereabouts(1)
         arguments = (child, self._whereabouts, self._initializer, self._initargs, self._work)
-        self._process = context.Process(target=_serve, args=arguments, daemon=True)
+        # not a daemon: what it runs may start processes of its own (CoACD's child)
+        self._process = context.Process(target=_serve, args=arguments)
         self._process.start()
         child.close()
 

@@ -15,13 +15,18 @@ def keep(whereabouts) -> None:
 
 
 def work(what: str, stage: str = "plan"):
-    """Returns the process id, raises, or dies of ``what`` in ``stage``."""
+    """Returns the process id (``child``: its child's), raises, or dies of ``what`` in
+    ``stage``."""
     where = _whereabouts[0]
     where.task(0)
     where.trial(0)
     where.enter(stage)
     if what == "raise":
         raise KeyError("a bug in the task")
+    if what == "child":  # a process of its own, as CoACD's decomposition starts
+        from mjcf.child import in_child
+
+        return in_child(os.getpid, (), 30, "a child")
     if what != "live":
         os.kill(os.getpid(), getattr(signal, what))
     return os.getpid()

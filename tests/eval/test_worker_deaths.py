@@ -166,7 +166,9 @@ def test_a_solo_worker_returns_raises_or_tells_its_death_and_starts_again():
         assert worker.run("SIGSEGV", "ik") == Death(-signal.SIGSEGV, "ik")
         assert Death(-signal.SIGSEGV, "ik").cause == "SIGSEGV"
         assert worker.run("SIGKILL").cause == "SIGKILL"
-        assert worker.run("live") not in (first, os.getpid())  # a fresh process
+        fresh = worker.run("live")
+        assert fresh not in (first, os.getpid())  # a fresh process
+        assert worker.run("child") not in (fresh, os.getpid())  # it may start processes
     finally:
         worker.close()
     assert Death(3, "plan").cause == "exit status 3"

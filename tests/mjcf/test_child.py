@@ -44,3 +44,13 @@ def test_a_child_past_its_time_out_is_killed():
 def test_an_exit_status_is_not_read_as_a_signal():
     assert exit_cause(-signal.SIGSEGV) == "SIGSEGV"
     assert exit_cause(3) == "exit status 3"
+
+
+def test_a_child_whose_asker_has_died_ends_quietly():
+    import multiprocessing
+
+    from mjcf import child
+
+    receiving, sending = multiprocessing.Pipe(duplex=False)
+    receiving.close()  # the asking process is gone
+    child._send(sending, _add, (1, 2))  # no BrokenPipeError traceback on the run's stderr
