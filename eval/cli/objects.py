@@ -71,7 +71,9 @@ def _build_one(item: str, build: _Build) -> tuple[bool, str]:
 
 
 def _died(item: str, cause: str) -> tuple[bool, str]:
-    return False, f"{item}: its worker process died building it ({cause}), also alone"
+    from eval.execution.object_workers import died_building
+
+    return False, f"{item}: {died_building(item, cause)}"
 
 
 def build_objects(args: argparse.Namespace) -> int:

@@ -6,7 +6,8 @@ Each worker builds objects through the same ``object_parts`` a run uses, which l
 convex parts and resting poses in their disk caches (keyed by mesh, hulls and parameters,
 written by rename, so two runs filling them at once each write whole files), and sends the
 parts back; the run only compiles each object's scene. An object that cannot be built comes
-back as its reason, and the run goes on without it.
+back as its reason, and the run goes on without it; so does one whose process dies building it
+(the out-of-memory killer), built again alone first.
 """
 
 from __future__ import annotations
@@ -135,7 +136,8 @@ def _build(name: str, config: RunConfig) -> ObjectParts | str:
         return skip_reason(name, exc)
 
 
-def _died(name: str, cause: str) -> str:
+def died_building(name: str, cause: str) -> str:
+    """The reason an object whose process died building it, alone too, is left out."""
     return f"its worker process died building it ({cause}), also alone"
 
 
@@ -148,7 +150,7 @@ def build_in_workers(config: RunConfig) -> tuple[dict[str, ObjectParts], dict[st
         return {}, {}
     parts, reasons = {}, {}
     build = functools.partial(_build, config=config)
-    for name, result in in_workers(build, list(config.objects), processes, _died):
+    for name, result in in_workers(build, list(config.objects), processes, died_building):
         if isinstance(result, str):
             reasons[name] = result
         else:
