@@ -38,25 +38,28 @@ def _by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:
     return rows[rows["method"] == method].set_index("trial").sort_index()
 
 
-def test_a_dying_planner_loses_its_own_trials_and_no_other_row(
-    small_shards, monkeypatch, tmp_path, capsys
-):
-    alone = eval.evaluate(**RUN, methods=("denoun",), workers=1).trials
-    reference = _by_trial(alone, "denoun")
-    assert len(reference) == 4
-    seeds = reference["seed"]
-    monkeypatch.setenv(plugins.SEGFAULT_ON, str(seeds[1]))  # the first shard's second trial
-    monkeypatch.setenv(plugins.KILLED_ONCE_ON, str(seeds[2]))  # the second shard's first
-    monkeypatch.setenv(plugins.KILLED_ONCE_IN, str(tmp_path))
-    capsys.readouterr()
-    rows = eval.evaluate(**RUN, methods=("denoun", SEGFAULTS, KILLED_ONCE), workers=2).trials
+@pytest.fixture(scope="module")
+def reference() -> pd.DataFrame:
+    """Denoun's rows of the trials, in one process: what no death may change."""
+    rows = _by_trial(eval.evaluate(**RUN, methods=("denoun",), workers=1).trials, "denoun")
+    assert len(rows) == 4
+    return rows
+
+
+def _told_of_deaths(capsys) -> list[str]:
     died = "graspeval: a worker process died with "
-    told = [line for line in capsys.readouterr().err.splitlines() if line.startswith(died)]
+    return [line for line in capsys.readouterr().err.splitlines() if line.startswith(died)]
+
+
+def test_a_dying_planner_loses_its_own_trials_and_no_other_row(
+    small_shards, reference, monkeypatch, capsys
+):
+    monkeypatch.setenv(plugins.SEGFAULT_ON, str(reference["seed"][1]))  # the first shard's second
+    capsys.readouterr()
+    rows = eval.evaluate(**RUN, methods=("denoun", SEGFAULTS), workers=2).trials
+    told = _told_of_deaths(capsys)
     assert told and all("trial(s) under way: each is prepared again alone" in t for t in told)
     pd.testing.assert_frame_equal(_by_trial(rows, "denoun")[GRASP], reference[GRASP])
-    # killed once, it planned the view alone: every row as if it had never died
-    pd.testing.assert_frame_equal(_by_trial(rows, KILLED_ONCE)[GRASP], reference[GRASP])
-    assert [p.name for p in tmp_path.iterdir()] == [str(seeds[2])]
     mine = _by_trial(rows, SEGFAULTS)
     lived = [0, 2, 3]
     pd.testing.assert_frame_equal(mine.loc[lived, GRASP], reference.loc[lived, GRASP])
@@ -66,6 +69,17 @@ def test_a_dying_planner_loses_its_own_trials_and_no_other_row(
     shared = ["seed", "x", "y", "yaw", "resting", "hold_force"]
     assert died[shared].to_dict() == reference.loc[1, shared].to_dict()
     assert not rows.loc[rows["method"] != SEGFAULTS, "planner_error"].fillna(False).any()
+
+
+def test_a_planner_killed_once_loses_no_row(small_shards, reference, monkeypatch, tmp_path):
+    # the only death of the run, so it happens in the pool, never first in the solo process
+    monkeypatch.setenv(plugins.KILLED_ONCE_ON, str(reference["seed"][2]))  # the second shard's
+    monkeypatch.setenv(plugins.KILLED_ONCE_IN, str(tmp_path))
+    rows = eval.evaluate(**RUN, methods=("denoun", KILLED_ONCE), workers=2).trials
+    assert [p.name for p in tmp_path.iterdir()] == [str(reference["seed"][2])]  # it was killed
+    for method in ("denoun", KILLED_ONCE):  # it planned the view alone: as if it had never died
+        pd.testing.assert_frame_equal(_by_trial(rows, method)[GRASP], reference[GRASP])
+    assert not rows["planner_error"].fillna(False).any()
 
 
 def test_a_planner_dying_on_every_view_stops_the_run_in_one_line(
