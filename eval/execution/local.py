@@ -10,14 +10,12 @@ the next trials.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
-import multiprocessing
 import os
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
 from tqdm import tqdm
@@ -27,7 +25,7 @@ from eval.execution.batches import SHARD_TRIALS, shards
 from eval.execution.feeding import Batcher
 from eval.execution.points import Point, objects_key
 from eval.execution.solo import SoloWorker
-from eval.execution.whereabouts import WatchedTimer, Whereabouts
+from eval.execution.whereabouts import WatchedTimer, Whereabouts, watched_pool
 from eval.execution.worker_deaths import Isolation
 from eval.trial.objects import ObjectParts, prepare_objects
 from eval.trial.prepare import Pending, open_camera, prepare_trials
@@ -151,26 +149,12 @@ def _prepare_in_pool(
     """Runs ``tasks`` in a pool of ``processes`` workers, each one's result handed to
     ``batches`` as it comes; returns the tasks left unfinished by a worker's death (none when
     all finished) and where each worker was when it died."""
-    whereabouts = Whereabouts(processes)
-    left = dict(tasks)
-    with ProcessPoolExecutor(
-        processes,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_start_worker,
-        initargs=(*initargs, whereabouts),
-    ) as pool:
-        futures = {pool.submit(_prepare_task, task, *left[task]): task for task in left}
-        # the workers start and build their scenes before the first trial is counted
-        batches.bar.set_postfix_str(f"{processes} workers starting")
-        try:
-            for future in as_completed(futures):
-                try:
-                    result = future.result()
-                except BrokenProcessPool:  # a worker died: the others' results still come
-                    continue
-                number, name, _, trials = left.pop(futures[future])
-                batches.add(number, name, result, len(trials))
-        except BaseException:  # a failed worker or backend, Ctrl-C: plan no more shards
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-    return left, whereabouts.read() if left else {}
+    left, where = dict(tasks), {}
+    # the workers start and build their scenes before the first trial is counted
+    batches.bar.set_postfix_str(f"{processes} workers starting")
+    pool = watched_pool(_prepare_task, tasks, processes, _start_worker, initargs, where)
+    with contextlib.closing(pool) as done:
+        for task, result in done:
+            number, name, _, trials = left.pop(task)
+            batches.add(number, name, result, len(trials))
+    return left, where

@@ -14,19 +14,16 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import multiprocessing
 import os
 import sys
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from typing import TypeVar
 
 from tqdm import tqdm
 
 from eval.config import RunConfig
 from eval.execution.solo import Death, SoloWorker
-from eval.execution.whereabouts import Whereabouts
+from eval.execution.whereabouts import Whereabouts, watched_pool
 from eval.execution.worker_deaths import start_death
 from eval.progress import progress
 from eval.trial.objects import ObjectParts, object_parts, skip_reason
@@ -61,7 +58,11 @@ def in_workers(
         while left:
             where: dict[int, tuple[int, str]] = {}
             finished: set[int] = set()
-            with contextlib.closing(_pool(work, left, processes, where)) as done:
+            tasks = {index: (item,) for index, item in enumerate(left)}
+            pool = watched_pool(
+                functools.partial(_marked, work), tasks, processes, _keep, (), where
+            )
+            with contextlib.closing(pool) as done:
                 for index, result in done:
                     finished.add(index)
                     bar.update()
@@ -89,32 +90,6 @@ def in_workers(
         bar.close()
 
 
-def _pool(
-    work: Callable[[str], Result], items: list[str], processes: int, where: dict
-) -> Iterator[tuple[int, Result]]:
-    """``(index, work(item))`` as each is done, until all are or a process dies; then ``where``
-    holds each process's item (index) under way."""
-    whereabouts = Whereabouts(min(processes, len(items)))
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        min(processes, len(items)), mp_context=context, initializer=_keep, initargs=(whereabouts,)
-    )
-    try:
-        futures = {pool.submit(_marked, work, i, item): i for i, item in enumerate(items)}
-        dead = False
-        for future in as_completed(futures):
-            try:
-                result = future.result()
-            except BrokenProcessPool:  # the others' results still come
-                dead = True
-                continue
-            yield futures[future], result
-        if dead:
-            where.update(whereabouts.read())
-    finally:
-        pool.shutdown(cancel_futures=True)
-
-
 _kept: list[Whereabouts] = []
 
 
@@ -124,6 +99,7 @@ def _keep(whereabouts: Whereabouts) -> None:
 
 
 def _marked(work: Callable[[str], Result], index: int, item: str) -> Result:
+    """``work(item)``, noted as this process's task ``index``."""
     _kept[0].task(index)
     return work(item)
 

@@ -4,7 +4,9 @@ memory so that it can still be read once a process has died and taken the pool w
 from __future__ import annotations
 
 import multiprocessing
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -83,3 +85,40 @@ class WatchedTimer(Timer):
                 yield
         finally:
             self.whereabouts.leave()
+
+
+def watched_pool(
+    function: Callable,
+    tasks: dict[int, tuple],
+    processes: int,
+    initializer: Callable,
+    initargs: tuple,
+    where: dict[int, tuple[int, str]],
+) -> Iterator[tuple[int, object]]:
+    """``(task, function(task, *tasks[task]))`` as each task finishes, in a pool of at most
+    ``processes`` spawned workers, each started by ``initializer(*initargs, whereabouts)``,
+    until all have finished or a worker has died (which breaks the pool); ``where`` then holds
+    where each worker was (``Whereabouts.read``). Closed early, it starts no more tasks and
+    waits for those under way."""
+    processes = min(processes, len(tasks))
+    whereabouts = Whereabouts(processes)
+    pool = ProcessPoolExecutor(
+        processes,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=initializer,
+        initargs=(*initargs, whereabouts),
+    )
+    try:
+        futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}
+        died = False
+        for future in as_completed(futures):
+            try:
+                result = future.result()
+            except BrokenProcessPool:  # a worker died: the others' results still come
+                died = True
+                continue
+            yield futures[future], result
+        if died:
+            where.update(whereabouts.read())
+    finally:  # finished, stopped (Ctrl-C) or failed: no more tasks started
+        pool.shutdown(cancel_futures=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from eval.config import RunConfig
-from eval.execution import feeding, local
+from eval.execution import feeding, local, whereabouts
 from eval.execution.dispatch import run_points
 from eval.execution.whereabouts import Whereabouts
 from eval.timer import Timer
@@ -69,7 +69,7 @@ def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(m
         time.sleep(2)  # the shard running when the run stops, which it waits for
         return [], [], {}
 
-    monkeypatch.setattr(local, "ProcessPoolExecutor", _OneThreadPool)
+    monkeypatch.setattr(whereabouts, "ProcessPoolExecutor", _OneThreadPool)
     monkeypatch.setattr(local, "_prepare_task", prepare)
     config = RunConfig(objects=("tube",), poses=3, reps=8, methods=("denoun",), workers=2)
     shards = math.ceil(config.poses * config.reps / local.SHARD_TRIALS)
@@ -100,7 +100,7 @@ def test_a_stopped_run_simulates_no_more_than_the_batch_under_way(monkeypatch):
             time.sleep(1.0)
         return 0.0
 
-    monkeypatch.setattr(local, "ProcessPoolExecutor", _OneThreadPool)
+    monkeypatch.setattr(whereabouts, "ProcessPoolExecutor", _OneThreadPool)
     monkeypatch.setattr(local, "_prepare_task", prepare)
     monkeypatch.setattr(Simulation, "batch", lambda self, group: group)
     monkeypatch.setattr(CpuBackend, "run_queue", simulate)
