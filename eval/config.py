@@ -21,6 +21,9 @@ _WORKSPACE = CellConfig().workspace
 # CPU kernels, 64 worlds): 25 objects 1.04x, 50 0.79x, 100 0.75x, 250 0.61x. Not yet measured on
 # a GPU, where the answer may differ.
 OBJECTS_PER_STRUCTURE = 25
+# A planner call's time limit: generous beside the built-ins (tens of milliseconds a view here)
+# and a learned planner's forward pass on a CPU (seconds), short beside a run's hours.
+PLAN_TIMEOUT_SECONDS = 120.0
 
 
 # Fields that say where and how a run executes, not what it measures: a sweep's identity leaves
@@ -36,6 +39,7 @@ MACHINE_FIELDS = (
     "mjx_pool",
     "mjx_objects_per_structure",
     "decompose_timeout",
+    "plan_timeout",
 )
 
 
@@ -187,6 +191,13 @@ class RunConfig:
         default=COACD_TIMEOUT,
         metadata=_help("seconds CoACD may take on one object before it is left out"),
     )
+    plan_timeout: float = field(
+        default=PLAN_TIMEOUT_SECONDS,
+        metadata=_help(
+            "seconds one planner call may take before its trial is recorded as no_grasp with "
+            "planner_error (0: no limit)"
+        ),
+    )
     ray: str | None = field(
         default=None,
         metadata=_help("run shards on Ray: 'local' (a cluster here), 'auto' or an address"),
@@ -333,6 +344,10 @@ class RunConfig:
         if not self.decompose_timeout > 0:
             raise RunConfigError(
                 f"decompose_timeout must be positive seconds, got {self.decompose_timeout}"
+            )
+        if not self.plan_timeout >= 0:
+            raise RunConfigError(
+                f"plan_timeout must be 0 (no limit) or positive seconds, got {self.plan_timeout}"
             )
         if not (self.friction_scale > 0 and self.friction > 0):
             raise RunConfigError(

@@ -39,3 +39,7 @@ class ShowError(EvalError):
 class WorkerDiedError(EvalError):
     """A worker process died (a signal, the out-of-memory killer) where no planner can be
     blamed, or a planner killed its process on too many trials; the message says where."""
+
+
+class PlannerTimeoutError(EvalError):
+    """A planner ran past the run's time limit on too many trials; the message names it."""

@@ -77,7 +77,9 @@ def run_flag_sections() -> dict[str, tuple[str, ...]]:
     return {
         "objects": ("objects", "scale", "mass"),
         "trials": ("poses", "reps", "methods", "seed"),
-        "where and how it runs": ("backend", "out", "workers", "decompose_timeout", "ray"),
+        "where and how it runs": (
+            "backend", "out", "workers", "decompose_timeout", "plan_timeout", "ray",
+        ),
         "mjx backend": (
             "mjx_impl", "mjx_chunk", "mjx_contacts", "mjx_graph_mode", "mjx_streams",
             "mjx_pool", "mjx_objects_per_structure",

@@ -64,7 +64,7 @@ def _prepare_task(
     config, protocol, objects = _worker["configs"][point], _worker["protocol"], _worker["objects"]
     whereabouts = _worker["whereabouts"]
     whereabouts.task(task)
-    timer = WatchedTimer(whereabouts=whereabouts)
+    timer = WatchedTimer(whereabouts=whereabouts, plan_timeout=config.plan_timeout)
     key = objects_key(config), name  # points that share their objects build them once
     if key not in objects:
         one = dataclasses.replace(config, objects=(name,))

@@ -19,6 +19,7 @@ from eval.trial.objects import PreparedObject, prepare_objects, warn_fewer_poses
 from eval.trial.prepare import trial_specs
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
+from eval.trial.time_limit import count_timeouts
 from mjcf.padded import PaddedScenes
 
 
@@ -44,6 +45,7 @@ class Point:
     rows: list[dict] = field(default_factory=list)
     left: list[TrialSpec] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _timeouts: dict[str, int] = field(default_factory=dict, repr=False)  # per method
 
     def __post_init__(self) -> None:
         if self.journal is None:
@@ -61,11 +63,16 @@ class Point:
         return self.simulation.timer
 
     def add(self, rows: list[dict]) -> None:
-        """Rows of the point (from the main process or the simulation thread)."""
+        """Rows of the point (from the main process or the simulation thread).
+
+        Raises:
+            PlannerTimeoutError: a planner has run past its time limit on too many trials.
+        """
         with self._lock:
             self.rows.extend(rows)
             if self.journal is not None:
                 self.journal.add(rows)
+            count_timeouts(rows, self._timeouts, self.config.plan_timeout)
             complete = rows and len(self.rows) == self.expected
         if complete and self.finished is not None:
             self.finished(self.ordered())

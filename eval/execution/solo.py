@@ -9,7 +9,7 @@ import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from eval.execution.whereabouts import Whereabouts
+from eval.execution.whereabouts import Whereabouts, start_worker
 from mjcf.child import exit_cause
 
 
@@ -30,7 +30,7 @@ class Death:
 def _serve(connection, whereabouts: Whereabouts, initializer: Callable, initargs: tuple, work):
     """The solo process: ``work(*task)`` for each task it is sent, until ``None``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it ends this one
-    initializer(*initargs, whereabouts)
+    start_worker(initializer, *initargs, whereabouts)
     while (task := _receive(connection)) is not None:
         try:
             connection.send((True, work(*task)))

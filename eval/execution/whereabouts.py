@@ -4,15 +4,20 @@ memory so that it can still be read once a process has died and taken the pool w
 from __future__ import annotations
 
 import multiprocessing
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from eval.timer import Timer
+from tqdm import tqdm
 
-STAGES = ("start", "render", "plan", "ik")  # where a worker is in a shard; "start": its scene
+from eval.timer import Timer
+from eval.trial.time_limit import Watchdog
+
+# where a worker is in a shard; "start": its scene; "hung": ended by its Watchdog in the planner
+STAGES = ("start", "render", "plan", "ik", "hung")
 
 
 class Whereabouts:
@@ -55,6 +60,10 @@ class Whereabouts:
         self._stages.pop()
         self._slots[3 * self._slot + 2] = self._stages[-1] if self._stages else 0
 
+    def hung(self) -> None:
+        """The worker is being ended, stuck in its planner past the time limit."""
+        self._slots[3 * self._slot + 2] = STAGES.index("hung")
+
     def _write(self, task: int, index: int, stage: int) -> None:
         base = 3 * self._slot
         self._slots[base : base + 3] = [task, index, stage]
@@ -72,19 +81,35 @@ class Whereabouts:
 
 @dataclass
 class WatchedTimer(Timer):
-    """A worker's timer that keeps its ``Whereabouts`` at each stage it times."""
+    """A worker's timer that keeps its ``Whereabouts`` at each stage it times, and ends the
+    process if its planner stays stuck past ``plan_timeout`` (``Watchdog``).
+
+    Attributes:
+        whereabouts: the worker's slot.
+        plan_timeout: the run's limit on one planner call (0: none).
+    """
 
     whereabouts: Whereabouts | None = None
+    plan_timeout: float = 0.0
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
         """Times the block as ``name`` (see ``Timer.stage``), the process noted in it."""
+        limit = self.plan_timeout if name == "plan" else 0.0
         self.whereabouts.enter(name)
         try:
-            with super().stage(name):
+            with Watchdog(self.whereabouts.hung).watch(limit), super().stage(name):
                 yield
         finally:
             self.whereabouts.leave()
+
+
+def start_worker(initializer: Callable, *args) -> None:
+    """A worker's start: ``initializer(*args)``, tqdm given a lock of this process's own first.
+    Its default is a named semaphore, which a worker that is killed (a segfault, SIGKILL) leaves
+    behind for a "leaked semaphore objects" warning at the run's end."""
+    tqdm.set_lock(threading.RLock())
+    initializer(*args)
 
 
 def watched_pool(
@@ -105,8 +130,8 @@ def watched_pool(
     pool = ProcessPoolExecutor(
         processes,
         mp_context=multiprocessing.get_context("spawn"),
-        initializer=initializer,
-        initargs=(*initargs, whereabouts),
+        initializer=start_worker,
+        initargs=(initializer, *initargs, whereabouts),
     )
     try:
         futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}

@@ -7,8 +7,10 @@ memory, ``Whereabouts``). After a death the run prepares each trial that was und
 once per method, alone in a process of its own (``SoloWorker``): a method whose trial kills that
 process too in its planner gets the trial's row as ``no_grasp`` with ``planner_error`` and the
 signal, the other methods their rows as they would have been, and the shards' other trials go to
-a new pool. A death that is not a planner's (rendering, IK), or a planner that kills its process
-on ``DEATHS_BEFORE_STOP`` trials, stops the run with one line (its rows kept in the journal).
+a new pool. A worker its ``Watchdog`` ended (a planner stuck in C code past the time limit) is
+handled alike, its row a time-out. A death that is not a planner's (rendering, IK), or a planner
+that kills its process on ``DEATHS_BEFORE_STOP`` trials, stops the run with one line (its rows
+kept in the journal).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from tqdm import tqdm
 
 from eval.errors import WorkerDiedError
 from eval.execution.solo import Death, SoloWorker
+from eval.trial.time_limit import PLAN_TIMEOUT
 
 DEATHS_BEFORE_STOP = 10  # trials a planner kills its process on, alone, before the run stops
 PLANNER_DEATH = "the worker process died in the planner"  # how such a row's detail begins
@@ -93,8 +96,10 @@ class Isolation:
             return dict(left)
         self._idle_deaths = 0
         others = sum(len(left[task][3]) for task in left) - len(started)
+        hung = any(where[task][1] == "hung" for task in started)
+        died = "was ended, its planner stuck past --plan-timeout," if hung else "died"
         tqdm.write(
-            f"graspeval: a worker process died with {len(started)} trial(s) under way: each is "
+            f"graspeval: a worker process {died} with {len(started)} trial(s) under way: each is "
             f"prepared again alone, method by method, and the other {others} in a new pool",
             file=sys.stderr,
         )
@@ -126,12 +131,16 @@ class Isolation:
             result = self._worker.run(task, number, name, parts, [trial], (method,))
             if isinstance(result, Death):
                 where = f"object {name}'s trial {trial.trial} ({method})"
-                if result.stage != "plan":
+                if result.stage == "hung":  # its Watchdog ended it: a time-out, not a crash
+                    limit = point.config.plan_timeout
+                    detail = f"{PLAN_TIMEOUT} {limit:g} s and did not return, also alone"
+                elif result.stage == "plan":
+                    self._count(method, result, where)
+                    detail = f"{PLANNER_DEATH} ({result.cause}), also alone"
+                else:
                     raise _death_error(result, where)
-                self._count(method, result, where)
                 item = point.simulation.prepared[name]
                 row = trial_row(trial, method) | trial_columns(item, point.config, trial)
-                detail = f"{PLANNER_DEATH} ({result.cause}), also alone"
                 rows.append(row | {"outcome": "no_grasp", "detail": detail, "planner_error": True})
                 continue
             rows += result[0]

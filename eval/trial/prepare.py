@@ -25,6 +25,7 @@ from eval.trial.protocol import ProtocolConfig, UnreachableError, build_plan, pl
 from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
 from eval.trial.sampling import TrialSpec, sample_trials
+from eval.trial.time_limit import PlanTimeout, plan_time_limit
 from graspgen.planners import failure_line, seed_global_random
 from mjcf import poses
 
@@ -154,6 +155,7 @@ class TrialPreparer:
         """The method's grasp, or ``None`` with ``row`` marked no_grasp: the planner found none
         (``GraspError``) or failed in any other way (``planner_error``, its one-line message
         in ``detail``): a plug-in's bug ends its own trials, not the run. Each planner is given
+        at most ``plan_timeout`` seconds (a planner that hangs ends its trial, not the run) and
         its own copy of the view, so one writing into its cloud changes no other method's, and
         the global random states seeded by the trial, so a plug-in drawing from
         ``np.random`` or ``random`` draws the same in any worker and any run."""
@@ -163,7 +165,11 @@ class TrialPreparer:
         seed_global_random(trial.seed)
         with self.timer.stage("plan"):
             try:
-                grasp = planner(view.points.copy(), config, reachable, context)
+                with plan_time_limit(self.config.plan_timeout):
+                    grasp = planner(view.points.copy(), config, reachable, context)
+            except PlanTimeout as timeout:
+                row.update(outcome="no_grasp", detail=timeout.detail, planner_error=True)
+                return None
             except graspgen.GraspError as exc:
                 row.update(outcome="no_grasp", detail=str(exc))
                 return None

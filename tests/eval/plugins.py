@@ -118,3 +118,28 @@ def killed_once(points, config, reachable=None):
         seen.touch()
         os.kill(os.getpid(), signal.SIGKILL)
     return graspgen.denoun(points, config, reachable)
+
+
+HANG_ON = "GRASPEVAL_TEST_HANG_ON"
+
+
+def hangs(points, config, reachable=None):
+    """Denoun's grasp, except on the views whose seeds ``$GRASPEVAL_TEST_HANG_ON`` names (or
+    ``all``): there it loops in Python without end."""
+    seeds = _seeds(HANG_ON)
+    while seeds is None or config.seed in seeds:
+        pass
+    return graspgen.denoun(points, config, reachable)
+
+
+def hangs_deaf(points, config, reachable=None):
+    """Denoun's grasp, except on the views ``$GRASPEVAL_TEST_HANG_ON`` names: there it waits
+    without end where no signal reaches it, as a deadlocked C extension does."""
+    import signal
+    import time
+
+    seeds = _seeds(HANG_ON)
+    if seeds is None or config.seed in seeds:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+        time.sleep(3600)
+    return graspgen.denoun(points, config, reachable)

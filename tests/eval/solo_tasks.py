@@ -14,9 +14,14 @@ def keep(whereabouts) -> None:
     _whereabouts.append(whereabouts)
 
 
-def work(what: str, stage: str = "plan"):
-    """Returns the process id (``child``: its child's), raises, or dies of ``what`` in
-    ``stage``."""
+def work(what: str, stage: str = "plan", bar: bool = False):
+    """Returns the process id (``child``: its child's), raises, hangs in a planner (``hang``) or
+    dies of ``what`` in ``stage``; with ``bar``, after a hidden progress bar (as a worker's
+    object build makes)."""
+    if bar:
+        from eval.progress import progress
+
+        list(progress(range(2), desc="objects", unit="obj", enabled=False))
     where = _whereabouts[0]
     where.task(0)
     where.trial(0)
@@ -27,6 +32,14 @@ def work(what: str, stage: str = "plan"):
         from mjcf.child import in_child
 
         return in_child(os.getpid, (), 30, "a child")
+    if what == "hang":  # stuck deaf to signals in a planner given 0.3 s
+        import time
+
+        from eval.execution.whereabouts import WatchedTimer
+
+        with WatchedTimer(whereabouts=where, plan_timeout=0.3).stage("plan"):
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+            time.sleep(60)
     if what != "live":
         os.kill(os.getpid(), getattr(signal, what))
     return os.getpid()

@@ -18,32 +18,10 @@ from eval.execution import worker_deaths
 from eval.execution.solo import Death, SoloWorker
 from eval.execution.whereabouts import Whereabouts
 from tests.eval import plugins, solo_tasks
+from tests.eval.conftest import GRASP, RUN, by_trial
 
 SEGFAULTS = "tests.eval.plugins:segfaults"
 KILLED_ONCE = "tests.eval.plugins:killed_once"
-RUN = {"objects": ("tube",), "poses": 1, "reps": 4, "seed": 3}
-GRASP = ["grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width", "outcome"]
-
-
-@pytest.fixture
-def small_shards(monkeypatch):
-    """Shards of two trials, so that four make two workers' work."""
-    from eval.execution import batches, local
-
-    monkeypatch.setattr(batches, "SHARD_TRIALS", 2)
-    monkeypatch.setattr(local, "SHARD_TRIALS", 2)
-
-
-def _by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:
-    return rows[rows["method"] == method].set_index("trial").sort_index()
-
-
-@pytest.fixture(scope="module")
-def reference() -> pd.DataFrame:
-    """Denoun's rows of the trials, in one process: what no death may change."""
-    rows = _by_trial(eval.evaluate(**RUN, methods=("denoun",), workers=1).trials, "denoun")
-    assert len(rows) == 4
-    return rows
 
 
 def _told_of_deaths(capsys) -> list[str]:
@@ -59,8 +37,8 @@ def test_a_dying_planner_loses_its_own_trials_and_no_other_row(
     rows = eval.evaluate(**RUN, methods=("denoun", SEGFAULTS), workers=2).trials
     told = _told_of_deaths(capsys)
     assert told and all("trial(s) under way: each is prepared again alone" in t for t in told)
-    pd.testing.assert_frame_equal(_by_trial(rows, "denoun")[GRASP], reference[GRASP])
-    mine = _by_trial(rows, SEGFAULTS)
+    pd.testing.assert_frame_equal(by_trial(rows, "denoun")[GRASP], reference[GRASP])
+    mine = by_trial(rows, SEGFAULTS)
     lived = [0, 2, 3]
     pd.testing.assert_frame_equal(mine.loc[lived, GRASP], reference.loc[lived, GRASP])
     died = mine.loc[1]
@@ -78,7 +56,7 @@ def test_a_planner_killed_once_loses_no_row(small_shards, reference, monkeypatch
     rows = eval.evaluate(**RUN, methods=("denoun", KILLED_ONCE), workers=2).trials
     assert [p.name for p in tmp_path.iterdir()] == [str(reference["seed"][2])]  # it was killed
     for method in ("denoun", KILLED_ONCE):  # it planned the view alone: as if it had never died
-        pd.testing.assert_frame_equal(_by_trial(rows, method)[GRASP], reference[GRASP])
+        pd.testing.assert_frame_equal(by_trial(rows, method)[GRASP], reference[GRASP])
     assert not rows["planner_error"].fillna(False).any()
 
 
@@ -186,6 +164,27 @@ def test_a_solo_worker_returns_raises_or_tells_its_death_and_starts_again():
     finally:
         worker.close()
     assert Death(3, "plan").cause == "exit status 3"
+
+
+def test_a_killed_worker_leaves_no_semaphore_behind(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "killed.py"
+    script.write_text(
+        "from eval.execution.solo import SoloWorker\n"
+        "from tests.eval import solo_tasks\n"
+        "if __name__ == '__main__':\n"
+        "    worker = SoloWorker(solo_tasks.keep, (), solo_tasks.work)\n"
+        "    print(worker.run('SIGKILL', 'plan', True).cause)\n"
+        "    worker.close()\n"
+    )
+    environment = {**os.environ, "PYTHONPATH": os.getcwd()}
+    done = subprocess.run(
+        [sys.executable, str(script)], env=environment, capture_output=True, text=True
+    )
+    assert done.returncode == 0 and done.stdout == "SIGKILL\n", done.stderr
+    assert "leaked semaphore" not in done.stderr  # the resource tracker's, at the script's end
 
 
 def test_whereabouts_follow_nested_stages_and_outlive_the_writer():

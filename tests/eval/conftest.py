@@ -1,0 +1,35 @@
+"""What the tests of runs with a misbehaving planner (one that dies, one that hangs) share: a
+small run, its reference rows from one process, and shards small enough for two workers."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+import eval
+
+RUN = {"objects": ("tube",), "poses": 1, "reps": 4, "seed": 3}
+GRASP = ["grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width", "outcome"]
+
+
+@pytest.fixture
+def small_shards(monkeypatch):
+    """Shards of two trials, so that four make two workers' work."""
+    from eval.execution import batches, local
+
+    monkeypatch.setattr(batches, "SHARD_TRIALS", 2)
+    monkeypatch.setattr(local, "SHARD_TRIALS", 2)
+
+
+def by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:
+    """The rows of ``method``, indexed by trial."""
+    return rows[rows["method"] == method].set_index("trial").sort_index()
+
+
+@pytest.fixture(scope="module")
+def reference() -> pd.DataFrame:
+    """Denoun's rows of ``RUN``, in one process: what a misbehaving planner beside it, or a
+    worker process it kills, may not change."""
+    rows = by_trial(eval.evaluate(**RUN, methods=("denoun",), workers=1).trials, "denoun")
+    assert len(rows) == 4
+    return rows
