@@ -22,7 +22,6 @@ from eval.backends.batch import initial_state
 from eval.config import RunConfig
 from eval.errors import ShowError
 from eval.execution.batches import apply_draws, trial_model
-from eval.execution.worker_deaths import PLANNER_DEATH
 from eval.progress import progress
 from eval.results.files import SWEEP_INDEX, file_safe, read_trials, unfinished
 from eval.studies.sweep import sweep_points
@@ -138,8 +137,9 @@ def _rebuild(folder: Path, trial: int, method: str | None, point: int | None) ->
     item = prepare_objects(config, Timer())[spec.object]
     data = item.built.home_data()
     item.built.place_object(data, item.resting[spec.pose], spec.xy, spec.yaw)
-    if str(row.get("detail") or "").startswith(PLANNER_DEATH):
-        pending = []  # planned again, its planner would kill this process as it did its worker's
+    failed = row.get("planner_error")
+    if pd.notna(failed) and bool(failed):
+        pending = []  # planned again, it could kill this process as it did its worker, or hang
     else:
         _, pending = prepare_trials(item, [spec], config, ProtocolConfig(), Timer())
     model = trial_model(item, spec)
