@@ -107,7 +107,7 @@ def run_points(
         config.check_planner_fields()
     refuse_oversized(configs)
     protocol = protocol or ProtocolConfig()
-    from eval.execution.local import process_count, run_in_processes
+    from eval.execution.local import plans_in_workers, process_count, run_in_processes
 
     backend = make_backend(configs[0])
     points = prepare_points(configs, protocol, backend, finished, journals)
@@ -121,7 +121,7 @@ def run_points(
     processes = process_count(configs[0], sum(len(p.left) for p in points))
     with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
         bar.update(resumed)
-        if processes > 1:
+        if plans_in_workers(configs, processes):
             run_in_processes(points, bar, processes)
         else:
             for point in points:

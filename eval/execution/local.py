@@ -32,6 +32,7 @@ from eval.trial.prepare import Pending, open_camera, prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.render import DepthCamera
 from eval.trial.sampling import TrialSpec
+from graspgen.planners import BUILTINS
 
 _SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -42,6 +43,15 @@ def process_count(config: RunConfig, trials: int) -> int:
     """Worker processes for ``trials``: ``config.workers`` (0: every core), at most one a task."""
     wanted = config.workers or os.cpu_count() or 1
     return max(1, min(wanted, math.ceil(trials / SHARD_TRIALS)))
+
+
+def plans_in_workers(configs: list[RunConfig], processes: int) -> bool:
+    """Whether trials are prepared in worker processes rather than here: with more than one,
+    and with one where a plug-in planner is run (a plug-in's crash, a segfault in its C
+    extension, must not take the run with it: a first small run of a new planner is one
+    shard) unless ``--workers 1`` asked for this process."""
+    plugins = any(m not in BUILTINS for c in configs for m in c.methods)
+    return processes > 1 or (plugins and configs[0].workers != 1)
 
 
 def _start_worker(

@@ -113,6 +113,36 @@ def test_a_script_calling_evaluate_without_a_main_guard_is_told_how_to(tmp_path)
     )
 
 
+def test_a_small_run_of_a_plug_in_plans_in_a_worker_so_its_crash_is_the_trials_alone(tmp_path):
+    import subprocess
+    import sys
+
+    # two trials, one shard: with the built-ins alone it would run in this process
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "3"]
+    command = [*run, "--methods", f"denoun,{SEGFAULTS}", "--out", str(tmp_path / "run")]
+    cli = "import sys; from eval.cli import main; sys.exit(main(sys.argv[1:]))"
+    environment = {**os.environ, plugins.SEGFAULT_ON: "all"}
+    done = subprocess.run(
+        [sys.executable, "-c", cli, *command], env=environment, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = pd.read_parquet(tmp_path / "run" / "trials.parquet")
+    died = rows[rows["method"] == SEGFAULTS]
+    assert len(died) == 2 and set(died["outcome"]) == {"no_grasp"}
+    assert all(d.startswith(worker_deaths.PLANNER_DEATH) for d in died["detail"])
+
+
+def test_trials_are_prepared_here_only_where_no_plug_in_could_crash_the_run():
+    from eval.config import RunConfig
+    from eval.execution.local import plans_in_workers
+
+    builtins, plugin = RunConfig(methods=("denoun", "suzuki")), RunConfig(methods=(SEGFAULTS,))
+    assert not plans_in_workers([builtins], 1)
+    assert plans_in_workers([builtins], 2)
+    assert plans_in_workers([builtins, plugin], 1)  # a sweep's point with a plug-in
+    assert not plans_in_workers([RunConfig(methods=(SEGFAULTS,), workers=1)], 1)  # as asked
+
+
 def test_a_death_before_any_shard_began_is_not_blamed_on_a_trial():
     isolation = worker_deaths.Isolation([], SoloWorker(solo_tasks.keep, (), solo_tasks.work))
     with pytest.raises(WorkerDiedError, match="died as it started, before any trial"):
