@@ -153,12 +153,12 @@ class TrialPreparer:
         row: dict,
     ) -> graspgen.Grasp | None:
         """The method's grasp, or ``None`` with ``row`` marked no_grasp: the planner found none
-        (``GraspError``) or failed in any other way (``planner_error``, its one-line message
-        in ``detail``): a plug-in's bug ends its own trials, not the run. Each planner is given
-        at most ``plan_timeout`` seconds (a planner that hangs ends its trial, not the run) and
-        its own copy of the view, so one writing into its cloud changes no other method's, and
-        the global random states seeded by the trial, so a plug-in drawing from
-        ``np.random`` or ``random`` draws the same in any worker and any run."""
+        (``GraspError``) or failed in any other way, ``sys.exit`` included (``planner_error``,
+        its one-line message in ``detail``): a plug-in's bug ends its own trials, not the run.
+        Each planner is given at most ``plan_timeout`` seconds (one that hangs ends its trial,
+        not the run) and its own copy of the view, so one writing into its cloud changes no
+        other method's, and the global random states seeded by the trial, so a plug-in drawing
+        from ``np.random`` or ``random`` draws the same in any worker and any run."""
         context = graspgen.PlanContext(view.depth.copy(), view.intrinsics, view.pose.copy())
         config = self.grasp_config.replace(seed=trial.seed)
         reachable = functools.partial(self._reachable, data=data)
@@ -175,6 +175,10 @@ class TrialPreparer:
                 return None
             except Exception as exc:  # a plug-in's own failure, recorded with its row
                 row.update(outcome="no_grasp", detail=failure_line(exc), planner_error=True)
+                return None
+            except SystemExit as exc:  # argparse in a planner's code, reading graspeval's argv
+                detail = f"SystemExit: the planner called sys.exit({exc.code!r})"
+                row.update(outcome="no_grasp", detail=detail, planner_error=True)
                 return None
         return grasp
 

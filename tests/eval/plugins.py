@@ -28,6 +28,13 @@ def seen_views(points, config, reachable=None, context=None):
     return graspgen.denoun(points, config, reachable)
 
 
+def exits(points, config, reachable=None):
+    """A planner whose options parser refuses the command line it finds: graspeval's."""
+    import argparse
+
+    argparse.ArgumentParser(prog="my_planner").parse_args(["--graspeval-flag"])
+
+
 def not_a_grasp(points, config, reachable=None):
     """A planner returning the wrong type."""
     return {"position": [0, 0, 0]}

@@ -39,6 +39,14 @@ def test_a_planner_raising_on_every_view_ends_its_trials_not_the_run(tmp_path, c
     ]
 
 
+def test_a_planner_calling_sys_exit_ends_its_trials_not_the_run(capfd):
+    result = eval.evaluate(objects="tube", poses=1, reps=2, methods=("tests.eval.plugins:exits",))
+    rows = result.trials
+    assert (rows["outcome"] == "no_grasp").all() and rows["planner_error"].all()
+    assert set(rows["detail"]) == {"SystemExit: the planner called sys.exit(2)"}
+    assert "my_planner: error: unrecognized arguments" in capfd.readouterr().err  # its own
+
+
 def test_a_planner_returning_something_else_or_a_grasp_no_gripper_takes_is_a_planner_error():
     methods = ("tests.eval.plugins:not_a_grasp", "tests.eval.plugins:nan_position")
     result = eval.evaluate(objects="tube", poses=1, reps=1, methods=methods)
