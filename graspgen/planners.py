@@ -157,6 +157,14 @@ def _import(target: str, name: str) -> Callable[..., Grasp]:
         module = _import_module(module_name)
     except ImportError as exc:
         raise UnknownPlannerError(f"planner {name!r}: cannot import {module_name} ({exc})") from exc
+    except Exception as exc:  # the module's own code failed as it ran (no GPU for its model)
+        raise UnknownPlannerError(
+            f"planner {name!r}: importing {module_name} failed: {failure_line(exc)}"
+        ) from exc
+    except SystemExit as exc:  # an options parser run on import, refusing graspeval's argv
+        raise UnknownPlannerError(
+            f"planner {name!r}: importing {module_name} called sys.exit({exc.code!r})"
+        ) from exc
     function = module
     for part in attribute.split("."):
         function = getattr(function, part, None)

@@ -80,6 +80,25 @@ def test_a_planner_name_that_does_not_resolve_is_one_line_before_any_work(
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("module", "message"),
+    [
+        ("fails_on_import", "failed: RuntimeError: CUDA driver version is insufficient for"),
+        ("exits_on_import", "called sys.exit(2)"),
+    ],
+)
+def test_a_planner_module_failing_as_it_is_imported_is_one_line_before_any_work(
+    module, message, tmp_path, capsys
+):
+    name = f"tests.eval.{module}:plan"
+    out = tmp_path / "never"
+    assert main(["run", *SMALL, "--methods", name, "--out", str(out)]) == EXIT_USER_ERROR
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after the module's own output
+    assert last.startswith(f"graspeval run: error: methods: planner '{name}': importing ")
+    assert message in last
+    assert not out.exists()
+
+
 def test_the_context_carries_the_view_the_cloud_came_from():
     views = ("tests.eval.plugins:seen_views", "tests.eval.plugins:needs_context")
     result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=("denoun", *views))
