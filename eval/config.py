@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Literal
 
 import graspgen
 from eval.errors import RunConfigError
-from mjcf import BUILTIN_NAMES, COACD_TIMEOUT
+from mjcf import BUILTIN_NAMES, COACD_TIMEOUT, LONGEST_TIMEOUT
 from mjcf.cell import CellConfig
 
 if TYPE_CHECKING:
@@ -341,13 +341,15 @@ class RunConfig:
             raise RunConfigError(f"workers must be 0 (every core) or more, got {self.workers}")
         if not self.h > 0:
             raise RunConfigError(f"h must be positive, got {self.h}")
-        if not self.decompose_timeout > 0:
+        if not 0 < self.decompose_timeout <= LONGEST_TIMEOUT:
             raise RunConfigError(
-                f"decompose_timeout must be positive seconds, got {self.decompose_timeout}"
+                f"decompose_timeout must be positive seconds up to {LONGEST_TIMEOUT:g} (a day), "
+                f"got {self.decompose_timeout}"
             )
-        if not self.plan_timeout >= 0:
+        if not 0 <= self.plan_timeout <= LONGEST_TIMEOUT:
             raise RunConfigError(
-                f"plan_timeout must be 0 (no limit) or positive seconds, got {self.plan_timeout}"
+                f"plan_timeout must be 0 (no limit) or positive seconds up to "
+                f"{LONGEST_TIMEOUT:g} (a day), got {self.plan_timeout}"
             )
         if not (self.friction_scale > 0 and self.friction > 0):
             raise RunConfigError(

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 import trimesh
 
-from mjcf import COACD_TIMEOUT
+from mjcf import COACD_TIMEOUT, LONGEST_TIMEOUT
 from mjcf.cache import cache_dir, write_cached
 from mjcf.child import in_child
 from mjcf.errors import ObjectError
@@ -44,9 +43,10 @@ class DecompositionParams:
                 f"max_hulls must be >= 1 and max_hull_vertices >= 4, got {self.max_hulls} and "
                 f"{self.max_hull_vertices}"
             )
-        if not 0 < self.timeout < math.inf:
+        if not 0 < self.timeout <= LONGEST_TIMEOUT:
             raise ObjectError(
-                f"the decomposition timeout must be positive and finite, got {self.timeout}"
+                f"the decomposition timeout must be positive seconds up to {LONGEST_TIMEOUT:g} "
+                f"(a day), got {self.timeout}"
             )
 
 

@@ -58,7 +58,8 @@ def test_bad_mesh_gives_one_line_and_exit_code_2(tmp_path, capsys, content, mess
         (["--scale", "-0.001"], "scale must be positive and finite, got -0.001"),
         (["--mass", "nan"], "mass must be positive and finite, got nan"),
         (["--friction", "inf"], "friction must be positive and finite, got inf"),
-        (["--decompose-timeout", "inf"], "timeout must be positive and finite"),
+        (["--decompose-timeout", "inf"], "timeout must be positive seconds up to 86400 (a day)"),
+        (["--decompose-timeout", "1e12"], "up to 86400 (a day), got 1000000000000.0"),  # overflow
         (["--export", "{cube}/under_a_file"], "--export {cube}/under_a_file: cannot write there"),
     ],
 )

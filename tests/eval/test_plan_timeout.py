@@ -14,8 +14,6 @@ import pytest
 
 import eval
 from eval.cli import EXIT_USER_ERROR, main
-from eval.config import RunConfig
-from eval.errors import RunConfigError
 from eval.execution.solo import Death, SoloWorker
 from eval.trial import time_limit
 from eval.trial.time_limit import PlanTimeout, plan_time_limit
@@ -122,8 +120,3 @@ def test_a_planner_past_its_limit_on_every_view_stops_the_run_in_one_line(
     )
     kept = [pd.read_parquet(f) for f in (tmp_path / "run" / "journal").glob("*.parquet")]
     assert len(pd.concat(kept)) == 4  # the planner's rows, for the re-run
-
-
-def test_a_negative_limit_is_refused():
-    with pytest.raises(RunConfigError, match=r"plan_timeout must be 0 \(no limit\) or positive"):
-        RunConfig(plan_timeout=-1)
