@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from eval.config import RunConfig
-from eval.errors import RunConfigError
+from eval.errors import RunConfigError, WorkerDiedError
 from eval.execution.batches import Simulation, shards
 from eval.execution.journal import claim
 from eval.progress import progress
@@ -76,9 +76,22 @@ def run_on_ray(
         remaining = list(futures)
         while remaining:
             ready, remaining = ray.wait(remaining, num_returns=1)
-            frame = trials_frame(ray.get(ready[0]))
+            try:
+                frame = trials_frame(ray.get(ready[0]))
+            except ray.exceptions.WorkerCrashedError:
+                raise _crashed(cut[futures[ready[0]]], futures[ready[0]], folder) from None
             path = folder / f"{futures[ready[0]]:04d}.parquet"
             write_atomic(path, lambda p, f=frame: f.to_parquet(p, index=False))
             bar.update()
     frames = [pd.read_parquet(folder / f"{n:04d}.parquet") for n in range(len(cut))]
     return pd.concat(frames, ignore_index=True).to_dict("records")
+
+
+def _crashed(shard: list[TrialSpec], number: int, folder: Path) -> WorkerDiedError:
+    """The error of a shard whose Ray worker process died, also on each of Ray's retries."""
+    return WorkerDiedError(
+        f"a Ray worker process died running shard {number} (object {shard[0].object}'s trials "
+        f"{shard[0].trial}-{shard[-1].trial}), also on each of Ray's retries (a planner's "
+        f"segfault, the node's out-of-memory killer); the finished shards are kept in {folder}. "
+        "Without --ray, a planner that kills its process loses only its own trials"
+    )

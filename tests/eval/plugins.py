@@ -111,6 +111,15 @@ def segfaults(points, config, reachable=None):
     return graspgen.denoun(points, config, reachable)
 
 
+def always_segfaults(points, config, reachable=None):
+    """A planner whose process dies on every view, with no setting to read (a Ray worker's
+    environment is the cluster's)."""
+    import os
+    import signal
+
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
 def killed_once(points, config, reachable=None):
     """Denoun's grasp, except that the first time it plans a view whose seed
     ``$GRASPEVAL_TEST_KILLED_ONCE_ON`` names its process is killed (as the out-of-memory killer

@@ -45,6 +45,17 @@ def test_shards_of_another_config_are_not_resumed(cluster, tmp_path):
     assert main([*RUN, "--ray", "local", "--out", str(out)]) == 2
 
 
+def test_a_shard_whose_worker_dies_on_every_retry_is_a_one_line_error(cluster, tmp_path, capsys):
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
+    methods = ["--methods", "denoun,tests.eval.plugins:always_segfaults"]
+    assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
+    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert error.startswith(
+        "graspeval run: error: a Ray worker process died running shard 0 (object tube's trials "
+        "0-1), also on each of Ray's retries"
+    )
+
+
 def test_a_sweep_on_ray_runs_each_point_in_its_own_shards(cluster, tmp_path, monkeypatch):
     """Its points once shared one shard folder, so the second was refused as another run's."""
     monkeypatch.chdir(tmp_path)  # where a shared default folder would appear
