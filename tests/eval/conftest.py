@@ -33,3 +33,16 @@ def reference() -> pd.DataFrame:
     rows = by_trial(eval.evaluate(**RUN, methods=("denoun",), workers=1).trials, "denoun")
     assert len(rows) == 4
     return rows
+
+
+def lost_trial(rows: pd.DataFrame, reference: pd.DataFrame, method: str, trial: int) -> pd.Series:
+    """``method``'s row of ``trial``, after checking that it is a planner failure and that every
+    other row (denoun's, and ``method``'s of the other trials, planned as denoun) is the
+    reference's."""
+    pd.testing.assert_frame_equal(by_trial(rows, "denoun")[GRASP], reference[GRASP])
+    mine = by_trial(rows, method)
+    others = [t for t in reference.index if t != trial]
+    pd.testing.assert_frame_equal(mine.loc[others, GRASP], reference.loc[others, GRASP])
+    lost = mine.loc[trial]
+    assert lost["outcome"] == "no_grasp" and lost["planner_error"]
+    return lost

@@ -18,7 +18,7 @@ from eval.execution.solo import Death, SoloWorker
 from eval.trial import time_limit
 from eval.trial.time_limit import PlanTimeout, plan_time_limit
 from tests.eval import plugins, solo_tasks
-from tests.eval.conftest import GRASP, RUN, by_trial
+from tests.eval.conftest import RUN, lost_trial
 
 HANGS = "tests.eval.plugins:hangs"
 HANGS_DEAF = "tests.eval.plugins:hangs_deaf"
@@ -77,12 +77,7 @@ def test_a_worker_stuck_deaf_in_its_planner_is_ended_and_says_so():
 def test_a_hanging_planner_loses_its_own_trial_and_no_other_row(reference, monkeypatch):
     monkeypatch.setenv(plugins.HANG_ON, str(reference["seed"][1]))
     rows = eval.evaluate(**RUN, methods=("denoun", HANGS), workers=1, plan_timeout=0.5).trials
-    pd.testing.assert_frame_equal(by_trial(rows, "denoun")[GRASP], reference[GRASP])
-    mine = by_trial(rows, HANGS)
-    lived = [0, 2, 3]
-    pd.testing.assert_frame_equal(mine.loc[lived, GRASP], reference.loc[lived, GRASP])
-    hung = mine.loc[1]
-    assert hung["outcome"] == "no_grasp" and hung["planner_error"]
+    hung = lost_trial(rows, reference, HANGS, 1)
     assert hung["detail"] == "the planner took longer than 0.5 s (--plan-timeout)"
 
 
@@ -94,12 +89,7 @@ def test_a_worker_stuck_deaf_in_a_planner_costs_that_trial_only(
     rows = eval.evaluate(**RUN, methods=("denoun", HANGS_DEAF), workers=2, plan_timeout=1).trials
     ended = "graspeval: a worker process was ended, its planner stuck past --plan-timeout, with "
     assert any(line.startswith(ended) for line in capsys.readouterr().err.splitlines())
-    pd.testing.assert_frame_equal(by_trial(rows, "denoun")[GRASP], reference[GRASP])
-    mine = by_trial(rows, HANGS_DEAF)
-    lived = [0, 1, 3]
-    pd.testing.assert_frame_equal(mine.loc[lived, GRASP], reference.loc[lived, GRASP])
-    hung = mine.loc[2]
-    assert hung["outcome"] == "no_grasp" and hung["planner_error"]
+    hung = lost_trial(rows, reference, HANGS_DEAF, 2)
     assert hung["detail"] == "the planner took longer than 1 s and did not return, also alone"
 
 

@@ -18,7 +18,7 @@ from eval.execution import worker_deaths
 from eval.execution.solo import Death, SoloWorker
 from eval.execution.whereabouts import Whereabouts
 from tests.eval import plugins, solo_tasks
-from tests.eval.conftest import GRASP, RUN, by_trial
+from tests.eval.conftest import GRASP, RUN, by_trial, lost_trial
 
 SEGFAULTS = "tests.eval.plugins:segfaults"
 KILLED_ONCE = "tests.eval.plugins:killed_once"
@@ -37,12 +37,7 @@ def test_a_dying_planner_loses_its_own_trials_and_no_other_row(
     rows = eval.evaluate(**RUN, methods=("denoun", SEGFAULTS), workers=2).trials
     told = _told_of_deaths(capsys)
     assert told and all("trial(s) under way: each is prepared again alone" in t for t in told)
-    pd.testing.assert_frame_equal(by_trial(rows, "denoun")[GRASP], reference[GRASP])
-    mine = by_trial(rows, SEGFAULTS)
-    lived = [0, 2, 3]
-    pd.testing.assert_frame_equal(mine.loc[lived, GRASP], reference.loc[lived, GRASP])
-    died = mine.loc[1]
-    assert died["outcome"] == "no_grasp" and died["planner_error"]
+    died = lost_trial(rows, reference, SEGFAULTS, 1)
     assert died["detail"] == "the worker process died in the planner (SIGSEGV), also alone"
     shared = ["seed", "x", "y", "yaw", "resting", "hold_force"]
     assert died[shared].to_dict() == reference.loc[1, shared].to_dict()
