@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
+import select
 import signal
+import threading
 from collections.abc import Callable
 
 from mjcf.errors import ObjectError
@@ -20,7 +23,7 @@ def in_child(function: Callable, args: tuple, timeout: float, what: str):
     """
     context = multiprocessing.get_context("forkserver")
     receiving, sending = context.Pipe(duplex=False)
-    child = context.Process(target=_send, args=(sending, function, args), daemon=True)
+    child = context.Process(target=_child, args=(sending, function, args), daemon=True)
     child.start()
     sending.close()  # the child's end: closed here, so the child's death reads as EOF
     try:
@@ -42,6 +45,28 @@ def in_child(function: Callable, args: tuple, timeout: float, what: str):
     if not finished:  # its own error, pickled back from the child
         raise ObjectError(f"{what} failed ({type(value).__name__}: {value})") from value
     return value
+
+
+def _child(connection, function: Callable, args: tuple) -> None:
+    _end_with_asker(connection)
+    _send(connection, function, args)
+
+
+def _end_with_asker(connection) -> None:
+    """Ends this child as soon as the process that asked for it dies (a worker the OOM killer
+    chose), which left CoACD running to its end for nobody: the asker's end of the pipe then
+    closes, which ``poll`` tells on ours. CoACD is called through ctypes, which lets this thread
+    run beside it."""
+    if not hasattr(select, "poll"):  # Windows: the child ends at its own end
+        return
+
+    def watch() -> None:
+        poller = select.poll()
+        poller.register(connection.fileno(), 0)  # errors only: the reader is gone
+        poller.poll()
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _send(connection, function: Callable, args: tuple) -> None:
