@@ -27,6 +27,8 @@ from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from graspgen.planners import failure_line
 
+RAY_RETRIES = 3  # Ray's default for a task whose worker died: a node's OOM killer may spare it
+
 
 def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
     """Rows of one shard (all trials of one object), computed wherever it is called."""
@@ -67,7 +69,7 @@ def run_on_ray(
     cut = [shard for _, shard in shards(config.objects, trials)]
     folder = out / SHARDS
     claim(folder, config, "shards")
-    task = ray.remote(run_shard)
+    task = ray.remote(max_retries=RAY_RETRIES)(run_shard)
     futures = {}
     for number, shard in enumerate(cut):
         if not (folder / f"{number:04d}.parquet").exists():

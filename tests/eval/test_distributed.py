@@ -45,7 +45,12 @@ def test_shards_of_another_config_are_not_resumed(cluster, tmp_path):
     assert main([*RUN, "--ray", "local", "--out", str(out)]) == 2
 
 
-def test_a_shard_whose_worker_dies_on_every_retry_is_a_one_line_error(cluster, tmp_path, capsys):
+def test_a_shard_whose_worker_dies_on_every_retry_is_a_one_line_error(
+    cluster, tmp_path, capsys, monkeypatch
+):
+    from eval.execution import cluster as sharding
+
+    monkeypatch.setattr(sharding, "RAY_RETRIES", 1)  # each try starts a Ray worker (~10 s)
     run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
     methods = ["--methods", "denoun,tests.eval.plugins:always_segfaults"]
     assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
