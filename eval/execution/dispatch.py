@@ -15,13 +15,14 @@ from tqdm import tqdm
 from eval.backends import make_backend
 from eval.config import RunConfig
 from eval.errors import RunConfigError
+from eval.execution.batches import SHARD_TRIALS
 from eval.execution.journal import RowJournal
 from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
 from eval.results.files import JOURNAL
 from eval.timer import Timer
 from eval.trial.objects import prepare_objects, warn_fewer_poses
-from eval.trial.prepare import prepare_trials, trial_specs
+from eval.trial.prepare import open_camera, prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
 
 # What a run holds in memory until its rows are written (measured on a 42-column run, Python
@@ -132,15 +133,21 @@ def run_points(
 
 
 def _run_here(point: Point, bar) -> None:
-    """A point's trials planned and simulated in this process."""
+    """A point's trials planned and simulated in this process, handed on a shard at a time (so
+    a planner past its time limit on too many trials stops the run there, not an object later)."""
     pending = []
     simulation, config = point.simulation, point.config
     for name, item in simulation.prepared.items():
         mine = [t for t in point.left if t.object == name]
-        done, ready = prepare_trials(item, mine, config, simulation.protocol, point.timer)
-        point.add(done)
-        bar.update(len(done))
-        pending += ready
+        with open_camera(item) as camera:
+            for start in range(0, len(mine), SHARD_TRIALS):
+                shard = mine[start : start + SHARD_TRIALS]
+                done, ready = prepare_trials(
+                    item, shard, config, simulation.protocol, point.timer, camera
+                )
+                point.add(done)
+                bar.update(len(done))
+                pending += ready
     point.add(simulation.run(pending, bar))
 
 
