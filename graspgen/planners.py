@@ -110,9 +110,12 @@ def seed_global_random(seed: int) -> None:
     random.seed(seed)
 
 
-def failure_line(error: Exception) -> str:
+def failure_line(error: BaseException) -> str:
     """An exception in one line, ``Type: first line of its message``: how a run records a plug-in
-    planner's failure with its trial, and how the CLI reports one."""
+    planner's failure with its trial, and how the CLI reports one. ``SystemExit`` (argparse in a
+    planner's code refusing graspeval's command line) reads ``SystemExit: sys.exit(2)``."""
+    if isinstance(error, SystemExit):
+        return f"SystemExit: sys.exit({error.code!r})"
     message = str(error).strip().splitlines()
     return f"{type(error).__name__}: {message[0] if message else ''}".strip()
 
@@ -157,13 +160,9 @@ def _import(target: str, name: str) -> Callable[..., Grasp]:
         module = _import_module(module_name)
     except ImportError as exc:
         raise UnknownPlannerError(f"planner {name!r}: cannot import {module_name} ({exc})") from exc
-    except Exception as exc:  # the module's own code failed as it ran (no GPU for its model)
+    except (Exception, SystemExit) as exc:  # its own code failed as it ran (no GPU, argparse)
         raise UnknownPlannerError(
             f"planner {name!r}: importing {module_name} failed: {failure_line(exc)}"
-        ) from exc
-    except SystemExit as exc:  # an options parser run on import, refusing graspeval's argv
-        raise UnknownPlannerError(
-            f"planner {name!r}: importing {module_name} called sys.exit({exc.code!r})"
         ) from exc
     function = module
     for part in attribute.split("."):

@@ -48,7 +48,7 @@ def _plan_one(points, method: str, config):
         return graspgen.plan(points, method=planner.function, config=config)
     except graspgen.GraspError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         if planner.source == "builtin":
             raise
         raise UserError(

@@ -173,12 +173,8 @@ class TrialPreparer:
             except graspgen.GraspError as exc:
                 row.update(outcome="no_grasp", detail=str(exc))
                 return None
-            except Exception as exc:  # a plug-in's own failure, recorded with its row
+            except (Exception, SystemExit) as exc:  # a plug-in's own failure, with its row
                 row.update(outcome="no_grasp", detail=failure_line(exc), planner_error=True)
-                return None
-            except SystemExit as exc:  # argparse in a planner's code, reading graspeval's argv
-                detail = f"SystemExit: the planner called sys.exit({exc.code!r})"
-                row.update(outcome="no_grasp", detail=detail, planner_error=True)
                 return None
         return grasp
 

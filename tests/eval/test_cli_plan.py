@@ -128,6 +128,14 @@ def test_bad_input_gives_one_line_and_exit_code_2(standing_cloud, capsys, args, 
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
 
 
+def test_a_plug_in_calling_sys_exit_is_one_line_after_its_own_output(standing_cloud, capsys):
+    method = "tests.eval.plugins:exits"
+    assert main(["plan", str(standing_cloud), "--method", method]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("usage: my_planner")  # the plug-in's own parser's
+    assert err[-1].endswith(f"planner {method!r} (module) raised SystemExit: sys.exit(2)")
+
+
 def test_console_script_is_installed(standing_cloud):
     exe = shutil.which("graspeval")
     assert exe is not None, "pip install -e . puts graspeval on PATH"

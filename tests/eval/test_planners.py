@@ -43,7 +43,7 @@ def test_a_planner_calling_sys_exit_ends_its_trials_not_the_run(capfd):
     result = eval.evaluate(objects="tube", poses=1, reps=2, methods=("tests.eval.plugins:exits",))
     rows = result.trials
     assert (rows["outcome"] == "no_grasp").all() and rows["planner_error"].all()
-    assert set(rows["detail"]) == {"SystemExit: the planner called sys.exit(2)"}
+    assert set(rows["detail"]) == {"SystemExit: sys.exit(2)"}
     assert "my_planner: error: unrecognized arguments" in capfd.readouterr().err  # its own
 
 
@@ -84,7 +84,7 @@ def test_a_planner_name_that_does_not_resolve_is_one_line_before_any_work(
     ("module", "message"),
     [
         ("fails_on_import", "failed: RuntimeError: CUDA driver version is insufficient for"),
-        ("exits_on_import", "called sys.exit(2)"),
+        ("exits_on_import", "failed: SystemExit: sys.exit(2)"),
     ],
 )
 def test_a_planner_module_failing_as_it_is_imported_is_one_line_before_any_work(
