@@ -23,7 +23,8 @@ def _rows(folder) -> pd.DataFrame:
 
 def test_a_planner_raising_on_every_view_ends_its_trials_not_the_run(tmp_path, capfd):
     out = tmp_path / "run"
-    code = main(["run", *SMALL, "--methods", "denoun,tests.eval.plugins:broken", "--out", str(out)])
+    methods = ["--methods", "denoun,tests.eval.plugins:broken", "--workers", "1"]
+    code = main(["run", *SMALL, *methods, "--out", str(out)])
     assert code == 0
     rows = _rows(out)
     mine = rows[rows["method"] == "tests.eval.plugins:broken"]
@@ -49,7 +50,7 @@ def test_a_planner_calling_sys_exit_ends_its_trials_not_the_run(capfd):
 
 def test_a_planner_returning_something_else_or_a_grasp_no_gripper_takes_is_a_planner_error():
     methods = ("tests.eval.plugins:not_a_grasp", "tests.eval.plugins:nan_position")
-    result = eval.evaluate(objects="tube", poses=1, reps=1, methods=methods)
+    result = eval.evaluate(objects="tube", poses=1, reps=1, methods=methods, workers=1)
     rows = result.trials.set_index("method")
     assert (rows["outcome"] == "no_grasp").all() and rows["planner_error"].all()
     assert rows["detail"].to_dict() == {  # the NaN grasp was "unreachable: IK ends nan mm"
@@ -101,7 +102,9 @@ def test_a_planner_module_failing_as_it_is_imported_is_one_line_before_any_work(
 
 def test_the_context_carries_the_view_the_cloud_came_from():
     views = ("tests.eval.plugins:seen_views", "tests.eval.plugins:needs_context")
-    result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=("denoun", *views))
+    result = eval.evaluate(
+        objects=("tube",), poses=1, reps=1, methods=("denoun", *views), workers=1
+    )
     rows = result.trials
     assert not rows["planner_error"].any()
     ours = rows.iloc[0]
@@ -111,7 +114,7 @@ def test_the_context_carries_the_view_the_cloud_came_from():
 
 def test_a_planner_writing_into_its_view_changes_no_other_planners():
     methods = ("tests.eval.plugins:scribbles", "tests.eval.plugins:seen_views")
-    rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods).trials
+    rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods, workers=1).trials
     assert not rows["planner_error"].any() and (rows["outcome"] != "no_grasp").all()
     assert rows["grasp_x"].iloc[0] == rows["grasp_x"].iloc[1]
 
@@ -119,7 +122,7 @@ def test_a_planner_writing_into_its_view_changes_no_other_planners():
 def test_a_planner_drawing_from_the_global_random_state_draws_the_same_for_the_same_trial():
     def grasps():
         methods = ("denoun", "tests.eval.plugins:global_draws")
-        rows = eval.evaluate(objects=("tube",), poses=1, reps=2, methods=methods).trials
+        rows = eval.evaluate(objects=("tube",), poses=1, reps=2, methods=methods, workers=1).trials
         return rows.pivot(index="trial", columns="method", values="grasp_x").to_numpy()
 
     first = grasps()
@@ -130,7 +133,7 @@ def test_a_planner_drawing_from_the_global_random_state_draws_the_same_for_the_s
 
 def test_a_planner_object_with_settings_runs_like_the_function_it_wraps():
     methods = ("denoun", "tests.eval.plugins:configured")
-    rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods).trials
+    rows = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=methods, workers=1).trials
     assert not rows["planner_error"].any(), rows["detail"].tolist()
     ours, theirs = rows.iloc[0], rows.iloc[1]
     assert theirs["outcome"] == ours["outcome"] and theirs["grasp_x"] == ours["grasp_x"]
@@ -194,7 +197,9 @@ def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path, monk
 def test_evaluate_takes_a_planner_function_or_object_and_refuses_one_it_cannot_name():
     from tests.eval.plugins import broken, configured
 
-    result = eval.evaluate(objects=("tube",), poses=1, reps=1, methods=(broken, configured))
+    result = eval.evaluate(
+        objects=("tube",), poses=1, reps=1, methods=(broken, configured), workers=1
+    )
     names = ["tests.eval.plugins:broken", "tests.eval.plugins:configured"]
     assert result.trials["method"].tolist() == names
 

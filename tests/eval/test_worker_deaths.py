@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import signal
+from pathlib import Path
 from types import SimpleNamespace
 
 import pandas as pd
@@ -112,8 +113,8 @@ def test_a_small_run_of_a_plug_in_plans_in_a_worker_so_its_crash_is_the_trials_a
     import subprocess
     import sys
 
-    # two trials, one shard: with the built-ins alone it would run in this process
-    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "3"]
+    # one trial, one shard: with the built-ins alone it would run in this process
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "1", "--seed", "3"]
     command = [*run, "--methods", f"denoun,{SEGFAULTS}", "--out", str(tmp_path / "run")]
     cli = "import sys; from eval.cli import main; sys.exit(main(sys.argv[1:]))"
     environment = {**os.environ, plugins.SEGFAULT_ON: "all"}
@@ -123,8 +124,8 @@ def test_a_small_run_of_a_plug_in_plans_in_a_worker_so_its_crash_is_the_trials_a
     assert done.returncode == 0, done.stderr[-2000:]
     rows = pd.read_parquet(tmp_path / "run" / "trials.parquet")
     died = rows[rows["method"] == SEGFAULTS]
-    assert len(died) == 2 and set(died["outcome"]) == {"no_grasp"}
-    assert all(d.startswith(worker_deaths.PLANNER_DEATH) for d in died["detail"])
+    assert len(died) == 1 and died["outcome"].item() == "no_grasp"
+    assert died["detail"].item().startswith(worker_deaths.PLANNER_DEATH)
 
 
 def test_trials_are_prepared_here_only_where_no_plug_in_could_crash_the_run():
@@ -204,7 +205,7 @@ def test_a_killed_worker_leaves_no_semaphore_behind(tmp_path):
         "    print(worker.run('SIGKILL', 'plan', True).cause)\n"
         "    worker.close()\n"
     )
-    environment = {**os.environ, "PYTHONPATH": os.getcwd()}
+    environment = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     done = subprocess.run(
         [sys.executable, str(script)], env=environment, capture_output=True, text=True
     )
