@@ -25,6 +25,7 @@ from eval.trial.objects import prepare_objects
 from eval.trial.prepare import prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
+from eval.trial.time_limit import count_timeouts
 from graspgen.planners import failure_line
 
 RAY_RETRIES = 3  # Ray's default for a task whose worker died: a node's OOM killer may spare it
@@ -64,7 +65,12 @@ def connect(address: str):
 def run_on_ray(
     config: RunConfig, trials: list[TrialSpec], out: Path, protocol: ProtocolConfig
 ) -> list[dict]:
-    """Runs the trials as Ray tasks, resuming from the shards already in ``out/shards``."""
+    """Runs the trials as Ray tasks, resuming from the shards already in ``out/shards``.
+
+    Raises:
+        WorkerDiedError: a shard's worker process died on each of Ray's retries.
+        PlannerTimeoutError: a planner ran past its time limit on too many trials.
+    """
     ray = connect(config.ray)
     cut = [shard for _, shard in shards(config.objects, trials)]
     folder = out / SHARDS
@@ -74,17 +80,20 @@ def run_on_ray(
     for number, shard in enumerate(cut):
         if not (folder / f"{number:04d}.parquet").exists():
             futures[task.remote(config, shard, protocol)] = number
+    timeouts: dict[str, int] = {}
     with progress(total=len(futures), desc="shards", unit="shard") as bar:
         remaining = list(futures)
         while remaining:
             ready, remaining = ray.wait(remaining, num_returns=1)
             try:
-                frame = trials_frame(ray.get(ready[0]))
+                rows = ray.get(ready[0])
             except ray.exceptions.WorkerCrashedError:
                 raise _crashed(cut[futures[ready[0]]], futures[ready[0]], folder) from None
+            frame = trials_frame(rows)
             path = folder / f"{futures[ready[0]]:04d}.parquet"
             write_atomic(path, lambda p, f=frame: f.to_parquet(p, index=False))
             bar.update()
+            count_timeouts(rows, timeouts, config.plan_timeout)  # the shard kept, then the stop
     frames = [pd.read_parquet(folder / f"{n:04d}.parquet") for n in range(len(cut))]
     return pd.concat(frames, ignore_index=True).to_dict("records")
 

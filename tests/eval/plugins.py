@@ -148,6 +148,13 @@ def hangs(points, config, reachable=None):
     return graspgen.denoun(points, config, reachable)
 
 
+def always_hangs(points, config, reachable=None):
+    """A planner that loops without end on every view, with no setting to read (a Ray worker's
+    environment is the cluster's)."""
+    while True:
+        pass
+
+
 def hangs_deaf(points, config, reachable=None):
     """Denoun's grasp, except on the views ``$GRASPEVAL_TEST_HANG_ON`` names: there it waits
     without end where no signal reaches it, as a deadlocked C extension does."""

@@ -61,6 +61,23 @@ def test_a_shard_whose_worker_dies_on_every_retry_is_a_one_line_error(
     )
 
 
+def test_a_planner_past_its_limit_on_too_many_trials_stops_a_ray_run_in_one_line(
+    cluster, tmp_path, capsys, monkeypatch
+):
+    from eval.trial import time_limit
+
+    monkeypatch.setattr(time_limit, "TIMEOUTS_BEFORE_STOP", 2)  # counted here, as shards return
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
+    methods = ["--methods", "tests.eval.plugins:always_hangs", "--plan-timeout", "0.2"]
+    assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
+    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert error.startswith(
+        "graspeval run: error: planner tests.eval.plugins:always_hangs took longer than 0.2 s on "
+        "2 trials"
+    )
+    assert len(pd.read_parquet(tmp_path / "ray" / "shards" / "0000.parquet")) == 2  # kept
+
+
 def test_a_sweep_on_ray_runs_each_point_in_its_own_shards(cluster, tmp_path, monkeypatch):
     """Its points once shared one shard folder, so the second was refused as another run's."""
     monkeypatch.chdir(tmp_path)  # where a shared default folder would appear
