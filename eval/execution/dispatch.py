@@ -4,6 +4,8 @@ worker processes and a Ray cluster."""
 
 from __future__ import annotations
 
+import itertools
+import operator
 import os
 import sys
 import tempfile
@@ -15,7 +17,7 @@ from tqdm import tqdm
 from eval.backends import make_backend
 from eval.config import RunConfig
 from eval.errors import RunConfigError
-from eval.execution.batches import SHARD_TRIALS
+from eval.execution.batches import shards
 from eval.execution.journal import RowJournal
 from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
@@ -137,11 +139,11 @@ def _run_here(point: Point, bar) -> None:
     a planner past its time limit on too many trials stops the run there, not an object later)."""
     pending = []
     simulation, config = point.simulation, point.config
-    for name, item in simulation.prepared.items():
-        mine = [t for t in point.left if t.object == name]
+    cut = shards(tuple(simulation.prepared), point.left)
+    for name, its_shards in itertools.groupby(cut, key=operator.itemgetter(0)):
+        item = simulation.prepared[name]
         with open_camera(item) as camera:
-            for start in range(0, len(mine), SHARD_TRIALS):
-                shard = mine[start : start + SHARD_TRIALS]
+            for _, shard in its_shards:
                 done, ready = prepare_trials(
                     item, shard, config, simulation.protocol, point.timer, camera
                 )

@@ -14,7 +14,7 @@ import pytest
 
 import eval
 from eval.cli import EXIT_USER_ERROR, main
-from eval.execution import dispatch
+from eval.execution import batches
 from eval.execution.solo import Death, SoloWorker
 from eval.trial import time_limit
 from eval.trial.time_limit import PlanTimeout, plan_time_limit
@@ -99,7 +99,7 @@ def test_a_planner_past_its_limit_on_every_view_stops_the_run_in_one_line(
 ):
     monkeypatch.setenv(plugins.HANG_ON, "all")
     monkeypatch.setattr(time_limit, "TIMEOUTS_BEFORE_STOP", 2)
-    monkeypatch.setattr(dispatch, "SHARD_TRIALS", 2)  # two shards: the stop comes after one
+    monkeypatch.setattr(batches, "SHARD_TRIALS", 2)  # two shards: the stop comes after one
     run = ["run", "--objects", "tube", "--poses", "1", "--reps", "4", "--workers", "1"]
     methods = ["--methods", f"denoun,{HANGS}", "--plan-timeout", "0.2"]
     code = main([*run, *methods, "--out", str(tmp_path / "run")])
