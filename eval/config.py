@@ -300,20 +300,9 @@ class RunConfig:
             raise RunConfigError("objects: name at least one object")
         if self.seed < 0:  # before the objects: a pybullet:N sample is drawn by it
             raise RunConfigError(f"seed must be 0 or more, got {self.seed}")
-        from mjcf import objectsets  # meshes: imported once a run is set
-        from mjcf.library import check_name
+        from mjcf.library import run_objects  # meshes: imported once a run is set
 
-        objects = tuple(objectsets.expand(self.objects, self.seed))
-        keys = [objectsets.entry_key(entry) for entry in objects]
-        repeated = next((objects[i] for i, key in enumerate(keys) if key in keys[:i]), None)
-        if repeated is not None:  # its trials would weigh twice in every rate
-            raise RunConfigError(
-                f"objects: {repeated} is named twice (a folder, glob, spec file or pybullet "
-                "sample may hold it too); name each object once"
-            )
-        object.__setattr__(self, "objects", objects)
-        for name in self.objects:
-            check_name(name)
+        object.__setattr__(self, "objects", run_objects(self.objects, self.seed))
         for name in ("scale", "mass"):
             value = getattr(self, name)
             if value is not None and not value > 0:

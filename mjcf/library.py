@@ -189,6 +189,27 @@ def check_name(name_or_path: str) -> None:
         )
 
 
+def run_objects(items: tuple[str, ...] | list[str], seed: int = 0) -> tuple[str, ...]:
+    """The objects ``items`` stand for in a run (``objectsets.expand``), each checked by
+    ``check_name`` and each named once.
+
+    Raises:
+        ObjectError: an item that names nothing, or an object named twice (its trials would
+            weigh twice in every rate).
+    """
+    objects = objectsets.expand(items, seed)
+    keys = [objectsets.entry_key(entry) for entry in objects]
+    repeated = next((objects[i] for i, key in enumerate(keys) if key in keys[:i]), None)
+    if repeated is not None:
+        raise ObjectError(
+            f"{repeated} is named twice (a folder, glob, spec file or pybullet sample may hold it "
+            "too); name each object once"
+        )
+    for entry in objects:
+        check_name(entry)
+    return tuple(objects)
+
+
 def _meant(text: str) -> str | None:
     """The object name a mistyped one most likely stands for: a built-in, or a pybullet object
     written without its leading zeros."""

@@ -19,11 +19,18 @@ if TYPE_CHECKING:
     from mjcf.decompose import DecompositionParams
 
 
-def list_objects(_: argparse.Namespace) -> int:
-    """Prints every built-in (and pybullet) object name with a description."""
-    from mjcf.library import catalogue
-    from mjcf.objectsets import MODEL_SUFFIXES, SPEC_SUFFIXES
+def list_objects(args: argparse.Namespace) -> int:
+    """Prints every built-in (and pybullet) object name with a description, or, given items,
+    the objects they stand for in a run (a folder's, a glob's, a spec file's, a sample's)."""
+    from mjcf.library import catalogue, run_objects
+    from mjcf.objectsets import MODEL_SUFFIXES, SPEC_SUFFIXES, distinct_names
 
+    if args.objects:
+        objects = run_objects(args.objects, args.seed)
+        for name, entry in zip(distinct_names(list(objects)), objects, strict=True):
+            print(f"{name:28s} {entry}")
+        print(f"{len(objects)} object{'s' * (len(objects) != 1)}")
+        return 0
     for name, description in catalogue():
         print(f"{name:28s} {description}")
     print(
@@ -145,16 +152,21 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
     from mjcf.decompose import DecompositionParams
 
     verbs = objects.add_subparsers(dest="verb", required=True, parser_class=type(objects))
-    verbs.add_parser("list", help="list built-in object names").set_defaults(handler=list_objects)
+    items = (
+        "objects as run --objects names them: built-ins, mesh or URDF files, folders, globs, "
+        "object-spec files, pybullet:N, pybullet:all, each with its own #scale=S,... if need be"
+    )
+    seed = "seed that draws a pybullet:N sample, as run --seed does (default: 0)"
+    listing = verbs.add_parser(
+        "list", help="list the built-in objects, or the objects that items stand for in a run"
+    )
+    listing.add_argument("objects", nargs="*", help=f"{items} (none: the built-ins)")
+    listing.add_argument("--seed", type=int, default=0, help=seed)
+    listing.set_defaults(handler=list_objects)
     build = verbs.add_parser(
         "build", help="decompose objects into convex parts (cached) and compile them"
     )
-    build.add_argument(
-        "objects",
-        nargs="+",
-        help="objects as run --objects names them: built-ins, mesh or URDF files, folders, globs, "
-        "object-spec files, pybullet:N, pybullet:all, each with its own #scale=S,... if need be",
-    )
+    build.add_argument("objects", nargs="+", help=items)
     build.add_argument(
         "--scale", type=float, default=None, help="factor from mesh units to metres (default: 1)"
     )
@@ -165,12 +177,7 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
         help=f"processes that build a dataset (more than {DATASET_OBJECTS} objects) side by "
         "side; 0: every core (default)",
     )
-    build.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        help="seed that draws a pybullet:N sample, as run --seed does (default: 0)",
-    )
+    build.add_argument("--seed", type=int, default=0, help=seed)
     build.add_argument(
         "--mass", type=float, default=None, help="mass in kg (default: volume x 500 kg/m^3)"
     )

@@ -19,6 +19,41 @@ def test_list_names_every_builtin(capsys):
         assert name in out
 
 
+def test_list_of_items_prints_the_objects_a_run_of_them_takes(tmp_path, capsys):
+    from eval.config import RunConfig
+
+    for name in ("b_box", "a_ball"):
+        (tmp_path / name).mkdir()
+        trimesh.creation.box([0.05, 0.04, 0.03]).export(tmp_path / name / "textured.obj")
+    (tmp_path / "a_ball" / "notes.txt").write_text("not a mesh")
+    spec = tmp_path / "set.csv"
+    spec.write_text("path,mass\nb_box/textured.obj,0.2\n")
+    items = [str(tmp_path / "a_ball"), str(spec), "tube#friction=0.3"]
+    assert main(["objects", "list", *items]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [
+        f"{'a_ball_textured':28s} {tmp_path / 'a_ball' / 'textured.obj'}",
+        f"{'b_box_textured':28s} {tmp_path / 'b_box' / 'textured.obj'}#mass=0.2",
+        f"{'tube':28s} tube#friction=0.3",
+        "3 objects",
+    ]
+    assert [line.split()[1] for line in lines[:3]] == list(RunConfig(objects=tuple(items)).objects)
+    # what a run refuses, the list refuses in the same words
+    assert (
+        main(["objects", "list", str(tmp_path / "a_ball"), str(tmp_path / "*/textured.obj")]) == 2
+    )
+    assert "textured.obj is named twice" in capsys.readouterr().err
+
+
+def test_list_draws_the_pybullet_sample_a_run_of_the_same_seed_draws(capsys):
+    pytest.importorskip("pybullet_data")
+    from eval.config import RunConfig
+
+    assert main(["objects", "list", "pybullet:3", "--seed", "7"]) == 0
+    listed = [line.split()[0] for line in capsys.readouterr().out.splitlines()[:-1]]
+    assert listed == list(RunConfig(objects=("pybullet:3",), seed=7).objects)
+
+
 def test_build_prints_hulls_vertices_and_mass(capsys, tmp_path):
     cube = tmp_path / "cube.obj"
     trimesh.creation.box([0.05, 0.04, 0.03]).export(cube)

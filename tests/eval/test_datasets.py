@@ -99,7 +99,7 @@ def test_an_object_whose_worker_dies_is_built_alone_and_the_others_in_a_new_pool
 
 def test_an_object_named_twice_is_refused_however_its_path_is_written(tmp_path, monkeypatch):
     from eval.config import RunConfig
-    from eval.errors import RunConfigError
+    from mjcf.errors import ObjectError
 
     (tmp_path / "meshes").mkdir()
     trimesh.creation.box([0.06, 0.03, 0.02]).export(tmp_path / "meshes" / "block.stl")
@@ -111,7 +111,7 @@ def test_an_object_named_twice_is_refused_however_its_path_is_written(tmp_path, 
         ("meshes/block.stl", block),
     ]
     for objects in written_twice:
-        with pytest.raises(RunConfigError, match=r"is named twice .* name each object once"):
+        with pytest.raises(ObjectError, match=r"is named twice .* name each object once"):
             RunConfig(objects=tuple(map(str, objects)))
     twins = RunConfig(objects=("meshes/block.stl#mass=0.1", "meshes/block.stl#mass=0.2"))
     assert len(twins.objects) == 2  # one mesh at two masses: two objects
