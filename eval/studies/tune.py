@@ -154,7 +154,9 @@ def tune(
     refuse_other_kind(out, "study")
     out.mkdir(parents=True, exist_ok=True)
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # A study trial that fails is logged by Optuna as a warning with its traceback; the failure
+    # reaches the user anyway (a run's one line, or a bug's traceback), so once, not twice.
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
     try:
         study = optuna.create_study(
             study_name=study_name,

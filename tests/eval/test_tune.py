@@ -222,3 +222,22 @@ def test_a_folder_of_another_kind_is_refused_in_one_line(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{tmp_path} {message}; give a new --out" in err[0]
     assert [p.name for p in tmp_path.iterdir()] == [marker]  # nothing written beside it
+
+
+def test_a_run_that_stops_a_study_trial_stops_the_study_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    # a planner past its time limit on 10 trials stops the run: Optuna must not add the
+    # failed study trial's traceback
+    hangs = "tests.eval.plugins:always_hangs"
+    command = ["tune", "--objects", "tube", "--poses", "1", "--reps", "10", "--methods", hangs,
+               "--param", "h=0.2:0.3", "--budget", "2", "--plan-timeout", "0.1", "--workers", "1",
+               "--out", str(tmp_path / "t")]  # fmt: skip
+    cli = "import sys; from eval.cli import main; sys.exit(main(sys.argv[1:]))"
+    done = subprocess.run([sys.executable, "-c", cli, *command], capture_output=True, text=True)
+    assert done.returncode == 2
+    printed = done.stdout + done.stderr
+    assert "Traceback" not in printed and "failed with" not in printed, printed
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"graspeval tune: error: planner {hangs} took longer than 0.1 s")
