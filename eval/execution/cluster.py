@@ -20,20 +20,20 @@ from eval.execution.batches import Simulation, shards
 from eval.execution.journal import claim
 from eval.progress import progress
 from eval.results.files import SHARDS, trials_frame, write_atomic
-from eval.timer import Timer
 from eval.trial.objects import prepare_objects
 from eval.trial.prepare import prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
-from eval.trial.time_limit import count_timeouts
+from eval.trial.time_limit import WatchdogTimer, count_timeouts
 from graspgen.planners import failure_line
 
 RAY_RETRIES = 3  # Ray's default for a task whose worker died: a node's OOM killer may spare it
 
 
 def run_shard(config: RunConfig, trials: list[TrialSpec], protocol: ProtocolConfig) -> list[dict]:
-    """Rows of one shard (all trials of one object), computed wherever it is called."""
-    timer = Timer()
+    """Rows of one shard (all trials of one object), computed wherever it is called (its
+    process ended by a watchdog if a planner stays stuck past the time limit)."""
+    timer = WatchdogTimer(plan_timeout=config.plan_timeout)
     config = dataclasses.replace(config, objects=(trials[0].object,), ray=None)
     prepared = prepare_objects(config, timer, show_progress=False)
     done, pending = prepare_trials(prepared[trials[0].object], trials, config, protocol, timer)
@@ -103,6 +103,7 @@ def _crashed(shard: list[TrialSpec], number: int, folder: Path) -> WorkerDiedErr
     return WorkerDiedError(
         f"a Ray worker process died running shard {number} (object {shard[0].object}'s trials "
         f"{shard[0].trial}-{shard[-1].trial}), also on each of Ray's retries (a planner's "
-        f"segfault, the node's out-of-memory killer); the finished shards are kept in {folder}. "
+        "segfault, a planner stuck past --plan-timeout where no signal reaches it, the node's "
+        f"out-of-memory killer); the finished shards are kept in {folder}. "
         "Without --ray, a planner that kills its process loses only its own trials"
     )

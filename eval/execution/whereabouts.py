@@ -13,8 +13,7 @@ from dataclasses import dataclass
 
 from tqdm import tqdm
 
-from eval.timer import Timer
-from eval.trial.time_limit import Watchdog
+from eval.trial.time_limit import WatchdogTimer
 
 # where a worker is in a shard; "start": its scene; "hung": ended by its Watchdog in the planner
 STAGES = ("start", "render", "plan", "ik", "hung")
@@ -80,28 +79,29 @@ class Whereabouts:
 
 
 @dataclass
-class WatchedTimer(Timer):
-    """A worker's timer that keeps its ``Whereabouts`` at each stage it times, and ends the
-    process if its planner stays stuck past ``plan_timeout`` (``Watchdog``).
+class WatchedTimer(WatchdogTimer):
+    """A pool worker's timer that keeps its ``Whereabouts`` at each stage it times, and notes
+    ``hung`` there before its watchdog ends the process.
 
     Attributes:
         whereabouts: the worker's slot.
-        plan_timeout: the run's limit on one planner call (0: none).
     """
 
     whereabouts: Whereabouts | None = None
-    plan_timeout: float = 0.0
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
-        """Times the block as ``name`` (see ``Timer.stage``), the process noted in it."""
-        limit = self.plan_timeout if name == "plan" else 0.0
+        """Times the block as ``name`` (see ``WatchdogTimer.stage``), the process noted in it."""
         self.whereabouts.enter(name)
         try:
-            with Watchdog(self.whereabouts.hung).watch(limit), super().stage(name):
+            with super().stage(name):
                 yield
         finally:
             self.whereabouts.leave()
+
+    def hung(self) -> None:
+        """Notes that the watchdog ends the process in the planner."""
+        self.whereabouts.hung()
 
 
 def start_worker(initializer: Callable, *args) -> None:

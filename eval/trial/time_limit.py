@@ -4,7 +4,8 @@ runtime, a socket that never answers) ends its own trial instead of the run.
 Two layers: ``plan_time_limit`` interrupts the call in Python (``SIGALRM``) when the limit is
 reached, which the run records as the trial's ``planner_error``; a call stuck inside C code does
 not see that signal, so in a worker process ``Watchdog`` ends the process a grace period later,
-which the run then handles as a death in the planner (``eval.execution.worker_deaths``).
+which the run then handles as a death in the planner (``eval.execution.worker_deaths``; on Ray,
+as a worker that died, once Ray's retries are spent).
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 from eval.errors import PlannerTimeoutError
+from eval.timer import Timer
 
 PLAN_TIMEOUT = "the planner took longer than"  # how a timed-out row's detail begins
 HANG_GRACE = 10.0  # at most this long past the limit (or the limit again) before a worker
@@ -91,6 +94,29 @@ class Watchdog:
     def _end(self) -> None:
         self._noting()
         os.kill(os.getpid(), signal.SIGKILL)
+
+
+@dataclass
+class WatchdogTimer(Timer):
+    """A worker's timer whose ``plan`` stage a ``Watchdog`` watches, so that a planner stuck past
+    ``plan_timeout`` ends the process instead of hanging it.
+
+    Attributes:
+        plan_timeout: the run's limit on one planner call (0: none).
+    """
+
+    plan_timeout: float = 0.0
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Times the block as ``name`` (see ``Timer.stage``), watched if it is the planner's."""
+        limit = self.plan_timeout if name == "plan" else 0.0
+        with Watchdog(self.hung).watch(limit), super().stage(name):
+            yield
+
+    def hung(self) -> None:
+        """Called just before the watchdog ends the process: nothing to note where nobody
+        reads why a process died (a Ray task's)."""
 
 
 def count_timeouts(rows: list[dict], counts: dict[str, int], seconds: float) -> None:

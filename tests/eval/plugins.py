@@ -166,3 +166,13 @@ def hangs_deaf(points, config, reachable=None):
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
         time.sleep(3600)
     return graspgen.denoun(points, config, reachable)
+
+
+def always_hangs_deaf(points, config, reachable=None):
+    """A planner that waits without end where no signal reaches it on every view, with no
+    setting to read (a Ray worker's environment is the cluster's)."""
+    import signal
+    import time
+
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+    time.sleep(3600)

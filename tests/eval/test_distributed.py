@@ -61,6 +61,23 @@ def test_a_shard_whose_worker_dies_on_every_retry_is_a_one_line_error(
     )
 
 
+def test_a_planner_stuck_deaf_past_its_limit_ends_its_ray_worker_not_the_run_forever(
+    cluster, tmp_path, capsys, monkeypatch
+):
+    from eval.execution import cluster as sharding
+
+    monkeypatch.setattr(sharding, "RAY_RETRIES", 1)
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
+    methods = ["--methods", "tests.eval.plugins:always_hangs_deaf", "--plan-timeout", "0.2"]
+    assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
+    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert error.startswith(
+        "graspeval run: error: a Ray worker process died running shard 0 (object tube's trials "
+        "0-1), also on each of Ray's retries (a planner's segfault, a planner stuck past "
+        "--plan-timeout"
+    )
+
+
 def test_a_planner_past_its_limit_on_too_many_trials_stops_a_ray_run_in_one_line(
     cluster, tmp_path, capsys, monkeypatch
 ):
