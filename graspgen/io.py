@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tokenize
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,8 @@ def load_cloud(path: str | Path) -> np.ndarray:
     """Reads the x, y, z of every point of a cloud file as an (N, 3) float64 array.
 
     Points with a non-finite coordinate (an organised cloud's pixels without a return) are
-    left out. A ``.npy`` holds (N, 3+) points or an organised (rows, columns, 3+) image of them.
+    left out. A ``.npy`` holds (N, 3+) points or an organised (rows, columns, 3+) image of them,
+    as numbers or as records with ``x``, ``y`` and ``z`` fields.
 
     Raises:
         CloudFileError: the file is missing, unreadable, empty, without a finite point, or of
@@ -73,7 +75,19 @@ def save_ply(path: str | Path, points: np.ndarray) -> None:
 
 
 def _read_npy(path: Path) -> np.ndarray:
-    points = np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
+    try:
+        array = np.load(path, allow_pickle=False)
+    except (EOFError, SyntaxError, tokenize.TokenError) as exc:  # empty, or a damaged header
+        raise CloudFileError(f"{path}: not a NumPy .npy file ({exc or 'empty'})") from exc
+    if array.dtype.names is not None:  # a record per point, as ros_numpy gives a PointCloud2
+        if not {"x", "y", "z"} <= set(array.dtype.names):
+            raise CloudFileError(
+                f"{path}: its points have fields {list(array.dtype.names)}; x, y and z are needed"
+            )
+        array = np.stack([array[axis] for axis in "xyz"], axis=-1)
+    if not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        raise CloudFileError(f"{path}: holds {array.dtype} values, not real coordinates")
+    points = array.astype(np.float64)
     if points.ndim == 3:  # an organised cloud, (rows, columns, x y z ...) as a depth camera's
         points = points.reshape(-1, points.shape[2])
     return points

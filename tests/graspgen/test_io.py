@@ -72,6 +72,36 @@ def test_an_organised_npy_cloud_is_read_pixel_by_pixel_without_its_holes(tmp_pat
     np.testing.assert_allclose(graspgen.load_cloud(tmp_path / "organised.npy"), POINTS[:2])
 
 
+def test_an_npy_of_point_records_is_read_by_its_x_y_z_fields(tmp_path):
+    # ros_numpy's PointCloud2 arrays: a record per point, colour beside x, y, z, fields in any order
+    records = np.zeros(len(POINTS), dtype=[("rgb", "f4"), ("z", "f4"), ("x", "f4"), ("y", "f4")])
+    records["x"], records["y"], records["z"] = POINTS.T
+    np.save(tmp_path / "records.npy", records)
+    np.testing.assert_allclose(graspgen.load_cloud(tmp_path / "records.npy"), POINTS, atol=1e-6)
+    np.save(tmp_path / "intensity.npy", np.zeros(3, dtype=[("x", "f4"), ("intensity", "f4")]))
+    with pytest.raises(graspgen.CloudFileError, match=r"fields \['x', 'intensity'\]; x, y and z"):
+        graspgen.load_cloud(tmp_path / "intensity.npy")
+
+
+def test_an_npy_whose_header_is_damaged_is_refused(tmp_path):
+    np.save(tmp_path / "c.npy", POINTS)
+    data = (tmp_path / "c.npy").read_bytes()
+    shape = f"{POINTS.shape}".encode()
+    (tmp_path / "c.npy").write_bytes(data.replace(shape, shape[:-1] + b" "))  # "(4, 3 "
+    with pytest.raises(graspgen.CloudFileError, match=r"not a NumPy \.npy file"):
+        graspgen.load_cloud(tmp_path / "c.npy")
+
+
+@pytest.mark.parametrize(
+    ("array", "message"),
+    [(POINTS.astype(complex), "holds complex128 values"), (POINTS > 0, "holds bool values")],
+)
+def test_an_npy_of_values_that_are_no_coordinates_is_refused(tmp_path, array, message):
+    np.save(tmp_path / "c.npy", array)
+    with pytest.raises(graspgen.CloudFileError, match=message):
+        graspgen.load_cloud(tmp_path / "c.npy")
+
+
 @pytest.mark.parametrize(
     ("name", "content", "message"),
     [
@@ -87,6 +117,7 @@ def test_an_organised_npy_cloud_is_read_pixel_by_pixel_without_its_holes(tmp_pat
         ("c.csv", "a,b\n1,2\n", "expected N x 3"),
         ("c.xyz", "1 2 x\n", "cannot read"),
         ("c.npy", "garbage", "cannot read"),
+        ("c.npy", "", r"not a NumPy .npy file \(No data left in file\)"),
         (
             "c.pcd",
             "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_compressed\n",
