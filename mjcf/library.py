@@ -228,7 +228,13 @@ def load_urdf(
     params: DecompositionParams | None = None,
     friction: float = 0.5,
 ) -> ObjectAsset:
-    """A one-link URDF object: its visual mesh, mesh scale and inertial mass."""
+    """A one-link URDF object: its visual (else collision) mesh, mesh scale and inertial mass
+    (0, pybullet's static body: the mass a mesh gets).
+
+    Raises:
+        ObjectError: an unreadable URDF, no mesh, a mesh file not found, or a scale or mass
+            that is no positive number.
+    """
     import xml.etree.ElementTree as ElementTree
 
     try:
@@ -240,15 +246,50 @@ def load_urdf(
         mesh_tag = root.find(".//collision/geometry/mesh")
     if mesh_tag is None or "filename" not in mesh_tag.attrib:
         raise ObjectError(f"{path}: the URDF names no mesh file")
-    urdf_scale = [float(v) for v in mesh_tag.attrib.get("scale", "1 1 1").split()]
+    urdf_scale = _urdf_numbers(path, "mesh scale", mesh_tag.attrib.get("scale", "1 1 1"), 3)
     mass_tag = root.find(".//inertial/mass")
-    urdf_mass = float(mass_tag.attrib["value"]) if mass_tag is not None else None
-    mesh_path = path.parent / mesh_tag.attrib["filename"].removeprefix("package://")
+    urdf_mass = None  # a mass of 0 (pybullet's mark of a static body) is none either
+    if mass_tag is not None:
+        text = mass_tag.attrib.get("value", "")
+        urdf_mass = _urdf_numbers(path, "inertial mass", text, 1, zero=True)[0] or None
     factor = np.asarray(urdf_scale) * (scale if scale is not None else 1.0)
-    mesh = load_mesh(mesh_path, tuple(factor))
+    mesh = load_mesh(_urdf_mesh_path(path, mesh_tag.attrib["filename"]), tuple(factor))
     return build_object(
         mesh, name, str(path), mass=mass or urdf_mass, friction=friction, params=params
     )
+
+
+def _urdf_numbers(path: Path, what: str, text: str, count: int, zero: bool = False) -> list[float]:
+    """The ``count`` positive (or, if ``zero``, also zero) numbers ``text`` holds (a URDF
+    attribute's value)."""
+    try:
+        numbers = [float(word) for word in text.split()]
+    except ValueError:
+        numbers = []
+    lowest = 0.0 if zero else np.nextafter(0.0, 1.0)
+    if len(numbers) != count or not all(lowest <= number < np.inf for number in numbers):
+        wanted = "a positive number" if count == 1 else f"{count} positive numbers"
+        wanted += " or 0" if zero else ""
+        raise ObjectError(f"{path}: the URDF's {what} must be {wanted}, got {text!r}")
+    return numbers
+
+
+def _urdf_mesh_path(path: Path, filename: str) -> Path:
+    """The mesh file a URDF names: relative to the URDF, ``file://`` absolute, or
+    ``package://PKG/REST``, looked for as REST under a folder named PKG above the URDF (a ROS
+    package's root), else beside the URDF (a package's own URDF folder)."""
+    if filename.startswith("file://"):
+        return Path(filename.removeprefix("file://"))
+    if not filename.startswith("package://"):
+        return path.parent / filename
+    package, _, rest = filename.removeprefix("package://").partition("/")
+    candidates = [root / rest for root in path.resolve().parents if root.name == package]
+    candidates += [path.parent / rest, path.parent / package / rest]
+    found = next((candidate for candidate in candidates if candidate.is_file()), None)
+    if found is None:
+        looked = ", ".join(str(candidate) for candidate in candidates)
+        raise ObjectError(f"{path}: no mesh file {filename} (looked for {looked})")
+    return found
 
 
 def catalogue() -> list[tuple[str, str]]:

@@ -149,6 +149,49 @@ def test_urdf_object_reads_scale_and_mass(shared_objects, tmp_path):
     np.testing.assert_allclose(np.sort(asset.extents), np.sort(entry["extents_m"]), atol=2e-3)
 
 
+def _urdf(path, filename: str, mesh: str = "", inertial: str = '<mass value="0.2"/>') -> str:
+    path.write_text(
+        f'<robot name="r"><link name="l"><inertial>{inertial}</inertial><visual><geometry>'
+        f'<mesh filename="{filename}" {mesh}/></geometry></visual></link></robot>'
+    )
+    return str(path)
+
+
+def test_a_urdf_finds_its_mesh_through_package_and_file_urls(tmp_path):
+    # a ROS package's layout: the URDF in urdf/, the mesh in meshes/, named from the package root
+    (tmp_path / "my_pkg" / "urdf").mkdir(parents=True)
+    (tmp_path / "my_pkg" / "meshes").mkdir()
+    trimesh.creation.box([0.05, 0.04, 0.03]).export(tmp_path / "my_pkg" / "meshes" / "box.obj")
+    urdf = tmp_path / "my_pkg" / "urdf" / "thing.urdf"
+    asset = library.resolve(_urdf(urdf, "package://my_pkg/meshes/box.obj"))
+    assert asset.mass == pytest.approx(0.2)
+    assert sorted(asset.extents) == pytest.approx([0.03, 0.04, 0.05])
+    absolute = f"file://{tmp_path / 'my_pkg' / 'meshes' / 'box.obj'}"
+    assert library.resolve(_urdf(tmp_path / "url.urdf", absolute)).mass == pytest.approx(0.2)
+    with pytest.raises(objects.ObjectError, match=r"no mesh file package://other/box.obj \(look"):
+        library.resolve(_urdf(tmp_path / "other.urdf", "package://other/box.obj"))
+    # mass 0, pybullet's static body: the mass a mesh gets, volume x 500 kg/m^3
+    static = library.resolve(_urdf(urdf, "../meshes/box.obj", inertial='<mass value="0"/>'))
+    assert static.mass == pytest.approx(500 * 0.05 * 0.04 * 0.03)
+
+
+@pytest.mark.parametrize(
+    ("mesh", "inertial", "message"),
+    [
+        ('scale="1 1"', "", r"mesh scale must be 3 positive numbers, got '1 1'"),
+        ('scale="a b c"', "", r"mesh scale must be 3 positive numbers, got 'a b c'"),
+        ('scale="0 1 1"', "", r"mesh scale must be 3 positive numbers, got '0 1 1'"),
+        ("", "<mass/>", r"inertial mass must be a positive number or 0, got ''"),
+        ("", '<mass value="-1"/>', r"inertial mass must be a positive number or 0, got '-1'"),
+        ("", '<mass value="heavy"/>', r"inertial mass must be a positive number or 0, got 'hea"),
+    ],
+)
+def test_bad_urdf_values_are_refused_by_name(tmp_path, mesh, inertial, message):
+    trimesh.creation.box([0.05, 0.04, 0.03]).export(tmp_path / "box.obj")
+    with pytest.raises(objects.ObjectError, match=message):
+        library.resolve(_urdf(tmp_path / "bad.urdf", "box.obj", mesh, inertial))
+
+
 @pytest.mark.parametrize(
     ("content", "suffix", "message"),
     [
