@@ -307,7 +307,11 @@ class RunConfig:
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise RunConfigError(f"{name} must be positive or none, got {value}")
-        if not self.methods or len(set(self.methods)) < len(self.methods):
+        if not self.methods:
+            raise RunConfigError(
+                "methods: name at least one planner (graspeval planners lists them)"
+            )
+        if len(set(self.methods)) < len(self.methods):
             raise RunConfigError(f"methods: name each planner once, got {self.methods}")
         for method in self.methods:
             try:

@@ -146,6 +146,7 @@ def test_a_backend_taking_a_queue_gets_every_batch_and_gives_the_same_rows(
         (["--min-object-points", "0"], "min_object_points must be positive"),
         (["--h", "0.05"], "pregrasp_distance (0.05) must be at least finger_length"),
         (["--methods", "denoun,denoun"], "name each planner once"),
+        (["--methods", ","], "methods: name at least one planner (graspeval planners lists"),
         (["--seed", "-1"], "seed must be 0 or more"),
         (["--seed", "-1", "--objects", "pybullet:3"], "seed must be 0 or more"),
         (["--h", "nan"], "h must be a finite number"),
