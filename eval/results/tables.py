@@ -231,7 +231,12 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
         low = min(by_point, key=lambda p: by_point[p]["rate"])
         high = max(by_point, key=lambda p: by_point[p]["rate"])
         if by_point[low]["rate"] == by_point[high]["rate"]:  # no spread to test
-            rate, at = percent_cell(by_point[low]), f"every point ({len(by_point)})"
+            rate = percent_cell(by_point[low])
+            at = (
+                f"every point ({len(by_point)})"
+                if len(by_point) == len(label)
+                else f"its {len(by_point)} of {len(label)} points"  # the methods were swept
+            )
             lines.append(f"| {method} | {rate} | {at} | {rate} | {at} | – |")
             continue
         p = _paired_p(frame[frame["method"] == method], low, high)
@@ -246,10 +251,13 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
         "trials; the extremes are picked from every pair of points, so in brackets the "
         "Bonferroni bound over those pairs.",
     ]
-    if len(rates) > 1:
-        orders = {
-            point: _ranking({m: r[point]["rate"] for m, r in rates.items()}) for point in label
-        }
+    orders = {}  # at each point the methods run there, if more than one (methods may be swept)
+    for point in label:
+        here = {method: by_point[point]["rate"] for method, by_point in rates.items()
+                if point in by_point}  # fmt: skip
+        if len(here) > 1:
+            orders[point] = _ranking(here)
+    if orders:
         common = max(set(orders.values()), key=list(orders.values()).count)
         others = [f"{order} at {label[p]}" for p, order in orders.items() if order != common]
         kept = len(orders) - len(others)

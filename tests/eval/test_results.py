@@ -109,6 +109,27 @@ def test_the_spread_of_one_method_has_no_ranking():
     assert "Ranking" not in spread_markdown(frame, ["h"])
 
 
+def test_a_sweep_over_the_methods_ranks_only_where_several_ran():
+    # --grid 'methods=denoun;denoun,suzuki': suzuki at the second point alone
+    grid = [(0, "denoun", ["success", "dropped"]), (1, "denoun", ["success", "success"]),
+            (1, "suzuki", ["dropped", "dropped"])]  # fmt: skip
+    frame = pd.concat(
+        [
+            _rows([("tube", 0, "lying", method, outcomes)]).assign(point=point, methods=method)
+            for point, method, outcomes in grid
+        ],
+        ignore_index=True,
+    )
+    text = spread_markdown(frame, ["methods"])
+    assert (
+        "| suzuki | 0.0% [0–66] | its 1 of 2 points | 0.0% [0–66] | its 1 of 2 points | – |" in text
+    )
+    assert "Ranking denoun > suzuki (by success) at 1 of 1 points." in text
+    alone = frame[frame["point"] == 0].assign(point=0)
+    others = frame[frame["method"] == "suzuki"].assign(point=1)
+    assert "Ranking" not in spread_markdown(pd.concat([alone, others]), ["methods"])
+
+
 def test_written_files_get_the_umask_mode_not_0600(tmp_path, monkeypatch):
     from eval.results import files
 
