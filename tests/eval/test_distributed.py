@@ -45,37 +45,38 @@ def test_shards_of_another_config_are_not_resumed(cluster, tmp_path):
     assert main([*RUN, "--ray", "local", "--out", str(out)]) == 2
 
 
+def _ray_error(out, capsys, *methods: str) -> str:
+    """The one error line of a Ray run of two tube trials by ``methods`` (flags)."""
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
+    assert main([*run, *methods, "--ray", "local", "--out", str(out)]) == 2
+    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    return error
+
+
+DIED = (
+    "graspeval run: error: a Ray worker process died running shard 0 (object tube's trials 0-1), "
+    "also on each of Ray's retries"
+)
+
+
+@pytest.mark.parametrize(
+    ("methods", "message"),
+    [
+        (["--methods", "denoun,tests.eval.plugins:always_segfaults"], DIED),
+        # stuck where no signal reaches it: the watchdog ends the Ray worker, or it hung for ever
+        (
+            ["--methods", "tests.eval.plugins:always_hangs_deaf", "--plan-timeout", "0.2"],
+            f"{DIED} (a planner's segfault, a planner stuck past --plan-timeout",
+        ),
+    ],
+)
 def test_a_shard_whose_worker_dies_on_every_retry_is_a_one_line_error(
-    cluster, tmp_path, capsys, monkeypatch
+    cluster, tmp_path, capsys, monkeypatch, methods, message
 ):
     from eval.execution import cluster as sharding
 
     monkeypatch.setattr(sharding, "RAY_RETRIES", 1)  # each try starts a Ray worker (~10 s)
-    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
-    methods = ["--methods", "denoun,tests.eval.plugins:always_segfaults"]
-    assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
-    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
-    assert error.startswith(
-        "graspeval run: error: a Ray worker process died running shard 0 (object tube's trials "
-        "0-1), also on each of Ray's retries"
-    )
-
-
-def test_a_planner_stuck_deaf_past_its_limit_ends_its_ray_worker_not_the_run_forever(
-    cluster, tmp_path, capsys, monkeypatch
-):
-    from eval.execution import cluster as sharding
-
-    monkeypatch.setattr(sharding, "RAY_RETRIES", 1)
-    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
-    methods = ["--methods", "tests.eval.plugins:always_hangs_deaf", "--plan-timeout", "0.2"]
-    assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
-    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
-    assert error.startswith(
-        "graspeval run: error: a Ray worker process died running shard 0 (object tube's trials "
-        "0-1), also on each of Ray's retries (a planner's segfault, a planner stuck past "
-        "--plan-timeout"
-    )
+    assert _ray_error(tmp_path / "ray", capsys, *methods).startswith(message)
 
 
 def test_a_planner_past_its_limit_on_too_many_trials_stops_a_ray_run_in_one_line(
@@ -84,11 +85,8 @@ def test_a_planner_past_its_limit_on_too_many_trials_stops_a_ray_run_in_one_line
     from eval.trial import time_limit
 
     monkeypatch.setattr(time_limit, "TIMEOUTS_BEFORE_STOP", 2)  # counted here, as shards return
-    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "5"]
     methods = ["--methods", "tests.eval.plugins:always_hangs", "--plan-timeout", "0.2"]
-    assert main([*run, *methods, "--ray", "local", "--out", str(tmp_path / "ray")]) == 2
-    (error,) = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
-    assert error.startswith(
+    assert _ray_error(tmp_path / "ray", capsys, *methods).startswith(
         "graspeval run: error: planner tests.eval.plugins:always_hangs took longer than 0.2 s on "
         "2 trials"
     )
