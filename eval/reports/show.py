@@ -89,7 +89,8 @@ def _trial(
     every = read_trials(trials)
     if method and method not in set(every["method"]):
         methods = ", ".join(sorted(set(every["method"])))
-        raise ShowError(f"{folder}: no rows of method {method!r}; its methods: {methods}")
+        where = folder if point is None else f"{folder} point {point}"
+        raise ShowError(f"{where}: no rows of method {method!r}; its methods: {methods}")
     rows = every[every["trial"] == trial]
     if method:
         rows = rows[rows["method"] == method]

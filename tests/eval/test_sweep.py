@@ -240,6 +240,10 @@ def test_show_replays_a_sweeps_trial_under_its_points_config(tmp_path, capsys):
     assert "holds a sweep; name a point with --point 0 to 1" in capsys.readouterr().err
     assert main(["show", str(out), "--trial", "0", "--point", "2"]) == 2
     assert "it has no point 2" in capsys.readouterr().err
+    assert main(["show", str(out), "--trial", "0", "--point", "1", "--method", "suzuki"]) == 2
+    assert (
+        f"{out} point 1: no rows of method 'suzuki'; its methods: denoun" in capsys.readouterr().err
+    )
     assert main(["show", str(out), "--trial", "0", "--point", "1", "--export", str(tmp_path)]) == 0
     assert (tmp_path / "point_0001_trial_0000_denoun.xml").stat().st_size > 0
 
