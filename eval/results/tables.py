@@ -6,7 +6,7 @@ import itertools
 
 import pandas as pd
 
-from eval.results.stats import mcnemar_p
+from eval.results.stats import fisher_p, mcnemar_p
 from eval.results.summary import (
     PAPER_COLUMNS,
     TESTED,
@@ -16,6 +16,10 @@ from eval.results.summary import (
     rate_entry,
 )
 from eval.trial.verdict import OUTCOMES
+
+# Swept, these give each point other trials (trial N is another object, pose or draw there), so
+# a point's outcomes cannot be paired with another's by trial.
+TRIAL_FIELDS = ("objects", "poses", "reps", "seed")
 
 
 def fidelity_markdown(cells: list[dict]) -> list[str]:
@@ -223,8 +227,10 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
                                                          len(part))  # fmt: skip
     label = {point: point_label(part, swept) for point, part in frame.groupby("point")}
     pairs = len(label) * (len(label) - 1) // 2
+    paired = not set(swept) & set(TRIAL_FIELDS)
     lines = [
-        "| method | lowest success [95 %] | at | highest success [95 %] | at | paired p |",
+        f"| method | lowest success [95 %] | at | highest success [95 %] | at | "
+        f"{'paired p' if paired else 'p'} |",
         "| --- | ---: | --- | ---: | --- | ---: |",
     ]
     for method, by_point in rates.items():
@@ -239,16 +245,25 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
             )
             lines.append(f"| {method} | {rate} | {at} | {rate} | {at} | – |")
             continue
-        p = _paired_p(frame[frame["method"] == method], low, high)
+        if paired:
+            p = _paired_p(frame[frame["method"] == method], low, high)
+        else:
+            p = fisher_p(*_hits(by_point[high]), *_hits(by_point[low]))
         lines.append(
             f"| {method} | {percent_cell(by_point[low])} | {label[low]} | "
             f"{percent_cell(by_point[high])} | {label[high]} | {p:.3g} "
             f"({min(1.0, p * pairs):.3g} over {pairs}) |"
         )
+    test = (
+        "Paired p: McNemar's exact test of the highest point against the lowest on the same trials"
+        if paired
+        else f"p: Fisher's exact test of the highest point against the lowest, as independent "
+        f"samples (swept, {', '.join(f for f in swept if f in TRIAL_FIELDS)} gives each point "
+        "trials of its own)"
+    )
     lines += [
         "",
-        "Paired p: McNemar's exact test of the highest point against the lowest on the same "
-        "trials; the extremes are picked from every pair of points, so in brackets the "
+        f"{test}; the extremes are picked from every pair of points, so in brackets the "
         "Bonferroni bound over those pairs.",
     ]
     orders = {}  # at each point the methods run there, if more than one (methods may be swept)
@@ -265,6 +280,11 @@ def spread_markdown(frame: pd.DataFrame, swept: list[str]) -> str:
         if others:
             lines.append("Elsewhere: " + "; ".join(others) + ".")
     return "\n".join(lines) + "\n"
+
+
+def _hits(entry: dict) -> tuple[int, int]:
+    """The count and the trials of a ``rate_entry``."""
+    return entry["count"], entry["n"]
 
 
 def _paired_p(rows: pd.DataFrame, low: int, high: int) -> float:

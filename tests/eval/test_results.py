@@ -130,6 +130,25 @@ def test_a_sweep_over_the_methods_ranks_only_where_several_ran():
     assert "Ranking" not in spread_markdown(pd.concat([alone, others]), ["methods"])
 
 
+def test_a_sweep_over_the_objects_tests_its_extremes_as_independent_samples():
+    # --grid 'objects=tube;gloves': trial 0 is the tube at one point, the gloves at the other,
+    # so pairing by trial (McNemar: 4 discordant trials, p = 2 x 0.5^4 = 0.125) would be wrong
+    cells = [(0, "tube", ["success"] * 4 + ["dropped"]), (1, "gloves", ["dropped"] * 5)]
+    frame = pd.concat(
+        [
+            _rows([(name, 0, "lying", "denoun", outcomes)]).assign(point=point, objects=name)
+            for point, name, outcomes in cells
+        ],
+        ignore_index=True,
+    )
+    text = spread_markdown(frame, ["objects"])
+    # Fisher's exact test of 4/5 against 0/5: 2 x C(5,4) C(5,0) / C(10,4) = 2 x 5 / 210
+    assert "| objects=gloves | 80.0% [38–96] | objects=tube | 0.0476 (0.0476 over 1) |" in text
+    assert "Fisher's exact test of the highest point against the lowest, as independent" in text
+    assert "paired p" not in text
+    assert "| paired p |" in spread_markdown(frame.assign(h=frame["point"]), ["h"])
+
+
 def test_written_files_get_the_umask_mode_not_0600(tmp_path, monkeypatch):
     from eval.results import files
 
