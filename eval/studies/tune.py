@@ -21,6 +21,7 @@ from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
 from eval.results.files import refuse_other_kind
 from eval.results.stats import mcnemar_p
 from eval.results.summary import rate_entry
+from eval.results.tables import TRIAL_FIELDS
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -38,8 +39,9 @@ class SearchSpace:
 def parse_space(items: list[str]) -> list[SearchSpace]:
     """``NAME=LO:HI`` or ``NAME=A,B,C`` strings to search spaces, checked against the fields."""
     hints = configargs.field_types(RunConfig)
-    # the study's method is its own flag; the objects and seed fix the trials it compares on
-    untunable = (*MACHINE_FIELDS, "backend", "seed", "objects", "methods")
+    # the study's method is its own flag; the objects, poses, repetitions and seed fix the
+    # trials it compares on (more repetitions are more trials, not a better grasp)
+    untunable = (*MACHINE_FIELDS, *TRIAL_FIELDS, "backend", "methods")
     # Optuna draws one number or word a parameter; camera_jitter's MM,DEG is two (sweep it).
     tunable = [n for n in hints if n not in untunable and not configargs.takes_several(hints[n])]
     spaces: dict[str, SearchSpace] = {}
@@ -52,6 +54,11 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
             raise RunConfigError(
                 f"--param {name}: a field of several values cannot be tuned (Optuna draws one "
                 f"value a parameter); sweep it: sweep --grid '{name}=A,B;C,D'"
+            )
+        if name in TRIAL_FIELDS:
+            raise RunConfigError(
+                f"--param {name}: it sets the trials every study trial is compared on; give it "
+                f"as --{name.replace('_', '-')} (sweep it to see its effect)"
             )
         if name not in tunable:
             hint = configargs.did_you_mean(name, tunable) or f"; one of {', '.join(tunable)}"
