@@ -9,6 +9,9 @@ import numpy as np
 from graspgen.errors import InsufficientPointsError, NoPlaneError
 
 _SCORE_SAMPLE = 1024
+# Hypotheses scored per matrix product: 1024 x 4096 distances, 32 MB, however many are drawn
+# (all at once, ransac_iterations=100000 asked for 800 MB per planning process).
+_HYPOTHESES_AT_ONCE = 4096
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -59,7 +62,13 @@ def fit_plane(
     normals = normals[valid] / norms[valid, None]
     offsets = np.einsum("ij,ij->i", normals, triples[valid, 0])
     sample = points[rng.integers(0, len(points), size=min(len(points), _SCORE_SAMPLE))]
-    scores = np.count_nonzero(np.abs(sample @ normals.T - offsets) <= threshold, axis=0)
+    step = _HYPOTHESES_AT_ONCE
+    scores = np.concatenate(
+        [
+            _scores(sample, normals[i : i + step], offsets[i : i + step], threshold)
+            for i in range(0, len(normals), step)
+        ]
+    )
     best = int(np.argmax(scores))
     inliers = np.abs(points @ normals[best] - offsets[best]) <= threshold
     plane = _least_squares_plane(points[inliers])
@@ -70,6 +79,13 @@ def fit_plane(
             f"points within {threshold} m; check the crop box or raise plane_threshold"
         )
     return plane, inliers
+
+
+def _scores(
+    sample: np.ndarray, normals: np.ndarray, offsets: np.ndarray, threshold: float
+) -> np.ndarray:
+    """How many of ``sample`` lie within ``threshold`` of each plane."""
+    return np.count_nonzero(np.abs(sample @ normals.T - offsets) <= threshold, axis=0)
 
 
 def _least_squares_plane(points: np.ndarray) -> Plane:

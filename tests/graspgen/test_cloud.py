@@ -90,6 +90,20 @@ def test_ransac_recovers_a_tilted_plane_among_outliers(seed):
     np.testing.assert_array_equal(again.normal, plane.normal)
 
 
+def test_ransac_scores_its_hypotheses_in_chunks_as_it_would_all_at_once(monkeypatch):
+    from graspgen import plane as plane_module
+
+    rng = np.random.default_rng(4)
+    floor = np.column_stack([rng.uniform(-0.3, 0.3, (2000, 2)), rng.normal(0, 0.003, 2000)])
+    points = np.vstack([floor, rng.uniform(-0.3, 0.3, (1000, 3))])
+    planes = {}
+    for step in (7, 10**6):  # chunk edges inside the 500 hypotheses, and one chunk
+        monkeypatch.setattr(plane_module, "_HYPOTHESES_AT_ONCE", step)
+        planes[step] = graspgen.fit_plane(points, threshold=0.005, iterations=500, seed=1)
+    np.testing.assert_array_equal(planes[7][0].normal, planes[10**6][0].normal)
+    np.testing.assert_array_equal(planes[7][1], planes[10**6][1])
+
+
 def test_ransac_refuses_points_without_a_dominant_plane():
     rng = np.random.default_rng(2)
     with pytest.raises(graspgen.NoPlaneError, match="no dominant plane"):
