@@ -136,6 +136,9 @@ def writable_folder(folder: Path, flag: str) -> Path:
     import tempfile
 
     missing = [path for path in (folder, *folder.parents) if not path.exists()]
+    file = next((path for path in (folder, *folder.parents) if path.is_file()), None)
+    if file is not None:
+        raise UserError(f"{flag} {folder}: {file} is a file; give a folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=folder):

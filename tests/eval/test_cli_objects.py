@@ -95,7 +95,7 @@ def test_bad_mesh_gives_one_line_and_exit_code_2(tmp_path, capsys, content, mess
         (["--friction", "inf"], "friction must be positive and finite, got inf"),
         (["--decompose-timeout", "inf"], "timeout must be positive seconds up to 86400 (a day)"),
         (["--decompose-timeout", "1e12"], "up to 86400 (a day), got 1000000000000.0"),  # overflow
-        (["--export", "{cube}/under_a_file"], "--export {cube}/under_a_file: cannot write there"),
+        (["--export", "{cube}/under_a_file"], "--export {cube}/under_a_file: {cube} is a file;"),
     ],
 )
 def test_objects_build_refuses_bad_flags_before_any_object(tmp_path, capsys, flags, message):

@@ -303,7 +303,7 @@ def test_an_out_folder_that_cannot_be_written_is_refused_before_any_work(command
     out = not_a_folder / "run"
     assert main([*command, *TINY, "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert f"--out {out}: cannot write there (Not a directory)" in err
+    assert f"--out {out}: {not_a_folder} is a file; give a folder" in err
     assert "trials:" not in err  # no trial was started
 
 
@@ -490,7 +490,7 @@ def test_show_refuses_an_export_folder_it_cannot_write_in_one_line(tiny_run, tmp
     under_a_file = out / "manifest.json" / "cell"
     assert main(["show", str(out), "--trial", "0", "--export", str(under_a_file)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"--export {under_a_file}: cannot write there" in err[0]
+    assert len(err) == 1 and f"--export {under_a_file}: {under_a_file.parent} is a file;" in err[0]
 
 
 def test_show_exports_the_trials_cell_as_mjcf(tiny_run, tmp_path):
