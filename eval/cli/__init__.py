@@ -7,9 +7,12 @@ a second): ``graspeval --help`` and a command's ``--help`` start without them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
-from collections.abc import Callable, Container, Sequence
+import threading
+from collections.abc import Callable, Container, Iterator, Sequence
 
 from eval.cli import objects, plan, reports, runs
 from eval.cli.common import EXIT_USER_ERROR, Parser, UserError
@@ -20,6 +23,29 @@ from mjcf.errors import ObjectError
 __all__ = ["EXIT_USER_ERROR", "UserError", "build_parser", "main"]
 
 _GROUPS = (plan, objects, runs, reports)  # each adds its subcommands, in --help's order
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on ``SIGTERM`` (a scheduler's time limit, ``kill``): the run
+    stops as on Ctrl-C, its rows kept and its workers ended, instead of dying where it stands."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _stopped_by_sigterm() -> Iterator[None]:
+    """``SIGTERM`` raises ``Terminated`` in the block (the main thread's only; the handler
+    before it restored after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 class _Everything:
@@ -63,10 +89,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser({_command(argv)}).parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
-        return handler(args)
+        with _stopped_by_sigterm():
+            return handler(args)
     except (EvalError, GraspError, ObjectError) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
         return EXIT_USER_ERROR
+    except Terminated:
+        sys.stderr.write("graspeval: terminated (SIGTERM)\n")
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         sys.stderr.write("graspeval: interrupted\n")
         return 130

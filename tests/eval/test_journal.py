@@ -132,6 +132,32 @@ def test_rows_made_before_a_run_is_stopped_are_kept_for_its_re_run(tmp_path, mon
     assert set(pd.read_parquet(tmp_path / "trials.parquet")["outcome"]) == {"no_grasp"}
 
 
+def test_a_run_sent_sigterm_stops_as_on_ctrl_c_its_rows_kept(tmp_path, monkeypatch, capsys):
+    import os
+    import signal
+    import time
+
+    from eval.execution import batches
+
+    # a scheduler's time limit (SIGTERM) while the simulation runs: without a handler, the
+    # process ends where it stands, rows not yet written and its workers left behind
+    failing = [*ARGS, "--methods", "tests.eval.plugins:broken", "--workers", "1"]
+
+    def terminated(self, pending, bar=None):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)
+
+    before = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(batches.Simulation, "run", terminated)
+    assert main([*failing, "--out", str(tmp_path)]) == 128 + signal.SIGTERM
+    err = capsys.readouterr().err
+    assert f"the rows made so far are kept in {tmp_path / 'journal'}" in err
+    assert err.endswith("graspeval: terminated (SIGTERM)\n")
+    journaled = [pd.read_parquet(f) for f in (tmp_path / "journal").glob("*.parquet")]
+    assert sum(map(len, journaled)) == 3
+    assert signal.getsignal(signal.SIGTERM) is before  # the caller's handler again
+
+
 def test_a_sweeps_point_stopped_part_way_resumes_from_its_own_journal(tmp_path, capsys):
     sweep = ["sweep", *ARGS[1:], "--methods", "denoun", "--grid", "h=0.15,0.2"]
     whole, stopped = tmp_path / "whole", tmp_path / "stopped"
