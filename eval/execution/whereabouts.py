@@ -4,7 +4,9 @@ memory so that it can still be read once a process has died and taken the pool w
 from __future__ import annotations
 
 import multiprocessing
+import os
 import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -17,6 +19,7 @@ from eval.trial.time_limit import WatchdogTimer
 
 # where a worker is in a shard; "start": its scene; "hung": ended by its Watchdog in the planner
 STAGES = ("start", "render", "plan", "ik", "hung")
+PARENT_CHECK_SECONDS = 1.0  # how often a worker looks whether its parent still lives
 
 
 class Whereabouts:
@@ -105,11 +108,23 @@ class WatchedTimer(WatchdogTimer):
 
 
 def start_worker(initializer: Callable, *args) -> None:
-    """A worker's start: ``initializer(*args)``, tqdm given a lock of this process's own first.
-    Its default is a named semaphore, which a worker that is killed (a segfault, SIGKILL) leaves
-    behind for a "leaked semaphore objects" warning at the run's end."""
+    """A worker's start: ``initializer(*args)``, after two things of its own. tqdm's lock, whose
+    default is a named semaphore that a worker killed (a segfault, SIGKILL) leaves behind for a
+    "leaked semaphore objects" warning at the run's end. And a thread that ends the worker once
+    its parent has gone (killed, the out-of-memory killer's choice): the pool's pipes are held
+    open by the workers themselves, so nothing else would tell them and they would wait, each
+    with its scene in memory, for ever."""
     tqdm.set_lock(threading.RLock())
+    parent = os.getppid()
+    threading.Thread(target=_end_with, args=(parent,), daemon=True, name="parent-watch").start()
     initializer(*args)
+
+
+def _end_with(parent: int) -> None:
+    """Ends this process once ``parent`` is no longer its parent (it died; another adopted it)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_CHECK_SECONDS)
+    os._exit(1)
 
 
 def watched_pool(

@@ -43,3 +43,12 @@ def work(what: str, stage: str = "plan", bar: bool = False):
     if what != "live":
         os.kill(os.getpid(), getattr(signal, what))
     return os.getpid()
+
+
+def tell_and_sleep(task: int, path: str) -> None:
+    """A pool task that writes its process id to ``path`` and sleeps a minute."""
+    import time
+
+    with open(path, "w") as stream:
+        stream.write(str(os.getpid()))
+    time.sleep(60)

@@ -4,6 +4,7 @@ rows, and a death that no planner can be blamed for stops the run in one line.""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 from pathlib import Path
@@ -211,6 +212,51 @@ def test_a_killed_worker_leaves_no_semaphore_behind(tmp_path):
     )
     assert done.returncode == 0 and done.stdout == "SIGKILL\n", done.stderr
     assert "leaked semaphore" not in done.stderr  # the resource tracker's, at the script's end
+
+
+def test_a_pool_worker_ends_soon_after_its_parent_is_killed(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    pid_file = tmp_path / "worker.pid"
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import os, signal, threading, time\n"
+        "from eval.execution.whereabouts import watched_pool\n"
+        "from tests.eval import solo_tasks\n"
+        "if __name__ == '__main__':\n"
+        f"    tasks = {{0: ({str(pid_file)!r},)}}\n"
+        "    pool = watched_pool(solo_tasks.tell_and_sleep, tasks, 1, solo_tasks.keep, (), {})\n"
+        "    threading.Thread(target=next, args=(pool,), daemon=True).start()  # it waits\n"
+        f"    while not os.path.exists({str(pid_file)!r}):\n"
+        "        time.sleep(0.1)\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)  # as the out-of-memory killer ends a run\n"
+    )
+    environment = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    with open(tmp_path / "output", "w") as output:  # not a pipe: the worker would hold it open
+        done = subprocess.run([sys.executable, str(script)], env=environment, stdout=output,
+                              stderr=subprocess.STDOUT)  # fmt: skip
+    assert done.returncode == -signal.SIGKILL, (tmp_path / "output").read_text()
+    worker = int(pid_file.read_text())
+    try:
+        for _ in range(100):  # its task sleeps a minute: gone before it, or it waits for ever
+            if not _alive(worker):
+                break
+            time.sleep(0.1)
+        assert not _alive(worker)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(worker, signal.SIGKILL)
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        status = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return status != "Z"
 
 
 def test_whereabouts_follow_nested_stages_and_outlive_the_writer():
