@@ -42,6 +42,11 @@ MACHINE_FIELDS = (
     "plan_timeout",
 )
 
+# Fields that set which trials a run has: swept, trial N of one point is another object, pose or
+# draw at the next, so points are not paired by trial; a study, scoring each of its trials on
+# the same trials, does not tune them.
+TRIAL_FIELDS = ("objects", "poses", "reps", "seed")
+
 
 def identity(fields: dict) -> dict:
     """A run's fields (``dataclasses.asdict`` of its config, or a manifest's ``config``) less

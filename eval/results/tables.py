@@ -6,6 +6,7 @@ import itertools
 
 import pandas as pd
 
+from eval.config import TRIAL_FIELDS
 from eval.results.stats import fisher_p, mcnemar_p
 from eval.results.summary import (
     PAPER_COLUMNS,
@@ -16,10 +17,6 @@ from eval.results.summary import (
     rate_entry,
 )
 from eval.trial.verdict import OUTCOMES
-
-# Swept, these give each point other trials (trial N is another object, pose or draw there), so
-# a point's outcomes cannot be paired with another's by trial.
-TRIAL_FIELDS = ("objects", "poses", "reps", "seed")
 
 
 def fidelity_markdown(cells: list[dict]) -> list[str]:

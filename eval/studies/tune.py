@@ -17,11 +17,10 @@ import json
 from pathlib import Path
 
 from eval import configargs
-from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
+from eval.config import MACHINE_FIELDS, TRIAL_FIELDS, RunConfig, RunConfigError
 from eval.results.files import refuse_other_kind
 from eval.results.stats import mcnemar_p
 from eval.results.summary import rate_entry
-from eval.results.tables import TRIAL_FIELDS
 from eval.trial.protocol import ProtocolConfig
 
 
