@@ -103,6 +103,11 @@ class ResolvedPlanner:
         return {"target": self.target, "source": self.source, "version": self.version}
 
 
+# What a plug-in planner's own failure may be, caught at its call and its import: any error, and
+# SystemExit (argparse in its code refusing graspeval's command line, a demo wrapper's exit).
+PLANNER_FAILURES = (Exception, SystemExit)
+
+
 def seed_global_random(seed: int) -> None:
     """Seeds NumPy's and Python's global random states: a run does before each planner call, so
     a plug-in drawing from them (not from ``config.seed``) draws the same for the same trial."""
@@ -160,7 +165,7 @@ def _import(target: str, name: str) -> Callable[..., Grasp]:
         module = _import_module(module_name)
     except ImportError as exc:
         raise UnknownPlannerError(f"planner {name!r}: cannot import {module_name} ({exc})") from exc
-    except (Exception, SystemExit) as exc:  # its own code failed as it ran (no GPU, argparse)
+    except PLANNER_FAILURES as exc:  # its own code failed as it ran (no GPU for its model)
         raise UnknownPlannerError(
             f"planner {name!r}: importing {module_name} failed: {failure_line(exc)}"
         ) from exc

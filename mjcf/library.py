@@ -266,8 +266,8 @@ def _urdf_numbers(path: Path, what: str, text: str, count: int, zero: bool = Fal
         numbers = [float(word) for word in text.split()]
     except ValueError:
         numbers = []
-    lowest = 0.0 if zero else np.nextafter(0.0, 1.0)
-    if len(numbers) != count or not all(lowest <= number < np.inf for number in numbers):
+    allowed = [number < np.inf and (number > 0 or (zero and number == 0)) for number in numbers]
+    if len(numbers) != count or not all(allowed):
         wanted = "a positive number" if count == 1 else f"{count} positive numbers"
         wanted += " or 0" if zero else ""
         raise ObjectError(f"{path}: the URDF's {what} must be {wanted}, got {text!r}")

@@ -40,7 +40,7 @@ def _plan_one(points, method: str, config):
     """The grasp of planner ``method``; a plug-in's own failure as one line, as a run records
     it (a built-in's keeps its traceback: that fault is ours)."""
     import graspgen
-    from graspgen.planners import failure_line, seed_global_random
+    from graspgen.planners import PLANNER_FAILURES, failure_line, seed_global_random
 
     planner = graspgen.resolve(method)
     seed_global_random(config.seed)  # as a run does: the same draws for the same --seed
@@ -48,7 +48,7 @@ def _plan_one(points, method: str, config):
         return graspgen.plan(points, method=planner.function, config=config)
     except graspgen.GraspError:
         raise
-    except (Exception, SystemExit) as exc:
+    except PLANNER_FAILURES as exc:
         if planner.source == "builtin":
             raise
         raise UserError(

@@ -26,7 +26,7 @@ from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
 from eval.trial.sampling import TrialSpec, sample_trials
 from eval.trial.time_limit import PlanTimeout, plan_time_limit
-from graspgen.planners import failure_line, seed_global_random
+from graspgen.planners import PLANNER_FAILURES, failure_line, seed_global_random
 from mjcf import poses
 
 
@@ -173,7 +173,7 @@ class TrialPreparer:
             except graspgen.GraspError as exc:
                 row.update(outcome="no_grasp", detail=str(exc))
                 return None
-            except (Exception, SystemExit) as exc:  # a plug-in's own failure, with its row
+            except PLANNER_FAILURES as exc:  # a plug-in's own failure, with its row
                 row.update(outcome="no_grasp", detail=failure_line(exc), planner_error=True)
                 return None
         return grasp
