@@ -141,11 +141,10 @@ def _read_ply(path: Path) -> np.ndarray:
     if count == 0:
         raise CloudFileError(f"{path}: the PLY holds no points (element vertex 0)")
     if fmt == "ascii":
-        lines = data[body_start:].decode("ascii").split("\n")[:count]
-        table = np.array([line.split()[: len(names)] for line in lines], dtype=np.float64)
+        table = _ascii_rows(path, data[body_start:], count)
         return table[:, [names.index(axis) for axis in "xyz"]]
     dtype = np.dtype([(name, _PLY_ORDER[fmt] + kind) for name, kind in props])
-    table = np.frombuffer(data, dtype=dtype, count=count, offset=body_start)
+    table = _binary_rows(path, data[body_start:], dtype, count)
     return np.stack([table[axis].astype(np.float64) for axis in "xyz"], axis=1)
 
 
@@ -168,9 +167,7 @@ def _read_pcd(path: Path) -> np.ndarray:
     columns = np.cumsum([0, *counts])
     picks = [columns[names.index(axis)] for axis in "xyz"]
     if encoding == "ascii":
-        text = data[offset:].decode("ascii").split("\n")[:points]
-        table = np.array([line.split() for line in text if line.strip()], dtype=np.float64)
-        return table[:, picks]
+        return _ascii_rows(path, data[offset:], points)[:, picks]
     kinds = [_PCD_TYPES[(t, int(s))] for t, s in zip(fields["TYPE"], fields["SIZE"], strict=True)]
     if encoding == "binary_compressed":
         return _pcd_compressed_xyz(path, data[offset:], names, kinds, counts, points)
@@ -184,8 +181,26 @@ def _read_pcd(path: Path) -> np.ndarray:
             for name, kind, count in zip(names, kinds, counts, strict=True)
         ]
     )
-    table = np.frombuffer(data, dtype=dtype, count=points, offset=offset)
+    table = _binary_rows(path, data[offset:], dtype, points)
     return np.stack([table[axis][:, 0].astype(np.float64) for axis in "xyz"], axis=1)
+
+
+def _ascii_rows(path: Path, body: bytes, count: int) -> np.ndarray:
+    """The first ``count`` non-blank lines of an ASCII body as a float table (a PLY's faces
+    after its vertices stay unread)."""
+    lines = [line for line in body.decode("ascii").split("\n") if line.strip()][:count]
+    if len(lines) < count:
+        raise CloudFileError(f"{path}: its header declares {count} points, it holds {len(lines)}")
+    return np.array([line.split() for line in lines], dtype=np.float64)
+
+
+def _binary_rows(path: Path, body: bytes, dtype: np.dtype, count: int) -> np.ndarray:
+    """The first ``count`` records of a binary body."""
+    if len(body) < count * dtype.itemsize:
+        raise CloudFileError(
+            f"{path}: its header declares {count} points, it holds {len(body) // dtype.itemsize}"
+        )
+    return np.frombuffer(body, dtype=dtype, count=count)
 
 
 def _pcd_compressed_xyz(

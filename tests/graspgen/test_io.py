@@ -102,6 +102,33 @@ def test_an_npy_of_values_that_are_no_coordinates_is_refused(tmp_path, array, me
         graspgen.load_cloud(tmp_path / "c.npy")
 
 
+_PCD_XYZ = "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 4\n"
+_PLY_XYZ = (
+    "ply\nformat {} 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+    "property float z\nend_header\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("name", "content"),
+    [
+        ("c.pcd", (_PCD_XYZ + "DATA ascii\n1 2 3\n4 5 6\n\n7 8 9\n").encode()),
+        ("c.pcd", (_PCD_XYZ + "DATA binary\n").encode() + POINTS.astype("<f4").tobytes()),
+        ("c.ply", (_PLY_XYZ.format("ascii") + "1 2 3\n4 5 6\n7 8 9\n").encode()),
+        (
+            "c.ply",
+            _PLY_XYZ.format("binary_little_endian").encode() + POINTS.astype("<f4").tobytes(),
+        ),
+    ],
+    ids=["pcd-ascii", "pcd-binary", "ply-ascii", "ply-binary"],
+)
+def test_a_cloud_holding_fewer_points_than_its_header_declares_is_refused(tmp_path, name, content):
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(graspgen.CloudFileError, match="its header declares 4 points, it holds 3"):
+        graspgen.load_cloud(path)
+
+
 @pytest.mark.parametrize(
     ("name", "content", "message"),
     [
