@@ -28,6 +28,7 @@ import math
 import random
 import re
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
 
 from mjcf import BUILTIN_NAMES
@@ -230,7 +231,7 @@ def _expand(items, seed: int, reading: tuple[Path, ...]) -> list[str]:
         elif any(mark in base for mark in "*?[") and not path.exists():
             members = _glob(base)
         elif path.is_dir():
-            files = sorted(p for p in path.rglob("*") if p.suffix.lower() in MODEL_SUFFIXES)
+            files = _model_files(path.rglob("*"))
             if not files:
                 raise ObjectError(f"{path}: the folder holds no mesh or URDF file {MODEL_SUFFIXES}")
             members = [str(p) for p in files]
@@ -247,11 +248,17 @@ def _with_values(entry: str, values: dict[str, float]) -> str:
     return join_entry(base, {**values, **own})
 
 
+def _model_files(paths: Iterable[Path]) -> list[Path]:
+    """The meshes and URDFs among ``paths``, sorted: files only (a link to nothing or a folder
+    named like a mesh is no object)."""
+    return sorted(p for p in paths if p.suffix.lower() in MODEL_SUFFIXES and p.is_file())
+
+
 def _glob(pattern: str) -> list[str]:
     path = Path(pattern)
     root = Path(path.anchor or ".")
     relative = str(path.relative_to(root)) if path.anchor else pattern
-    files = sorted(p for p in root.glob(relative) if p.suffix.lower() in MODEL_SUFFIXES)
+    files = _model_files(root.glob(relative))
     if not files:
         raise ObjectError(f"{pattern}: the pattern matches no mesh or URDF file {MODEL_SUFFIXES}")
     return [str(p) for p in files]

@@ -102,12 +102,16 @@ def test_entries_round_trip_and_refuse_unknown_values():
         split_entry("tube#colour=1")
 
 
-def test_a_folder_is_read_with_its_subfolders_and_other_files_ignored(dataset):
+def test_a_folder_is_read_with_its_subfolders_and_what_is_no_mesh_file_ignored(dataset):
     (dataset / "meshes" / "more").mkdir()
     trimesh.creation.icosphere().export(dataset / "meshes" / "more" / "ball.obj")
     (dataset / "meshes" / "README.txt").write_text("not a mesh")
-    found = expand([str(dataset / "meshes")])
-    assert found == [str(dataset / "meshes" / "block.stl"), str(dataset / "meshes/more/ball.obj")]
+    (dataset / "meshes" / "moved.obj").symlink_to(dataset / "gone.obj")  # a link to nothing
+    (dataset / "meshes" / "export.obj").mkdir()  # a folder named like a mesh
+    (dataset / "meshes" / "more" / "up").symlink_to("..")  # a link loop
+    meshes = [str(dataset / "meshes" / "block.stl"), str(dataset / "meshes/more/ball.obj")]
+    assert expand([str(dataset / "meshes")]) == meshes
+    assert expand([str(dataset / "meshes" / "*")]) == meshes[:1]
 
 
 def test_a_pybullet_sample_is_drawn_by_the_seed():
