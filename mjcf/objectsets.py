@@ -75,13 +75,17 @@ def pybullet_sample(item: str, seed: int) -> list[str]:
 
 
 def split_entry(entry: str) -> tuple[str, dict[str, float]]:
-    """``PATH#key=value,...`` as the path (or name) and its own values.
+    """``PATH#key=value,...`` as the path (or name) and its own values. A path may hold ``#``
+    itself (``part#2.obj``): the values follow the last one, and an existing file's whole path
+    has none.
 
     Raises:
         ObjectError: an unknown key, or a value that is not a positive number (reflectivity:
             in [0, 1]).
     """
-    base, _, tail = entry.partition("#")
+    if Path(entry).exists():
+        return entry, {}
+    base, _, tail = entry.rpartition("#") if "#" in entry else (entry, "", "")
     values: dict[str, float] = {}
     for item in filter(None, (part.strip() for part in tail.split(","))):
         key, _, text = item.partition("=")

@@ -102,6 +102,15 @@ def test_entries_round_trip_and_refuse_unknown_values():
         split_entry("tube#colour=1")
 
 
+def test_a_path_holding_a_hash_keeps_it_and_its_values_follow_the_last(dataset):
+    part = dataset / "meshes" / "part#2.stl"
+    (dataset / "meshes" / "block.stl").rename(part)
+    assert split_entry(str(part)) == (str(part), {})
+    assert split_entry(f"{part}#mass=0.2") == (str(part), {"mass": 0.2})
+    assert expand([f"{dataset / 'meshes'}#scale=0.001"]) == [f"{part}#scale=0.001"]
+    assert library.resolve(f"{part}#scale=0.001").extents.max() == pytest.approx(0.06)
+
+
 def test_a_folder_is_read_with_its_subfolders_and_what_is_no_mesh_file_ignored(dataset):
     (dataset / "meshes" / "more").mkdir()
     trimesh.creation.icosphere().export(dataset / "meshes" / "more" / "ball.obj")
