@@ -16,8 +16,8 @@ AxisRule = Literal["results", "literal"]
 AXIS_RULES: tuple[str, ...] = ("results", "literal")
 
 
-def _help(text: str) -> dict[str, str]:
-    return {"help": text}
+def _help(text: str, *flags: str) -> dict:
+    return {"help": text, "flags": flags}
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class GraspConfig:
     )
     pregrasp_distance: float = field(
         default=0.25,
-        metadata=_help("h: pregrasp = centroid + h * u; must exceed finger_length"),
+        metadata=_help("h: pregrasp = centroid + h * u; must exceed finger_length", "--h"),
     )
     max_opening: float = field(
         default=0.11, metadata=_help("widest object the open gripper fits around")

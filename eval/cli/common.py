@@ -27,11 +27,12 @@ _NEGATIVE_NUMBERS = re.compile(rf"^-{_UNSIGNED}(,[-+]?{_UNSIGNED})*$")
 
 
 class Parser(argparse.ArgumentParser):
-    """Reports a usage mistake in one line instead of usage text plus message, and reads a
-    value list that starts with a negative number as a value."""
+    """Reports a usage mistake in one line instead of usage text plus message, reads a value
+    list that starts with a negative number as a value, and takes no abbreviated flag (``plan
+    --h 0.3`` was ``--help``: usage printed, exit 0, no grasp)."""
 
     def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, allow_abbrev=False, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:

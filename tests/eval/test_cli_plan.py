@@ -37,6 +37,8 @@ def test_plan_all_and_flags_reach_the_config(standing_cloud, capsys):
     )
     grasps = json.loads(capsys.readouterr().out)
     assert [g["kind"] for g in grasps] == ["side", "top"]
+    assert main(["plan", str(standing_cloud), *CROP_FLAG, "--all", "--h", "0.3"]) == 0  # run's name
+    assert json.loads(capsys.readouterr().out) == grasps
     for g in grasps:
         offset = np.subtract(g["fingertip"], g["pregrasp"])
         assert np.linalg.norm(offset) == pytest.approx(0.3)
@@ -114,6 +116,8 @@ def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_c
         (["plan", "{cloud}", "--camera-pose", "/nonexistent/pose.npy"], "no such file"),
         (["plan", "{cloud}", "--camera-pose", "1,2,3"], "needs 7 numbers"),
         (["plan", "{cloud}", "--camera-pose", "{folder}/sheared.txt"], "not a rigid transform"),
+        (["plan", "{cloud}", "--he", "0.3"], "unrecognized arguments: --he 0.3"),  # not --help
+        (["plan", "{cloud}", "--pregrasp", "0.3"], "unrecognized arguments: --pregrasp"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_code_2(standing_cloud, capsys, args, message):
