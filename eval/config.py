@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 import graspgen
-from eval.errors import RunConfigError
+from eval.configargs import check_value, field_types
+from eval.errors import ConfigValueError, RunConfigError
 from mjcf import BUILTIN_NAMES, COACD_TIMEOUT, LONGEST_TIMEOUT
 from mjcf.cell import CellConfig
 
@@ -301,6 +302,12 @@ class RunConfig:
     )
 
     def __post_init__(self) -> None:
+        hints = field_types(RunConfig)
+        for name in (f.name for f in dataclasses.fields(self)):
+            try:
+                object.__setattr__(self, name, check_value(getattr(self, name), hints[name], name))
+            except ConfigValueError as exc:  # a Python caller's value: the API's error
+                raise RunConfigError(str(exc)) from exc
         if not self.objects:
             raise RunConfigError("objects: name at least one object")
         if self.seed < 0:  # before the objects: a pybullet:N sample is drawn by it

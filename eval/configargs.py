@@ -10,7 +10,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import functools
 import math
+import numbers
+import os
 import re
 import types
 import typing
@@ -23,6 +26,7 @@ NONE_WORDS = ("none", "null", "")
 _OWN_VALUE = re.compile(r"^\s*[A-Za-z_]+\s*=")
 
 
+@functools.cache  # a config checks its values against them at every construction
 def field_types(config_cls: type) -> dict[str, Any]:
     """Resolved type hints of a config dataclass."""
     return typing.get_type_hints(config_cls)
@@ -81,7 +85,46 @@ def parse_value(text: str, kind: Any, name: str) -> Any:
 
 
 # A field's type as its error names it.
-_KIND_WORDS = {int: "an integer", float: "a number"}
+_KIND_WORDS = {int: "an integer", float: "a number", str: "a text", bool: "true or false"}
+
+
+def check_value(value: Any, kind: Any, name: str) -> Any:
+    """``value`` as a field of type ``kind`` holds it, as a Python caller gives it (``parse_value``
+    reads text): a list as a tuple, an int as a float where a float is meant, a path as text.
+
+    Raises:
+        ConfigValueError: a value of another type (``poses="2"``, ``h=None``), a non-finite
+            float or a choice not offered.
+    """
+    origin, args = get_origin(kind), get_args(kind)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        return check_value(value, next(a for a in args if a is not type(None)), name)
+    if origin is Literal:
+        if value not in args:
+            raise ConfigValueError(
+                f"{name} must be one of {', '.join(map(str, args))}; got {value!r}"
+            )
+        return value
+    if origin is tuple:
+        if not isinstance(value, tuple | list):
+            raise ConfigValueError(f"{name} must be a tuple or list; got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(check_value(item, args[0], name) for item in value)
+        if len(value) != len(args):
+            raise ConfigValueError(
+                f"{name} needs {len(args)} values; got {len(value)} in {value!r}"
+            )
+        return tuple(check_value(v, arg, name) for v, arg in zip(value, args, strict=True))
+    if kind is str and isinstance(value, os.PathLike):
+        return os.fspath(value)
+    wanted = {int: numbers.Integral, float: numbers.Real}.get(kind, kind)
+    if not isinstance(value, wanted) or (kind is not bool and isinstance(value, bool)):
+        raise ConfigValueError(f"{name} must be {_KIND_WORDS.get(kind, kind)}; got {value!r}")
+    if kind is float and not math.isfinite(value):
+        raise ConfigValueError(f"{name} must be a finite number; got {value!r}")
+    return kind(value)
 
 
 def _parse_tuple(text: str, args: tuple[Any, ...], name: str) -> tuple[Any, ...]:
