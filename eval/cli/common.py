@@ -137,7 +137,7 @@ def writable_folder(folder: Path, flag: str) -> Path:
     import tempfile
 
     missing = [path for path in (folder, *folder.parents) if not path.exists()]
-    file = next((path for path in (folder, *folder.parents) if path.is_file()), None)
+    file = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
     if file is not None:
         raise UserError(f"{flag} {folder}: {file} is a file; give a folder")
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import queue
 import shutil
 import subprocess
@@ -305,6 +306,10 @@ def test_an_out_folder_that_cannot_be_written_is_refused_before_any_work(command
     err = capsys.readouterr().err
     assert f"--out {out}: {not_a_folder} is a file; give a folder" in err
     assert "trials:" not in err  # no trial was started
+    pipe = tmp_path / "pipe"  # nor a file's other kinds (a pipe, a device such as /dev/null)
+    os.mkfifo(pipe)
+    assert main([*command, *TINY, "--out", str(pipe)]) == 2
+    assert f"--out {pipe}: {pipe} is a file; give a folder" in capsys.readouterr().err
 
 
 def test_the_report_of_a_run_shows_its_figure_and_renders_its_markdown(tiny_run):
