@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 GraspKind = Literal["top", "side", "other"]
+GRASP_KINDS: tuple[str, ...] = typing.get_args(GraspKind)
 
 
 @dataclass(frozen=True)
@@ -70,17 +72,22 @@ class Grasp:
         """True when no issue was found."""
         return not self.issues
 
-    def check(self) -> None:
-        """Refuses a grasp no gripper can take: a point that is not three finite numbers, or a
-        ``rotation`` that is not a rotation (orthonormal to 1e-5, right-handed).
+    def checked(self) -> Grasp:
+        """This grasp with its points and rotation as float arrays (a plug-in may give lists),
+        refused where no gripper can take it: a kind other than top, side or other; a point that
+        is not three finite numbers; a ``rotation`` that is not a rotation (orthonormal to 1e-5,
+        right-handed); a width or finger length that is not a finite number, 0 or more.
 
         Raises:
             ValueError: naming the field at fault.
         """
+        if self.kind not in GRASP_KINDS:
+            raise ValueError(f"kind must be one of {', '.join(GRASP_KINDS)}, got {self.kind!r}")
+        points = {}
         for name in ("position", "pregrasp", "centroid"):
-            point = np.asarray(getattr(self, name), dtype=float)
-            if point.shape != (3,) or not np.isfinite(point).all():
-                raise ValueError(f"{name} must be 3 finite numbers, got {point.tolist()}")
+            points[name] = np.asarray(getattr(self, name), dtype=float)
+            if points[name].shape != (3,) or not np.isfinite(points[name]).all():
+                raise ValueError(f"{name} must be 3 finite numbers, got {points[name].tolist()}")
         rotation = np.asarray(self.rotation, dtype=float)
         if rotation.shape != (3, 3) or not np.isfinite(rotation).all():
             raise ValueError(f"rotation must be a finite 3 x 3 matrix, got shape {rotation.shape}")
@@ -88,6 +95,13 @@ class Grasp:
             raise ValueError("rotation is not orthonormal (its columns are the gripper's axes)")
         if np.linalg.det(rotation) < 0:
             raise ValueError("rotation is a reflection (det -1), not a rotation")
+        for name in ("width", "finger_length"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            if not 0 <= value < np.inf:
+                raise ValueError(f"{name} must be a finite number, 0 or more, got {value}")
+        return dataclasses.replace(self, rotation=rotation, **points)
 
     def with_issues(self, *issues: str) -> Grasp:
         """Returns a copy with ``issues`` appended."""

@@ -136,7 +136,7 @@ def call(
 
     Raises:
         TypeError: the function returned something other than a ``Grasp``.
-        ValueError: the grasp cannot be taken (``Grasp.check``).
+        ValueError: the grasp cannot be taken (``Grasp.checked``).
     """
     if context is not None and _takes_context(function):
         grasp = function(points, config, reachable, context=context)
@@ -144,8 +144,7 @@ def call(
         grasp = function(points, config, reachable)
     if not isinstance(grasp, Grasp):
         raise TypeError(f"returned {type(grasp).__name__}, not a graspgen.Grasp")
-    grasp.check()
-    return grasp
+    return grasp.checked()
 
 
 def _takes_context(function: Callable[..., Grasp]) -> bool:

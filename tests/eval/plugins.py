@@ -46,6 +46,13 @@ def nan_position(points, config, reachable=None):
     return dataclasses.replace(grasp, position=np.array([np.nan, 0.0, 0.0]))
 
 
+def as_lists(points, config, reachable=None):
+    """Denoun's grasp with its points and rotation as lists, as a plug-in may write them."""
+    grasp = graspgen.denoun(points, config, reachable)
+    arrays = ("position", "pregrasp", "rotation", "centroid")
+    return dataclasses.replace(grasp, **{name: getattr(grasp, name).tolist() for name in arrays})
+
+
 def two_arguments(points, config):
     """A planner written against the wrong interface: it takes no ``reachable``."""
     return graspgen.denoun(points, config)

@@ -59,6 +59,15 @@ def test_a_planner_returning_something_else_or_a_grasp_no_gripper_takes_is_a_pla
     }
 
 
+def test_a_grasp_given_as_lists_runs_as_the_same_grasp_in_arrays():
+    methods = ("denoun", "tests.eval.plugins:as_lists")
+    rows = eval.evaluate(objects="tube", poses=1, reps=2, methods=methods, workers=1).trials
+    ours, lists = (rows[rows["method"] == m].reset_index(drop=True) for m in methods)
+    assert not lists["planner_error"].any()
+    columns = ["outcome", "grasp_kind", "grasp_x", "grasp_y", "grasp_z", "theta_z", "detail"]
+    pd.testing.assert_frame_equal(ours[columns], lists[columns])
+
+
 @pytest.mark.parametrize(
     ("name", "message"),
     [

@@ -101,6 +101,10 @@ def test_plan_in_the_camera_frame_of_a_real_kinect_scene_lands_on_an_object(kine
         ({"rotation": 2 * np.eye(3)}, "rotation is not orthonormal"),
         ({"rotation": np.diag([1.0, 1.0, -1.0])}, "a reflection (det -1)"),
         ({"rotation": np.eye(4)}, "a finite 3 x 3 matrix, got shape (4, 4)"),
+        ({"kind": "diagonal"}, "kind must be one of top, side, other, got 'diagonal'"),
+        ({"width": np.inf}, "width must be a finite number, 0 or more, got inf"),
+        ({"finger_length": -0.1}, "finger_length must be a finite number, 0 or more"),
+        ({"finger_length": "0.1"}, "finger_length must be a number, got '0.1'"),
     ],
 )
 def test_a_grasp_no_gripper_can_take_is_refused_naming_its_field(change, message):
@@ -108,6 +112,15 @@ def test_a_grasp_no_gripper_can_take_is_refused_naming_its_field(change, message
     grasp = graspgen.Grasp(
         "other", "test", np.zeros(3), np.ones(3), quarter, np.zeros(3), 0.05, 0.1, False
     )
-    grasp.check()  # a rotation and three finite points: takeable
+    grasp.checked()  # a rotation and three finite points: takeable
     with pytest.raises(ValueError, match=re.escape(message)):
-        dataclasses.replace(grasp, **change).check()
+        dataclasses.replace(grasp, **change).checked()
+
+
+def test_a_grasp_given_as_lists_is_checked_into_float_arrays():
+    grasp = graspgen.Grasp(
+        "top", "test", [0, 0, 1], [0, 0, 2], np.eye(3).tolist(), (0, 0, 0.9), 0.05, 0.1, False
+    ).checked()
+    for name in ("position", "pregrasp", "rotation", "centroid"):
+        assert isinstance(getattr(grasp, name), np.ndarray) and getattr(grasp, name).dtype == float
+    np.testing.assert_allclose(grasp.fingertip, [0, 0, 1.1])  # array arithmetic works
