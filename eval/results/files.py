@@ -146,10 +146,10 @@ RUN_OUTPUTS = (
 
 
 def unfinished(folder: Path) -> str:
-    """What to say of a folder without trials.parquet: that there is no such folder, or that it
-    holds a stopped run."""
+    """What to say of a folder without trials.parquet: that there is no such folder, that it is
+    a file, or that it holds a stopped run."""
     if not folder.is_dir():
-        return " (no such folder)"
+        return " (a file, not a folder)" if folder.exists() else " (no such folder)"
     if (folder / JOURNAL).is_dir():
         return f" (a run stopped part way: the same command with --out {folder} finishes it)"
     return ""

@@ -105,13 +105,18 @@ def test_a_folder_without_a_run_is_a_one_line_error(runs, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("command", ["compare", "report", "show"])
-def test_a_mistyped_folder_is_said_to_be_missing(runs, tmp_path, capsys, command):
+@pytest.mark.parametrize(
+    ("given", "said"), [(None, "(no such folder)"), ("", "(a file, not a folder)")]
+)
+def test_a_mistyped_folder_is_said_to_be_missing(runs, tmp_path, capsys, command, given, said):
     missing = tmp_path / "no_such_run"
+    if given is not None:
+        missing.write_text(given)  # a run's file named for its folder
     args = {"compare": [str(runs[0]), str(missing)], "show": [str(missing), "--trial", "0"]}
     assert main([command, *args.get(command, [str(missing)])]) == EXIT_USER_ERROR
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and error.startswith(f"graspeval {command}: error: {missing}: ")
-    assert "trials.parquet" in error and "(no such folder)" in error
+    assert "trials.parquet" in error and said in error
 
 
 @pytest.mark.parametrize("command", ["compare", "report", "show"])
