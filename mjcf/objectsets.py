@@ -158,14 +158,17 @@ def read_spec(path: Path) -> list[str]:
 
 def _csv_rows(path: Path) -> list[dict]:
     """A CSV spec's rows: comma, semicolon or tab separated (as spreadsheets save them, a
-    byte-order mark included)."""
+    byte-order mark included), the header's names in any case."""
     with path.open(newline="", encoding="utf-8-sig") as stream:
         text = stream.read()
     try:
         dialect = csv.Sniffer().sniff(text.partition("\n")[0], delimiters=",;\t")
     except csv.Error:  # one column: nothing to tell the separator by
         dialect = csv.excel
-    rows = list(csv.DictReader(text.splitlines(), dialect=dialect))
+    reader = csv.DictReader(text.splitlines(), dialect=dialect)
+    if reader.fieldnames:  # a spreadsheet's header: "Path", " scale "
+        reader.fieldnames = [name.strip().lower() for name in reader.fieldnames]
+    rows = list(reader)
     for number, row in enumerate(rows, start=1):
         if None in row:
             raise ValueError(f"row {number} has more values than the header has fields")

@@ -54,6 +54,7 @@ def test_a_csv_spec_says_the_same(dataset):
         "\ufeffpath,scale,mass\nmeshes/block.stl,0.001,0.2\n",  # Excel's UTF-8: a byte-order mark
         "path;scale;mass\r\nmeshes/block.stl;0.001;0.2\r\n",  # a semicolon locale's
         "path\tscale\tmass\nmeshes/block.stl\t0.001\t0.2\n",
+        "Path, Scale ,MASS\nmeshes/block.stl,0.001,0.2\n",  # a header written by hand
     ],
 )
 def test_a_csv_spec_saved_by_a_spreadsheet_reads_the_same(dataset, saved):
