@@ -24,6 +24,11 @@ class BackendUnavailableError(EvalError):
     to do."""
 
 
+class RenderError(EvalError):
+    """No off-screen OpenGL context can be opened here (``MUJOCO_GL``, its library); the
+    message says what to set."""
+
+
 class ReportError(EvalError):
     """The folder holds no run, sweep or finished study to report on."""
 

@@ -94,6 +94,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (EvalError, GraspError, ObjectError) as exc:
         sys.stderr.write(f"graspeval {args.command}: error: {exc}\n")
         return EXIT_USER_ERROR
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):  # mujoco refuses the variable's value at its import
+            raise
+        sys.stderr.write(f"graspeval {args.command}: error: {exc} (egl renders off-screen)\n")
+        return EXIT_USER_ERROR
     except Terminated:
         sys.stderr.write("graspeval: terminated (SIGTERM)\n")
         return 128 + signal.SIGTERM

@@ -30,6 +30,7 @@ from eval.trial.noise import make_noise
 from eval.trial.objects import PreparedObject, prepare_objects
 from eval.trial.prepare import Pending, open_camera, prepare_trials
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
+from eval.trial.render import offscreen_renderer
 from eval.trial.sampling import TrialSpec
 from eval.trial.verdict import classify, read_checkpoints
 from mjcf.scene import OBJECT_JOINT
@@ -209,7 +210,7 @@ def replay(
         object_points = None
     grasp = recorded_grasp(row, built.gripper.finger_length, config.h)
     frames, keyframes, sensors = [], {}, []
-    renderer = mujoco.Renderer(model, height=360, width=480)
+    renderer = offscreen_renderer(model, height=360, width=480)
 
     def close_up(data: mujoco.MjData, checkpoint: str | None = None) -> np.ndarray:
         """The object and the gripper framed together; at the start the object alone (the

@@ -9,11 +9,13 @@ true one.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from eval.errors import RenderError
 from eval.trial.noise import Noise
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics, depth_to_points
 from mjcf.cell import CAMERA
@@ -41,6 +43,22 @@ class View:
     points: np.ndarray
 
 
+def offscreen_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A renderer of ``model`` on this machine's off-screen OpenGL (``MUJOCO_GL``).
+
+    Raises:
+        RenderError: no context can be opened (a library missing, no display for glfw).
+    """
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:  # each GL platform fails its own way (FatalError, OpenGL errors)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RenderError(
+            f"cannot render off-screen with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')} "
+            f"({reason}); set MUJOCO_GL=egl (libEGL, a GPU's or Mesa's) or osmesa (libOSMesa)"
+        ) from exc
+
+
 class DepthCamera:
     """Renders the model's depth camera; one OpenGL context per instance (close when done)."""
 
@@ -56,7 +74,7 @@ class DepthCamera:
         self.camera = camera
         self.intrinsics = intrinsics
         self.reflectivity = reflectivity
-        self._renderer = mujoco.Renderer(model, height=intrinsics.height, width=intrinsics.width)
+        self._renderer = offscreen_renderer(model, intrinsics.height, intrinsics.width)
         self._object_geoms = np.flatnonzero(model.geom_bodyid == model.body(OBJECT).id)
 
     def close(self) -> None:

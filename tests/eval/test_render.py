@@ -108,3 +108,43 @@ def test_object_mask_matches_the_points_above_the_table(box_scene):
     above = depth_to_points(np.where(~mask, depth, np.nan), KINECT_V2_DEPTH, camera.pose(data))
     on_table = crop(above, np.array([0.25, -0.3, -0.01]), np.array([0.85, 0.3, 0.5]))
     assert np.all(on_table[:, 2] < 0.002)
+
+
+def test_a_machine_without_off_screen_gl_is_one_line_naming_mujoco_gl(
+    box_scene, monkeypatch, tmp_path, capsys
+):
+    import mujoco
+
+    from eval.cli import main
+    from eval.errors import RenderError
+
+    def no_context(*args, **kwargs):  # what MUJOCO_GL=glfw does on a machine with no display
+        raise mujoco.FatalError("an OpenGL platform library has not loaded\ninto this process")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    said = r"MUJOCO_GL=glfw \(an OpenGL platform library has not loaded\)"
+    with pytest.raises(RenderError, match=said):  # its first line only
+        DepthCamera(box_scene[0].model)
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "1", "--workers", "1"]
+    assert main([*run, "--out", str(tmp_path / "run")]) == 2
+    error = capsys.readouterr().err  # after the progress bars
+    assert "Traceback" not in error and error.endswith("or osmesa (libOSMesa)\n")
+    assert error.splitlines()[-1].startswith("graspeval run: error: cannot render off-screen")
+
+
+def test_an_invalid_mujoco_gl_is_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "1", "--out", str(tmp_path)]
+    done = subprocess.run(
+        [sys.executable, "-m", "eval.cli", *run],
+        env={**os.environ, "MUJOCO_GL": "bogus"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "invalid value for environment variable MUJOCO_GL: bogus" in done.stderr
