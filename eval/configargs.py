@@ -85,7 +85,7 @@ def parse_value(text: str, kind: Any, name: str) -> Any:
 
 
 # A field's type as its error names it.
-_KIND_WORDS = {int: "an integer", float: "a number", str: "a text", bool: "true or false"}
+_KIND_WORDS = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
 
 
 def check_value(value: Any, kind: Any, name: str) -> Any:

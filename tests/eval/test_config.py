@@ -27,7 +27,7 @@ from eval.errors import RunConfigError
         ),
         ({"noise": "kinect"}, "noise must be one of kinect_v2, simple, none; got 'kinect'"),
         ({"centroid_correction": 1}, "centroid_correction must be true or false; got 1"),
-        ({"objects": ("tube", 3)}, "objects must be a text; got 3"),
+        ({"objects": ("tube", 3)}, "objects must be a string; got 3"),
     ],
 )
 def test_a_value_of_another_type_is_refused_naming_the_field(fields, message):
