@@ -87,7 +87,10 @@ def prepare_mesh(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:
         raise ObjectError(f"{label}: degenerate mesh ({len(mesh.faces)} usable triangles)")
     extents = mesh.extents
     if extents.min() < 1e-4 * max(extents.max(), 1e-12):
-        raise ObjectError(f"{label}: degenerate mesh, flat along one axis (extents {extents})")
+        raise ObjectError(
+            f"{label}: degenerate mesh, thinner than 1e-4 of its length along one axis "
+            f"(extents {', '.join(f'{e:.3g}' for e in extents)} m)"
+        )
     if extents.max() < MIN_EXTENT or extents.max() > MAX_EXTENT:
         raise ObjectError(
             f"{label}: object is {extents.max():.4g} m across; expected {MIN_EXTENT}-{MAX_EXTENT} "

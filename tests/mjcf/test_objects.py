@@ -210,6 +210,19 @@ def test_bad_meshes_are_refused(tmp_path, content, suffix, message):
         objects.load_mesh(path)
 
 
+def test_a_sheet_or_a_needle_is_refused_as_thin_naming_its_extents(tmp_path):
+    sheet = trimesh.creation.box([0.1, 0.08, 1e-6])
+    needle = trimesh.creation.box([0.05, 0.04, 0.03])
+    needle.vertices[needle.vertices[:, 2] > 0, 2] = 1e4  # a corrupt file's stray coordinate
+    for mesh, extents in ((sheet, "0.1, 0.08, 1e-06"), (needle, "0.05, 0.04, 1e+04")):
+        with pytest.raises(objects.ObjectError) as error:
+            objects.prepare_mesh(mesh, "thin")
+        assert str(error.value) == (
+            f"thin: degenerate mesh, thinner than 1e-4 of its length along one axis "
+            f"(extents {extents} m)"
+        )
+
+
 def test_mesh_in_millimetres_is_refused_with_a_hint(tmp_path):
     path = tmp_path / "mm.stl"
     trimesh.creation.box([50.0, 50.0, 50.0]).export(path)
