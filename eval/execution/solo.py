@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
-import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -29,7 +28,6 @@ class Death:
 
 def _serve(connection, whereabouts: Whereabouts, initializer: Callable, initargs: tuple, work):
     """The solo process: ``work(*task)`` for each task it is sent, until ``None``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it ends this one
     start_worker(initializer, *initargs, whereabouts)
     while (task := _receive(connection)) is not None:
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -108,12 +109,16 @@ class WatchedTimer(WatchdogTimer):
 
 
 def start_worker(initializer: Callable, *args) -> None:
-    """A worker's start: ``initializer(*args)``, after two things of its own. tqdm's lock, whose
-    default is a named semaphore that a worker killed (a segfault, SIGKILL) leaves behind for a
-    "leaked semaphore objects" warning at the run's end. And a thread that ends the worker once
-    its parent has gone (killed, the out-of-memory killer's choice): the pool's pipes are held
-    open by the workers themselves, so nothing else would tell them and they would wait, each
-    with its scene in memory, for ever."""
+    """A worker's start: ``initializer(*args)``, after three things of its own. Ctrl-C ignored:
+    a terminal sends it to the whole process group, and the run's process is the one that
+    stops the run (a worker it reached printed a ``KeyboardInterrupt`` traceback and lost the
+    batch under way). tqdm's lock, whose default is a named semaphore that a worker killed (a
+    segfault, SIGKILL) leaves behind for a "leaked semaphore objects" warning at the run's end.
+    And a thread that ends the worker once its parent has gone (killed, the out-of-memory
+    killer's choice): the pool's pipes are held open by the workers themselves, so nothing else
+    would tell them and they would wait, each with its scene in memory, for ever."""
+    if threading.current_thread() is threading.main_thread():  # a thread (a test's pool) cannot
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     tqdm.set_lock(threading.RLock())
     parent = os.getppid()
     threading.Thread(target=_end_with, args=(parent,), daemon=True, name="parent-watch").start()

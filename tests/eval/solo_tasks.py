@@ -52,3 +52,13 @@ def tell_and_sleep(task: int, path: str) -> None:
     with open(path, "w") as stream:
         stream.write(str(os.getpid()))
     time.sleep(60)
+
+
+def tell_and_nap(task: int, path: str) -> str:
+    """A pool task that writes its process id to ``path``, naps 1.5 s and says so."""
+    import time
+
+    with open(path, "w") as stream:
+        stream.write(str(os.getpid()))
+    time.sleep(1.5)
+    return "rested"

@@ -250,6 +250,24 @@ def test_a_pool_worker_ends_soon_after_its_parent_is_killed(tmp_path):
             os.kill(worker, signal.SIGKILL)
 
 
+def test_a_pool_worker_finishes_its_task_through_a_terminal_ctrl_c(tmp_path):
+    import threading
+    import time
+
+    from eval.execution.whereabouts import watched_pool
+
+    pid_file = tmp_path / "worker.pid"
+
+    def ctrl_c_once_at_work() -> None:  # a terminal sends SIGINT to every process of the group
+        while not pid_file.exists() or not pid_file.read_text():
+            time.sleep(0.05)
+        os.kill(int(pid_file.read_text()), signal.SIGINT)
+
+    threading.Thread(target=ctrl_c_once_at_work, daemon=True).start()
+    pool = watched_pool(solo_tasks.tell_and_nap, {0: (str(pid_file),)}, 1, solo_tasks.keep, (), {})
+    assert list(pool) == [(0, "rested")]  # the run's process decides what Ctrl-C stops
+
+
 def _alive(pid: int) -> bool:
     """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
     try:
