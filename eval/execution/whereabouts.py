@@ -143,8 +143,9 @@ def watched_pool(
     """``(task, function(task, *tasks[task]))`` as each task finishes, in a pool of at most
     ``processes`` spawned workers, each started by ``initializer(*initargs, whereabouts)``,
     until all have finished or a worker has died (which breaks the pool); ``where`` then holds
-    where each worker was (``Whereabouts.read``). Closed early, it starts no more tasks and
-    waits for those under way."""
+    where each worker was (``Whereabouts.read``). Closed early (Ctrl-C, a failure), it starts
+    no more tasks and ends those under way: their results would go unread, and an object's
+    decomposition may take minutes."""
     processes = min(processes, len(tasks))
     whereabouts = Whereabouts(processes)
     pool = ProcessPoolExecutor(
@@ -153,6 +154,7 @@ def watched_pool(
         initializer=start_worker,
         initargs=(initializer, *initargs, whereabouts),
     )
+    finished = False
     try:
         futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}
         died = False
@@ -165,5 +167,14 @@ def watched_pool(
             yield futures[future], result
         if died:
             where.update(whereabouts.read())
-    finally:  # finished, stopped (Ctrl-C) or failed: no more tasks started
-        pool.shutdown(cancel_futures=True)
+        finished = True
+    finally:
+        # The executor's own record (private; Python 3.14 adds terminate_workers): without it,
+        # as in a pool of threads standing in for one, the tasks under way are left to finish.
+        workers = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=finished, cancel_futures=True)
+        if not finished:
+            for worker in workers:
+                worker.terminate()
+            for worker in workers:
+                worker.join()

@@ -62,3 +62,19 @@ def tell_and_nap(task: int, path: str) -> str:
         stream.write(str(os.getpid()))
     time.sleep(1.5)
     return "rested"
+
+
+def tell_then_finish_late(task: int, path: str) -> None:
+    """A pool task that writes its process id to ``path``, then after 20 s ``path``.done."""
+    import time
+
+    with open(path, "w") as stream:
+        stream.write(str(os.getpid()))
+    time.sleep(20)
+    with open(path + ".done", "w"):
+        pass
+
+
+def call(task: int, function, *args):
+    """A pool task that is ``function(task, *args)``: tasks of different kinds in one pool."""
+    return function(task, *args)

@@ -268,6 +268,24 @@ def test_a_pool_worker_finishes_its_task_through_a_terminal_ctrl_c(tmp_path):
     assert list(pool) == [(0, "rested")]  # the run's process decides what Ctrl-C stops
 
 
+def test_a_pool_closed_early_ends_the_tasks_under_way_rather_than_waiting(tmp_path):
+    import time
+
+    from eval.execution.whereabouts import watched_pool
+
+    quick, slow = tmp_path / "quick.pid", tmp_path / "slow.pid"
+    tasks = {0: (str(quick),), 1: (str(slow),)}
+    both = {0: solo_tasks.tell_and_nap, 1: solo_tasks.tell_then_finish_late}
+    pool = watched_pool(solo_tasks.call, {k: (both[k], *v) for k, v in tasks.items()}, 2,
+                        solo_tasks.keep, (), {})  # fmt: skip
+    assert next(pool) == (0, "rested")
+    while not slow.exists() or not slow.read_text():
+        time.sleep(0.05)
+    pool.close()  # as Ctrl-C or a failed task leaves it: an object's decomposition under way
+    assert not _alive(int(slow.read_text()))
+    assert not Path(f"{slow}.done").exists()  # ended, not waited for
+
+
 def _alive(pid: int) -> bool:
     """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
     try:
