@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import numbers
 import typing
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -97,7 +98,7 @@ class Grasp:
             raise ValueError("rotation is a reflection (det -1), not a rotation")
         for name in ("width", "finger_length"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"{name} must be a number, got {value!r}")
             if not 0 <= value < np.inf:
                 raise ValueError(f"{name} must be a finite number, 0 or more, got {value}")
