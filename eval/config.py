@@ -55,6 +55,11 @@ def identity(fields: dict) -> dict:
     return json.loads(json.dumps({k: v for k, v in fields.items() if k not in MACHINE_FIELDS}))
 
 
+def changed_fields(a: dict, b: dict) -> list[str]:
+    """The fields two runs' identities (``identity``) hold different values of, sorted."""
+    return sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+
+
 def _help(text: str, *flags: str) -> dict:
     return {"help": text, "flags": flags}
 

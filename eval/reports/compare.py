@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eval.config import identity
+from eval.config import changed_fields, identity
 from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
 from eval.results.files import SWEEP_INDEX, read_json, read_trials, unfinished
 from eval.results.stats import fisher_p, mcnemar_p
+from eval.studies.sweep import grid_text
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
 PLAN_TOLERANCE = 1e-6  # metres and radians: planners given the same view agree far closer
@@ -73,21 +74,15 @@ def check_same_trials(folder_a: Path, folder_b: Path) -> bool:
         raise CompareError(f"{sweep} is a sweep and the other a run; compare two runs, or two "
                            "sweeps of one grid (point by point)")  # fmt: skip
     if a["grid"] != b["grid"]:
-        grids = " and ".join(_grid_text(side["grid"]) for side in (a, b))
+        grids = " and ".join(grid_text(side["grid"]) for side in (a, b))
         raise CompareError(f"{folder_a} and {folder_b} sweep different grids: {grids}")
-    differ = sorted(k for k in a["config"].keys() | b["config"].keys()
-                    if a["config"].get(k) != b["config"].get(k))  # fmt: skip
+    differ = changed_fields(a["config"], b["config"])
     if differ:
         raise CompareError(
             f"{folder_a} and {folder_b} are not runs of the same trials: they differ in "
             f"{', '.join(differ)}"
         )
     return a["grid"] is not None
-
-
-def _grid_text(grid: dict) -> str:
-    """A sweep's grid as ``--grid`` writes it: ``h=0.2,0.3 crop_z_max=0.3,0.5``."""
-    return " ".join(f"{name}={','.join(map(str, values))}" for name, values in grid.items())
 
 
 def _same_plan(joined: pd.DataFrame) -> np.ndarray:

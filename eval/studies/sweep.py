@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from eval import configargs
-from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError
+from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError, changed_fields
 from eval.errors import ConfigValueError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
@@ -84,6 +84,20 @@ def sweep_points(out: Path) -> list[RunConfig]:
     return points(base, grid)
 
 
+def grid_text(grid: dict) -> str:
+    """A sweep's grid as ``--grid`` writes it: ``h=0.2,0.3 crop_z_max=0.3,0.5``."""
+    return " ".join(f"{name}={','.join(map(str, values))}" for name, values in grid.items())
+
+
+def _differences(previous: dict, description: dict) -> str:
+    """How the sweep a folder holds (``_describe``) differs from the one asked for."""
+    before, now = previous.get("grid") or {}, description["grid"]
+    if before != now:
+        return f"its grid {grid_text(before)}, not {grid_text(now)}"
+    changed = changed_fields(previous.get("config") or {}, description["config"])
+    return f"its run fields differ in {', '.join(changed)}"
+
+
 def _describe(base: RunConfig, grid: dict[str, list]) -> dict:
     return {"config": base.identity(), "grid": {k: list(v) for k, v in grid.items()}}
 
@@ -109,7 +123,8 @@ def run_sweep(
         previous = read_json(index)
         if previous != description:
             raise RunConfigError(
-                f"{out} holds a sweep with another config or grid; use a new --out folder"
+                f"{out} holds another sweep ({_differences(previous, description)}); use a new "
+                "--out folder, or that sweep's own command to resume it"
             )
     else:
         write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))

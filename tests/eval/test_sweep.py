@@ -129,7 +129,11 @@ def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
     small = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
     assert main([*small, "--grid", "h=0.25", "--out", str(out)]) == 0
     assert main([*small, "--grid", "h=0.3", "--out", str(out)]) == 2
-    assert "another config or grid" in capsys.readouterr().err
+    assert f"{out} holds another sweep (its grid h=0.25, not h=0.3); use a new --out" in (
+        capsys.readouterr().err
+    )
+    assert main([*small, "--grid", "h=0.25", "--seed", "4", "--out", str(out)]) == 2
+    assert "(its run fields differ in seed)" in capsys.readouterr().err
 
 
 def test_a_run_and_a_sweep_do_not_write_into_each_others_folders(tmp_path, capsys):
