@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 
 from eval import configargs
-from eval.config import MACHINE_FIELDS, TRIAL_FIELDS, RunConfig, RunConfigError
+from eval.config import MACHINE_FIELDS, TRIAL_FIELDS, RunConfig, RunConfigError, changed_fields
 from eval.results.files import refuse_other_kind
 from eval.results.stats import mcnemar_p
 from eval.results.summary import rate_entry
@@ -113,9 +113,27 @@ def _claim(study, base: RunConfig, spaces: list[SearchSpace], method: str) -> No
         study.set_user_attr("graspeval", described)
     elif stored != described:
         raise RunConfigError(
-            "the storage holds a study of another config, search space or method; use a new "
-            "--out (or --storage)"
+            f"the storage holds another study ({_differences(stored, described)}); use a new "
+            "--out (or --storage), or that study's own command to resume it"
         )
+
+
+def _differences(stored: dict, described: dict) -> str:
+    """How the study in the storage (``_claim``'s record) differs from the one asked for."""
+    if stored.get("method") != described["method"]:
+        return f"of method {stored.get('method')}, not {described['method']}"
+    before, now = (" ".join(map(_space_text, d.get("spaces") or [])) for d in (stored, described))
+    if before != now:
+        return f"its search space {before}, not {now}"
+    changed = changed_fields(stored.get("config") or {}, described["config"])
+    return f"its run fields differ in {', '.join(changed)}"
+
+
+def _space_text(space: dict) -> str:
+    """A search space as ``--param`` writes it: ``h=0.2:0.3`` or ``axis_rule=results,literal``."""
+    if space.get("choices"):
+        return f"{space['name']}={','.join(map(configargs.format_value, space['choices']))}"
+    return f"{space['name']}={space['low']}:{space['high']}"
 
 
 def tune(

@@ -11,7 +11,7 @@ from eval.cli import main
 TUNE = ["tune", "--objects", "tube", "--poses", "1", "--reps", "1", "--param", "h=0.2:0.3"]
 
 
-def test_study_resumes_up_to_its_budget(tmp_path):
+def test_study_resumes_up_to_its_budget(tmp_path, capsys):
     out = tmp_path / "t"
     assert (
         main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "2", "--out", str(out)])
@@ -37,6 +37,13 @@ def test_study_resumes_up_to_its_budget(tmp_path):
     # the same folder with another fixed config is another study: refused, not mixed in
     assert main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "4",
                  "--seed", "7", "--out", str(out)]) == 2  # fmt: skip
+    assert "holds another study (its run fields differ in seed)" in capsys.readouterr().err
+    assert main([*TUNE, "--budget", "4", "--out", str(out)]) == 2
+    space = "its search space h=0.2:0.3 axis_rule=results,literal, not h=0.2:0.3"
+    assert space in capsys.readouterr().err
+    assert main([*TUNE, "--param", "axis_rule=results,literal", "--budget", "4",
+                 "--method", "suzuki", "--out", str(out)]) == 2  # fmt: skip
+    assert "(of method denoun, not suzuki)" in capsys.readouterr().err
     assert json.loads((out / "best.json").read_text())["trials"] == 3
 
 
