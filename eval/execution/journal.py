@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from eval.config import RunConfig
+from eval.config import RunConfig, changed_fields
 from eval.errors import RunConfigError
 from eval.results.files import read_trials, trials_frame, write_atomic
 from eval.trial.sampling import TrialSpec
@@ -31,9 +31,10 @@ def claim(folder: Path, config: RunConfig, holds: str, record: bool = True) -> N
     if not index.exists():
         if record:
             write_atomic(index, lambda p: p.write_text(json.dumps(described, indent=2)))
-    elif json.loads(index.read_text()) != described:
+    elif (stored := json.loads(index.read_text())) != described:
         raise RunConfigError(
-            f"{folder} holds {holds} of a run of another config; give a new --out, or pass "
+            f"{folder} holds {holds} of a run of another config (it differs in "
+            f"{', '.join(changed_fields(stored, described))}); give a new --out, or pass "
             "--overwrite to start this one afresh"
         )
 

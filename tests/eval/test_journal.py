@@ -101,7 +101,7 @@ def test_a_journal_of_another_config_is_refused_and_overwrite_starts_afresh(tmp_
     other.add([_row(0, 10, "denoun")])
     other.flush()
     assert main([*ARGS, "--out", str(tmp_path)]) == 2
-    assert "holds the rows of a run of another config" in capsys.readouterr().err
+    assert "of a run of another config (it differs in poses, reps, seed)" in capsys.readouterr().err
     assert main([*ARGS, "--out", str(tmp_path), "--overwrite"]) == 0
     assert len(pd.read_parquet(tmp_path / "trials.parquet")) == 6
 
