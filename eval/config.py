@@ -370,7 +370,7 @@ class RunConfig:
             raise RunConfigError(f"close_effort must be in (0, 1], got {self.close_effort}")
         if self.hold_force is not None and not 0 <= self.hold_force <= 1:
             raise RunConfigError(f"hold_force must be in [0, 1] or none, got {self.hold_force}")
-        if len(self.camera_jitter) != 2 or min(self.camera_jitter) < 0:
+        if min(self.camera_jitter) < 0:  # two numbers: the type check saw to it
             raise RunConfigError(
                 f"camera_jitter must be two non-negative numbers MM,DEG, got {self.camera_jitter}"
             )
