@@ -143,14 +143,16 @@ class ArmIK:
         self._configuration.data.qpos[:] = q_start
         self._forward()
         cfg = self.config
-        pos_err, rot_err, iterations, near = np.inf, np.inf, 0, 0
+        pos_err, rot_err = self._target_error()
+        iterations, near = 0, 0
         best, last_progress = (np.inf, np.inf), 0
         while iterations < cfg.max_iterations:
+            step = self._arm_step()
+            if step is None:
+                break  # no step keeps the arm within its limits and off the table
             iterations += 1
-            self._move_arm(self._arm_step())
-            error = self._frame.compute_error(self._configuration)
-            pos_err = float(np.linalg.norm(error[:3]))
-            rot_err = float(np.degrees(np.linalg.norm(error[3:])))
+            self._move_arm(step)
+            pos_err, rot_err = self._target_error()
             if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance_deg:
                 break
             # Near the target, converging descents finish within 9 steps (1,678 of the built-in
@@ -178,11 +180,18 @@ class ArmIK:
             iterations=iterations,
         )
 
-    def _arm_step(self) -> np.ndarray:
+    def _target_error(self) -> tuple[float, float]:
+        """The palm's distance (m) and angle (degrees) from the target pose."""
+        error = self._frame.compute_error(self._configuration)
+        return float(np.linalg.norm(error[:3])), float(np.degrees(np.linalg.norm(error[3:])))
+
+    def _arm_step(self) -> np.ndarray | None:
         """The arm's joint displacement over one IK step: the QP ``mink.solve_ik`` builds for
         these tasks and limits with every other DoF frozen, reduced to the six arm DoFs: the
         same minimiser in less than half the time (0.35 ms a step rather than 0.78 ms on a
-        2-core VM), since the whole-model QP carries equality rows for the frozen DoFs."""
+        2-core VM), since the whole-model QP carries equality rows for the frozen DoFs.
+        ``None`` where the QP is infeasible (where ``mink.solve_ik`` raises
+        ``NoSolutionFound``): a seed outside the joint limits, whose bounds then cross."""
         cfg, arm, configuration = self.config, self._arm_dofs, self._configuration
         weighted_jacobian, weighted_error, lm_term = self._frame.compute_qp_residual(configuration)
         jacobian = weighted_jacobian[:, arm]
@@ -201,9 +210,7 @@ class ArmIK:
         bound_lower = np.concatenate([lower, np.full(len(rows), -1e30)])
         sense = np.zeros(len(bound_upper), dtype=np.intc)
         step, _, exitflag, _ = daqp.solve(hessian, gradient, rows, bound_upper, bound_lower, sense)
-        if exitflag <= 0:
-            raise mink.NoSolutionFound("daqp")
-        return step
+        return step if exitflag > 0 else None
 
     def _move_arm(self, step: np.ndarray) -> None:
         """Displaces the arm's joints (hinges: positions add)."""

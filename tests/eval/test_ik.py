@@ -81,6 +81,20 @@ def test_a_stuck_descent_stops_at_the_stall_limit_not_the_iteration_cap(arm):
     assert far.position_error > 0.5
 
 
+def test_a_start_outside_the_joint_limits_gives_way_to_the_canonical_seeds(arm):
+    built, ik = arm
+    start = built.home_data().qpos.copy()
+    start[:6] = built.model.jnt_range[:6, 1] + 0.3  # every arm joint past its upper limit
+    down = gripper_frame(np.array([0, 0, -1.0]), np.array([1.0, 0, 0]))
+    target = np.array([0.55, 0.0, 0.12])
+    # The limit bounds cross (lower above upper): the QP has no step, as mink.solve_ik would say.
+    stuck = ik._descend(target, down, start)
+    assert not stuck.converged and stuck.iterations == 0
+    assert np.array_equal(stuck.q, start[:6])
+    reached = ik.solve(target, down, start)
+    assert reached.converged and reached.position_error <= ik.config.position_tolerance
+
+
 def test_a_target_with_the_palm_in_the_table_is_given_up_near_it_after_one_seed(arm, monkeypatch):
     built, ik = arm
     ik = ArmIK(built.model)
