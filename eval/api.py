@@ -27,7 +27,7 @@ import pandas as pd
 
 import graspgen
 from eval.config import RunConfig
-from eval.errors import RunConfigError
+from eval.errors import EvalError, RunConfigError
 from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
 from eval.results.files import JOURNAL, RUN_FILES, clear_run, refuse_finished_run
@@ -56,11 +56,15 @@ class RunResult:
         of ``out_dir``) is removed.
 
         Raises:
-            EvalError: ``out_dir`` holds a run already and ``overwrite`` is false (with it,
-                that run's outputs, report and replays are removed first).
+            EvalError: ``out_dir`` is or lies under a file, or holds a run already and
+                ``overwrite`` is false (with it, that run's outputs, report and replays are
+                removed first).
         """
         out = Path(out_dir)
-        refuse_finished_run(out, overwrite)
+        file = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+        if file is not None:
+            raise EvalError(f"out_dir {out}: {file} is a file; give a folder")
+        refuse_finished_run(out, overwrite, ("out_dir", "overwrite=True"))
         if overwrite:
             clear_run(out)
         frame, summary = self.trials, self.summary

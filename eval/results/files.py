@@ -110,16 +110,19 @@ def holds(out: Path) -> tuple[str, str] | None:
     return None
 
 
-def refuse_other_kind(out: Path, mine: str) -> None:
+def refuse_other_kind(out: Path, mine: str, out_flag: str = "--out") -> None:
     """Refuses to write a ``mine`` ("run", "sweep" or "study") into a folder holding another
-    kind: their files would mix, and each resumes from its own.
+    kind: their files would mix, and each resumes from its own. ``out_flag`` names where the
+    folder came from (the API's argument rather than the CLI's flag).
 
     Raises:
         EvalError: naming what the folder holds and the file that says so.
     """
     found = holds(out)
     if found is not None and found[0] != mine:
-        raise EvalError(f"{out} holds a {found[0]} ({found[1]}), not a {mine}; give a new --out")
+        raise EvalError(
+            f"{out} holds a {found[0]} ({found[1]}), not a {mine}; give a new {out_flag}"
+        )
 
 
 # The files a run writes, in the order they are listed.
@@ -155,21 +158,25 @@ def unfinished(folder: Path) -> str:
     return ""
 
 
-def refuse_finished_run(out: Path, overwrite: bool = False) -> None:
+def refuse_finished_run(
+    out: Path, overwrite: bool = False, flags: tuple[str, str] = ("--out", "--overwrite")
+) -> None:
     """Refuses to write a run into a folder that holds one already (its files, and anything
     beside them such as ``show/`` sheets, would mix with the new run's), unless ``overwrite``
-    (``clear_run`` removes that run's outputs once the new one is ready to write).
+    (``clear_run`` removes that run's outputs once the new one is ready to write). ``flags``
+    name the folder's and the overwrite's arguments in the message.
 
     Raises:
         EvalError: naming the file found; a sweep's or a study's folder, even with
             ``overwrite`` (its points or its study would stay beside the run).
     """
-    refuse_other_kind(out, "run")
+    out_flag, overwrite_flag = flags
+    refuse_other_kind(out, "run", out_flag)
     found = [name for name in RUN_MARKERS if (out / name).exists()]
     if found and not overwrite:
         raise EvalError(
-            f"{out} already holds a run ({found[0]}); give a new --out, remove that folder, "
-            "or pass --overwrite"
+            f"{out} already holds a run ({found[0]}); give a new {out_flag}, remove that "
+            f"folder, or pass {overwrite_flag}"
         )
 
 

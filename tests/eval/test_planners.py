@@ -12,7 +12,7 @@ import pytest
 import eval
 import graspgen
 from eval.cli import EXIT_USER_ERROR, main
-from eval.errors import RunConfigError
+from eval.errors import EvalError, RunConfigError
 
 SMALL = ["--objects", "tube", "--poses", "1", "--reps", "2", "--seed", "3"]
 
@@ -201,6 +201,14 @@ def test_evaluate_returns_the_rows_and_writes_what_the_cli_writes(tmp_path, monk
     with pytest.raises(KeyboardInterrupt):
         result.write(tmp_path / "cut")
     assert list((tmp_path / "cut").iterdir()) == []  # no half run that report or show would read
+    monkeypatch.undo()
+    with pytest.raises(
+        EvalError, match="give a new out_dir, remove that folder, or pass overwrite=True"
+    ):
+        result.write(api)  # the API's own argument names, not the CLI's flags
+    (tmp_path / "file").write_text("")
+    with pytest.raises(EvalError, match=f"out_dir {tmp_path}/file/run: {tmp_path}/file is a file"):
+        result.write(tmp_path / "file" / "run")
 
 
 def test_evaluate_takes_a_planner_function_or_object_and_refuses_one_it_cannot_name():
