@@ -41,14 +41,38 @@ def did_you_mean(name: str, names) -> str:
 
 def split_items(text: str) -> list[str]:
     """The comma-separated items of ``text``, stripped (empty ones kept); an item with its own
-    values (``NAME#key=value,key=value``, as objects are written) keeps the commas between them."""
+    values (``NAME#key=value,key=value``, as objects are written) keeps the commas between them,
+    and so does an existing file or folder whose path holds some (``scans, red/cup,2.obj``)."""
+    pieces = text.split(",")
     items: list[str] = []
-    for piece in text.split(","):
-        if items and "#" in items[-1] and _OWN_VALUE.match(piece):
-            items[-1] += "," + piece.strip()
-        else:
-            items.append(piece.strip())
+    start = 0
+    while start < len(pieces):
+        if items and "#" in items[-1] and _OWN_VALUE.match(pieces[start]):
+            items[-1] += "," + pieces[start].strip()
+            start += 1
+            continue
+        end = _path_end(pieces, start)
+        items.append(",".join(pieces[start:end]).strip())
+        start = end
     return items
+
+
+_MOST_COMMAS_IN_A_PATH = 8  # bounds the look-ahead: a long list costs a few checks per item
+
+
+def _path_end(pieces: list[str], start: int) -> int:
+    """One past the last of ``pieces[start:]`` that the longest existing path joins from
+    ``start`` (its last piece may carry ``#`` values); ``start + 1`` where none does."""
+    for end in range(min(len(pieces), start + _MOST_COMMAS_IN_A_PATH + 1), start + 1, -1):
+        joined, last = ",".join(pieces[start:end]), pieces[end - 1]
+        if os.path.exists(joined.strip()) or (
+            "#" in last
+            and os.path.exists(
+                ",".join([*pieces[start : end - 1], last.rpartition("#")[0]]).strip()
+            )
+        ):
+            return end
+    return start + 1
 
 
 def parse_value(text: str, kind: Any, name: str) -> Any:

@@ -193,6 +193,26 @@ def test_run_takes_an_object_spec_file_with_each_objects_own_values(tmp_path):
         )
 
 
+def test_a_path_holding_commas_is_one_object_of_the_objects_flag(tmp_path):
+    from eval.configargs import parse_value
+
+    folder = tmp_path / "scans, red"
+    folder.mkdir()
+    trimesh.creation.box([0.05, 0.04, 0.03]).export(folder / "cup,2.stl")
+    cup = str(folder / "cup,2.stl")
+    objects = parse_value(f"tube,{cup}#mass=0.2,scale=1.1,gloves", tuple[str, ...], "objects")
+    assert objects == ("tube", f"{cup}#mass=0.2,scale=1.1", "gloves")
+    # a comma between names that are no path together still parts them
+    assert parse_value(f"{folder},tube", tuple[str, ...], "objects") == (str(folder), "tube")
+    out = tmp_path / "run"
+    args = ["run", "--objects", f"{cup}#mass=0.2,tube", "--poses", "1", "--reps", "1",
+            "--methods", "denoun", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    rows = pd.read_parquet(out / "trials.parquet")
+    assert rows["object"].tolist() == [f"{cup}#mass=0.2", "tube"]
+    assert rows["object_mass"].tolist() == [0.2, 0.04]
+
+
 def test_build_draws_the_pybullet_sample_a_run_of_the_same_seed_draws(capsys):
     pytest.importorskip("pybullet_data")
     from eval.config import RunConfig
