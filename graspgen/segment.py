@@ -39,9 +39,10 @@ def segment(points: object, config: GraspConfig) -> Segmentation:
         scene = cloud.crop(array, lower, upper)
         if len(scene) < MIN_SCENE_POINTS:
             cloud.as_points(array, min_points=MIN_SCENE_POINTS)  # names a NaN or tiny cloud
+            corners = " to ".join(f"({', '.join(f'{v:g}' for v in c)})" for c in (lower, upper))
             raise InsufficientPointsError(
-                f"only {len(scene)} points lie inside the crop box {config.crop}; "
-                "widen it or pass crop=None"
+                f"only {len(scene)} points lie inside the crop box {corners}; widen it, or crop "
+                "nothing (--crop none; crop=None in Python)"
             )
     scene = scene.astype(np.float64, copy=False)
     if config.voxel_size is not None:

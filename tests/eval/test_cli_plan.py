@@ -98,7 +98,10 @@ def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_c
         (["plan", "{cloud}", "--axis-rule", "up"], "axis_rule must be one of"),
         (["plan", "{cloud}", "--plane-threshold", "abc"], "must be a number"),
         (["plan", "{cloud}", "--method", "magic"], "unknown planner 'magic'"),
-        (["plan", "{cloud}", "--crop", "5,5,5,6,6,6"], "inside the crop box"),
+        (
+            ["plan", "{cloud}", "--crop", "5,5,5,6,6,6"],
+            "box (5, 5, 5) to (6, 6, 6); widen it, or crop nothing (--crop none",
+        ),
         (["plan", "{folder}"], "a folder; give one cloud file"),
         (
             ["plan", "{cloud}", "--method", "tests.eval.plugins:broken"],
