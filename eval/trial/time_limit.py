@@ -1,8 +1,9 @@
 """A time limit on one planner call, so a planner that hangs (an endless loop, a deadlocked
 runtime, a socket that never answers) ends its own trial instead of the run.
 
-Two layers: ``plan_time_limit`` interrupts the call in Python (``SIGALRM``) when the limit is
-reached, which the run records as the trial's ``planner_error``; a call stuck inside C code does
+Two layers: ``plan_time_limit`` interrupts the call in Python (``SIGALRM`` in the main thread,
+an exception set into any other thread, and on Windows) when the limit is reached, which the run
+records as the trial's ``planner_error``; a call stuck inside C code does
 not see that signal, so in a worker process ``Watchdog`` ends the process a grace period later,
 which the run then handles as a death in the planner (``eval.execution.worker_deaths``; on Ray,
 as a worker that died, once Ray's retries are spent).
@@ -10,6 +11,7 @@ as a worker that died, once Ray's retries are spent).
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import threading
@@ -40,19 +42,26 @@ class PlanTimeout(BaseException):
         return f"{PLAN_TIMEOUT} {self.seconds:g} s (--plan-timeout)"
 
 
-def _can_interrupt() -> bool:
+def _can_signal() -> bool:
     """Signals reach only the main thread, and Windows has no ``SIGALRM``."""
     return hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
 
 
 @contextmanager
 def plan_time_limit(seconds: float) -> Iterator[None]:
-    """Raises ``PlanTimeout`` in the block once it has run ``seconds`` (0: no limit; nor where
-    this thread cannot be interrupted: a thread other than the main one, Windows)."""
-    if not seconds or not _can_interrupt():
+    """Raises ``PlanTimeout`` in the block once it has run ``seconds`` (0: no limit)."""
+    if not seconds:
         yield
-        return
+    elif _can_signal():
+        with _alarm(seconds):
+            yield
+    else:
+        with _thread_alarm(seconds):
+            yield
 
+
+@contextmanager
+def _alarm(seconds: float) -> Iterator[None]:
     def expire(signum: int, frame: object) -> None:
         raise PlanTimeout(seconds)
 
@@ -63,6 +72,50 @@ def plan_time_limit(seconds: float) -> Iterator[None]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+
+
+@contextmanager
+def _thread_alarm(seconds: float) -> Iterator[None]:
+    """A timer thread sets ``PlanTimeout`` into this thread (CPython raises it at the thread's
+    next bytecode, as a signal handler's would be); a lock keeps it from landing after the
+    block has ended."""
+    target, lock, state = threading.get_ident(), threading.Lock(), {"ended": False, "set": False}
+    # The exception is given as a class, so its seconds are a subclass's defaults.
+    expired = type(PlanTimeout.__name__, (PlanTimeout,), {"__init__": _with_seconds(seconds)})
+
+    def expire() -> None:
+        with lock:
+            if not state["ended"]:
+                state["set"] = _raise_in(target, expired)
+
+    timer = threading.Timer(seconds, expire)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+        with lock:
+            state["ended"] = True
+            if state["set"]:
+                _raise_in(target, None)  # one not raised yet is withdrawn
+
+
+def _with_seconds(seconds: float) -> Callable[[PlanTimeout], None]:
+    def init(self: PlanTimeout) -> None:
+        PlanTimeout.__init__(self, seconds)
+
+    return init
+
+
+def _raise_in(thread_id: int, exception: type[BaseException] | None) -> bool:
+    """Sets ``exception`` pending in the thread (``None`` withdraws a pending one)."""
+    return (
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(
+            ctypes.c_ulong(thread_id), ctypes.py_object(exception) if exception else None
+        )
+        == 1
+    )
 
 
 class Watchdog:

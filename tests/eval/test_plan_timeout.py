@@ -52,19 +52,31 @@ def test_a_block_within_its_limit_leaves_the_alarm_and_handler_as_they_were():
         assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
 
-def test_no_limit_is_set_from_a_thread_that_signals_cannot_reach():
+def test_a_block_in_a_thread_signals_cannot_reach_is_interrupted_too():
     seen = []
 
-    def plan():
-        with plan_time_limit(0.1):
-            seen.append(signal.getitimer(signal.ITIMER_REAL))
-            _spin(0.3)
-        seen.append("returned")
+    def plan(seconds: float) -> None:
+        start = time.monotonic()
+        try:
+            with plan_time_limit(0.2), contextlib.suppress(Exception):
+                seen.append(signal.getitimer(signal.ITIMER_REAL))  # no alarm: no signal
+                _spin(seconds)
+            seen.append("returned")
+            _spin(0.5)  # past the limit after the block: nothing may land here
+        except PlanTimeout as timeout:
+            seen.append((timeout.detail, time.monotonic() - start >= 0.2))
 
-    thread = threading.Thread(target=plan)
-    thread.start()
-    thread.join()
-    assert seen == [(0.0, 0.0), "returned"]
+    for seconds in (30, 0.05):
+        thread = threading.Thread(target=plan, args=(seconds,))
+        thread.start()
+        thread.join(10)
+        assert not thread.is_alive()
+    assert seen == [
+        (0.0, 0.0),
+        ("the planner took longer than 0.2 s (--plan-timeout)", True),
+        (0.0, 0.0),
+        "returned",
+    ]
 
 
 def test_a_worker_stuck_deaf_in_its_planner_is_ended_and_says_so():
