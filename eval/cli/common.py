@@ -36,8 +36,30 @@ class Parser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:
-        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
-        sys.exit(EXIT_USER_ERROR)
+        _refuse(self.prog, message)
+
+    def parse_known_args(self, args=None, namespace=None):
+        """Notes on the namespace which (sub)command's parser met arguments it does not know,
+        so that the refusal names it (``graspeval report: ...``, not ``graspeval: ...``)."""
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:
+            vars(namespace).setdefault(_UNKNOWN_TO, self.prog)
+        return namespace, extras
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        prog = vars(namespace).pop(_UNKNOWN_TO, self.prog)
+        if extras:
+            _refuse(prog, f"unrecognized arguments: {' '.join(extras)}")
+        return namespace
+
+
+_UNKNOWN_TO = "_graspeval_unknown_to"  # namespace key: the parser that met unknown arguments
+
+
+def _refuse(prog: str, message: str) -> NoReturn:
+    sys.stderr.write(f"{prog}: error: {message} (see --help)\n")
+    sys.exit(EXIT_USER_ERROR)
 
 
 # ``--crop`` (plan's name) for the six crop fields of a run, in its order.

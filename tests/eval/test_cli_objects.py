@@ -17,6 +17,12 @@ def test_list_names_every_builtin(capsys):
     out = capsys.readouterr().out
     for name in ("tube", "screwdriver", "gloves", "duct_tape", "adversarial"):
         assert name in out
+    with pytest.raises(SystemExit) as exit_info:
+        main(["objects", "list", "--bogus"])
+    assert exit_info.value.code == 2  # refused by the subcommand that met it, in one line
+    assert capsys.readouterr().err == (
+        "graspeval objects list: error: unrecognized arguments: --bogus (see --help)\n"
+    )
 
 
 def test_list_of_items_prints_the_objects_a_run_of_them_takes(tmp_path, capsys):

@@ -119,7 +119,7 @@ def test_a_camera_pose_file_moves_a_camera_frame_cloud_into_the_world(standing_c
         (["plan", "{cloud}", "--camera-pose", "/nonexistent/pose.npy"], "no such file"),
         (["plan", "{cloud}", "--camera-pose", "1,2,3"], "needs 7 numbers"),
         (["plan", "{cloud}", "--camera-pose", "{folder}/sheared.txt"], "not a rigid transform"),
-        (["plan", "{cloud}", "--he", "0.3"], "unrecognized arguments: --he 0.3"),  # not --help
+        (["plan", "{cloud}", "--he", "0.3"], "plan: error: unrecognized arguments: --he 0.3"),
         (["plan", "{cloud}", "--pregrasp", "0.3"], "unrecognized arguments: --pregrasp"),
     ],
 )
