@@ -212,6 +212,11 @@ def test_a_storage_that_cannot_be_opened_is_refused_in_one_line(tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot be opened" in err[0] and message in err[0]
     assert sorted(p.name for p in out.iterdir()) == ["study.db"]  # no trial ran
+    if storage is not None:  # refused into a folder it would have made: none is left
+        fresh = tmp_path / "new" / "study"
+        assert main([*TUNE, "--budget", "1", *flags, "--out", str(fresh)]) == 2
+        assert "cannot be opened" in capsys.readouterr().err
+        assert not (tmp_path / "new").exists()
 
 
 @pytest.mark.parametrize(
