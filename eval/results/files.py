@@ -8,6 +8,8 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pandas as pd
@@ -189,3 +191,25 @@ def clear_run(out: Path, outputs: tuple[str, ...] = RUN_OUTPUTS) -> None:
             shutil.rmtree(path)
         else:
             path.unlink(missing_ok=True)
+
+
+@contextmanager
+def unclaimed_on_failure(
+    out: Path, written: tuple[str, ...], kept: Callable[[], bool]
+) -> Iterator[None]:
+    """Where the block fails before it has ``kept`` anything to resume from, removes what it
+    wrote into ``out`` (``written``: first the file saying what the folder holds, which it
+    claims if absent), or ``out`` itself with the folders above it if they did not exist: a
+    command refused part way (no object could be built, a storage that cannot be opened) leaves
+    the folder free for the next one."""
+    made = [path for path in (out, *out.parents) if not path.exists()]
+    claimed = not (out / written[0]).exists()
+    try:
+        yield
+    except BaseException:
+        if claimed and not kept():
+            if made:
+                shutil.rmtree(made[-1], ignore_errors=True)
+            else:
+                clear_run(out, written)
+        raise

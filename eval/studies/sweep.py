@@ -22,7 +22,14 @@ from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError, changed_field
 from eval.errors import ConfigValueError
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
-from eval.results.files import JOURNAL, SWEEP_INDEX, read_json, read_trials, refuse_other_kind
+from eval.results.files import (
+    JOURNAL,
+    SWEEP_INDEX,
+    read_json,
+    read_trials,
+    refuse_other_kind,
+    unclaimed_on_failure,
+)
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -110,9 +117,6 @@ def run_sweep(
     The points not yet done run together (``run_points``: one set of workers, one backend, on
     MJX one pool of worlds), each point's rows written as soon as the point is complete; on Ray
     they run one after another."""
-    from eval.execution.dispatch import run_points, run_trials
-    from eval.execution.journal import RowJournal
-
     configs = points(base, grid)
     for config in configs:  # every point refused now, not after the first has run
         config.check_planner_fields()
@@ -126,8 +130,27 @@ def run_sweep(
                 f"{out} holds another sweep ({_differences(previous, description)}); use a new "
                 "--out folder, or that sweep's own command to resume it"
             )
-    else:
-        write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))
+
+    def kept() -> bool:  # rows of a point, written or in its journal, to resume from
+        return any((out / "points").rglob("*.parquet"))
+
+    with unclaimed_on_failure(out, (SWEEP_INDEX, "points"), kept):
+        if not index.exists():
+            write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))
+        return _run_points(base, grid, configs, out, protocol)
+
+
+def _run_points(
+    base: RunConfig,
+    grid: dict[str, list],
+    configs: list[RunConfig],
+    out: Path,
+    protocol: ProtocolConfig | None,
+) -> pd.DataFrame:
+    """The sweep's points not yet done, run and written; every point's rows."""
+    from eval.execution.dispatch import run_points, run_trials
+    from eval.execution.journal import RowJournal
+
     paths = [out / "points" / f"{number:04d}.parquet" for number in range(len(configs))]
     todo = [number for number, path in enumerate(paths) if not path.exists()]
     # where a point keeps its rows while it runs (its journal, or its Ray shards)

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from pathlib import Path
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, TRIAL_FIELDS, RunConfig, RunConfigError, changed_fields
-from eval.results.files import refuse_other_kind
+from eval.results.files import refuse_other_kind, unclaimed_on_failure
 from eval.results.stats import mcnemar_p
 from eval.results.summary import rate_entry
 from eval.trial.protocol import ProtocolConfig
@@ -177,29 +176,24 @@ def tune(
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
     check_space(base, spaces)
     refuse_other_kind(out, "study")
-    made = [path for path in (out, *out.parents) if not path.exists()]
-    out.mkdir(parents=True, exist_ok=True)
-    storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     # A study trial that fails is logged by Optuna as a warning with its traceback; the failure
     # reaches the user anyway (a run's one line, or a bug's traceback), so once, not twice.
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    try:
+    with unclaimed_on_failure(out, ("study.db",), kept=lambda: False):  # opened, not run
+        out.mkdir(parents=True, exist_ok=True)
+        url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
         try:
             study = optuna.create_study(
                 study_name=study_name,
-                storage=storage,
+                storage=url,
                 direction="maximize",
                 load_if_exists=True,
                 sampler=optuna.samplers.TPESampler(seed=base.seed),
             )
         except (SQLAlchemyError, ImportError) as error:  # a bad URL, a missing driver, a
             reason = failure_line(error)  # damaged file
-            raise RunConfigError(f"study storage {storage}: cannot be opened ({reason})") from None
+            raise RunConfigError(f"study storage {url}: cannot be opened ({reason})") from None
         _claim(study, base, spaces, method)
-    except RunConfigError:  # refused before any work: no folder left of it
-        if made:
-            shutil.rmtree(made[-1], ignore_errors=True)
-        raise
 
     def objective(trial: optuna.Trial) -> float:
         values = {}

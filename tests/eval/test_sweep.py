@@ -136,6 +136,19 @@ def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
     assert "(its run fields differ in seed)" in capsys.readouterr().err
 
 
+def test_a_sweep_refused_before_any_row_leaves_its_folder_free(tmp_path, capsys):
+    broken = tmp_path / "broken.obj"
+    broken.write_text("v 0 0 0\n")  # a vertex, no triangle: no object to build
+    small = ["sweep", "--poses", "1", "--reps", "1", "--methods", "denoun", "--grid", "h=0.25"]
+    fresh, given = tmp_path / "new" / "sweep", tmp_path / "given"
+    given.mkdir()
+    for out in (fresh, given):
+        assert main([*small, "--objects", str(broken), "--out", str(out)]) == 2
+        assert "no object of the run could be built" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists() and list(given.iterdir()) == []
+    assert main([*small, "--objects", "tube", "--out", str(given)]) == 0  # not "another sweep"
+
+
 def test_a_run_and_a_sweep_do_not_write_into_each_others_folders(tmp_path, capsys):
     small = ["--objects", "tube", "--poses", "1", "--reps", "1", "--methods", "denoun"]
     run, sweep = tmp_path / "run", tmp_path / "sweep"
