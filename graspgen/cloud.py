@@ -51,6 +51,8 @@ def as_array(points: object) -> np.ndarray:
     """Checks the (N, 3) shape and returns a float array (no copy for float32/float64 input)."""
     try:
         array = np.asarray(points)
+        if np.iscomplexobj(array):  # casting would drop the imaginary parts with a warning
+            raise TypeError(f"complex values ({array.dtype}) are no coordinates")
         if array.dtype not in (np.float32, np.float64):
             array = array.astype(np.float64)
     except (TypeError, ValueError) as exc:

@@ -22,6 +22,7 @@ def test_errors_are_value_errors():
         (np.zeros((10, 2)), graspgen.InvalidCloudError, r"shape \(N, 3\)"),
         (np.zeros(9), graspgen.InvalidCloudError, "shape"),
         ("not a cloud", graspgen.InvalidCloudError, "numeric"),
+        (TABLE_ONLY + 1j, graspgen.InvalidCloudError, r"complex values \(complex128\)"),
         (np.full((100, 3), np.nan), graspgen.InvalidCloudError, "all 100 points are NaN"),
         (np.zeros((4, 3)), graspgen.InsufficientPointsError, "4 finite points"),
         (np.zeros((0, 3)), graspgen.InsufficientPointsError, "0 finite points"),
