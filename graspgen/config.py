@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import numbers
+import types
+import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -111,6 +115,10 @@ class GraspConfig:
     seed: int = field(default=0, metadata=_help("seed of RANSAC's random draws"))
 
     def __post_init__(self) -> None:
+        for name, kind in _scalar_fields().items():
+            value = getattr(self, name)
+            if value is not None or not kind.optional:
+                object.__setattr__(self, name, kind.checked(name, value))
         if self.crop is not None:
             lo, hi = _as_crop(self.crop)
             if np.any(lo > hi):
@@ -150,8 +158,13 @@ class GraspConfig:
             raise ConfigError(f"upright_angle_deg must be in (0, 90), got {self.upright_angle_deg}")
         if not 0.0 < self.top_percentile <= 100.0:
             raise ConfigError(f"top_percentile must be in (0, 100], got {self.top_percentile}")
-        if len(self.robot_position) != 3 or not np.all(np.isfinite(self.robot_position)):
+        try:
+            robot = np.asarray(self.robot_position, dtype=float)
+        except (TypeError, ValueError):
+            robot = np.array([np.nan])
+        if robot.shape != (3,) or not np.all(np.isfinite(robot)):
             raise ConfigError(f"robot_position needs 3 finite values, got {self.robot_position}")
+        object.__setattr__(self, "robot_position", tuple(robot.tolist()))
         if self.seed < 0:
             raise ConfigError(f"seed must be 0 or more, got {self.seed}")
 
@@ -170,3 +183,42 @@ def _as_crop(crop: Any) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise ConfigError(f"crop bounds must be finite, got {crop!r}")
     return lo, hi
+
+
+@dataclass(frozen=True)
+class _Scalar:
+    """What a scalar field holds: its type, and whether ``None`` is one of its values."""
+
+    kind: type
+    optional: bool
+
+    def checked(self, name: str, value: Any) -> Any:
+        """``value`` as the field's type (a NumPy number, an int for a float are taken)."""
+        if self.kind is bool:
+            if isinstance(value, bool | np.bool_):
+                return bool(value)
+        elif not isinstance(value, bool | np.bool_):
+            if self.kind is int and isinstance(value, numbers.Integral):
+                return int(value)
+            if self.kind is float and isinstance(value, numbers.Real):
+                if np.isfinite(value):
+                    return float(value)
+                raise ConfigError(f"{name} must be a finite number, got {value}")
+        words = {bool: "true or false", int: "an integer", float: "a number"}[self.kind]
+        raise ConfigError(f"{name} must be {words}{' or None' * self.optional}, got {value!r}")
+
+
+_UNIONS = (typing.Union, types.UnionType)
+
+
+@functools.cache
+def _scalar_fields() -> dict[str, _Scalar]:
+    """The fields typed bool, int or float (or one of them or None)."""
+    hints = typing.get_type_hints(GraspConfig)
+    scalars = {}
+    for name, hint in hints.items():
+        args = set(typing.get_args(hint)) if typing.get_origin(hint) in _UNIONS else set()
+        kinds = (args - {type(None)}) if args else {hint}
+        if len(kinds) == 1 and (kind := kinds.pop()) in (bool, int, float):
+            scalars[name] = _Scalar(kind, optional=type(None) in args)
+    return scalars

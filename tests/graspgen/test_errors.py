@@ -83,11 +83,35 @@ def test_object_smaller_than_the_minimum_cluster_is_refused():
         ({"round_ratio": 2.0}, "round_ratio"),
         ({"seed": -1}, "seed must be 0 or more"),
         ({"robot_position": (float("nan"), 0.0, 0.0)}, "robot_position needs 3 finite"),
+        ({"robot_position": ("a", "b", "c")}, "robot_position needs 3 finite"),
+        ({"pregrasp_distance": "0.3"}, "pregrasp_distance must be a number, got '0.3'"),
+        ({"pregrasp_distance": None}, "pregrasp_distance must be a number, got None"),
+        ({"voxel_size": "fine"}, "voxel_size must be a number or None, got 'fine'"),
+        ({"ransac_iterations": 2.5}, "ransac_iterations must be an integer, got 2.5"),
+        ({"seed": True}, "seed must be an integer, got True"),
+        ({"centroid_correction": "no"}, "centroid_correction must be true or false"),
+        ({"plane_threshold": float("inf")}, "plane_threshold must be a finite number"),
     ],
 )
 def test_bad_parameters_are_refused(changes, message):
     with pytest.raises(graspgen.ConfigError, match=message):
         graspgen.GraspConfig(**changes)
+
+
+def test_parameters_are_held_as_their_fields_types():
+    config = graspgen.GraspConfig(
+        ransac_iterations=np.int64(64),
+        pregrasp_distance=1,
+        voxel_size=np.float32(0.5),
+        centroid_correction=np.bool_(False),
+        robot_position=np.array([1, 0, 0]),
+    )
+    assert type(config.ransac_iterations) is int and config.ransac_iterations == 64
+    assert type(config.pregrasp_distance) is float and config.pregrasp_distance == 1.0
+    assert type(config.voxel_size) is float and config.voxel_size == 0.5
+    assert config.centroid_correction is False
+    assert config.robot_position == (1.0, 0.0, 0.0)
+    assert config.replace(voxel_size=None).voxel_size is None
 
 
 def test_unknown_method_is_refused_with_the_names_available():
