@@ -88,17 +88,26 @@ def _thread_alarm(seconds: float) -> Iterator[None]:
             if not state["ended"]:
                 state["set"] = _raise_in(target, expired)
 
-    timer = threading.Timer(seconds, expire)
+    try:
+        with _timer(seconds, expire):
+            yield
+    finally:
+        with lock:
+            state["ended"] = True
+            if state["set"]:
+                _raise_in(target, None)  # one not raised yet is withdrawn
+
+
+@contextmanager
+def _timer(seconds: float, call: Callable[[], None]) -> Iterator[None]:
+    """Calls ``call`` in a thread of its own once the block has run ``seconds``."""
+    timer = threading.Timer(seconds, call)
     timer.daemon = True
     timer.start()
     try:
         yield
     finally:
         timer.cancel()
-        with lock:
-            state["ended"] = True
-            if state["set"]:
-                _raise_in(target, None)  # one not raised yet is withdrawn
 
 
 def _with_seconds(seconds: float) -> Callable[[PlanTimeout], None]:
@@ -136,13 +145,8 @@ class Watchdog:
         if not seconds:
             yield
             return
-        timer = threading.Timer(seconds + min(seconds, HANG_GRACE), self._end)
-        timer.daemon = True
-        timer.start()
-        try:
+        with _timer(seconds + min(seconds, HANG_GRACE), self._end):
             yield
-        finally:
-            timer.cancel()
 
     def _end(self) -> None:
         self._noting()
