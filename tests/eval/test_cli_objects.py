@@ -148,6 +148,12 @@ def test_objects_build_exports_mjcf_that_mujoco_loads(tmp_path, capsys):
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "screwdriver.xml"))
     assert model.body("object").mass[0] == pytest.approx(0.12)  # the built-in's mass (kg)
     assert "wrote MJCF" in capsys.readouterr().out
+    (tmp_path / "file").write_text("")
+    assert main(["objects", "build", "tube", "--export", str(tmp_path / "file")]) == 2
+    assert capsys.readouterr().err == (  # named by the subcommand that refused it
+        f"graspeval objects build: error: --export {tmp_path / 'file'}: {tmp_path / 'file'} is "
+        "a file; give a folder\n"
+    )
 
 
 def test_a_glob_names_a_ycb_style_tree_of_objects(tmp_path, capsys):
