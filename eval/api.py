@@ -30,7 +30,13 @@ from eval.config import RunConfig
 from eval.errors import EvalError, RunConfigError
 from eval.execution.dispatch import run_trials, warn_planner_errors
 from eval.results import manifest, markdown, plot, summarise, trials_frame, write_atomic
-from eval.results.files import JOURNAL, RUN_FILES, clear_run, refuse_finished_run
+from eval.results.files import (
+    JOURNAL,
+    RUN_FILES,
+    clear_run,
+    file_in_the_way,
+    refuse_finished_run,
+)
 
 
 @dataclass(frozen=True)
@@ -61,7 +67,7 @@ class RunResult:
                 removed first).
         """
         out = Path(out_dir)
-        file = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+        file = file_in_the_way(out)
         if file is not None:
             raise EvalError(f"out_dir {out}: {file} is a file; give a folder")
         refuse_finished_run(out, overwrite, ("out_dir", "overwrite=True"))

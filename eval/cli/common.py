@@ -158,8 +158,10 @@ def writable_folder(folder: Path, flag: str) -> Path:
     """
     import tempfile
 
-    missing = [path for path in (folder, *folder.parents) if not path.exists()]
-    file = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+    from eval.results.files import file_in_the_way, missing_folders
+
+    missing = missing_folders(folder)
+    file = file_in_the_way(folder)
     if file is not None:
         raise UserError(f"{flag} {folder}: {file} is a file; give a folder")
     try:

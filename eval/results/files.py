@@ -150,6 +150,16 @@ RUN_OUTPUTS = (
 )  # fmt: skip
 
 
+def missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and the folders above it that do not exist, deepest first."""
+    return [path for path in (folder, *folder.parents) if not path.exists()]
+
+
+def file_in_the_way(folder: Path) -> Path | None:
+    """The file that ``folder`` is, or that one of the folders above it is; None for none."""
+    return next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+
+
 def unfinished(folder: Path) -> str:
     """What to say of a folder without trials.parquet: that there is no such folder, that it is
     a file, or that it holds a stopped run."""
@@ -202,7 +212,7 @@ def unclaimed_on_failure(
     claims if absent), or ``out`` itself with the folders above it if they did not exist: a
     command refused part way (no object could be built, a storage that cannot be opened) leaves
     the folder free for the next one."""
-    made = [path for path in (out, *out.parents) if not path.exists()]
+    made = missing_folders(out)
     claimed = not (out / written[0]).exists()
     try:
         yield
