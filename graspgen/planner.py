@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from graspgen import planners
 from graspgen.candidates import Target, side_grasp, top_grasp
 from graspgen.config import GraspConfig
-from graspgen.errors import ConfigError
+from graspgen.errors import ConfigError, UnknownPlannerError
 from graspgen.estimate import ObjectEstimate, estimate
 from graspgen.grasp import Grasp
 from graspgen.planners import PlanContext
@@ -148,8 +148,18 @@ def plan(
 
     Raises:
         GraspError: (or a subclass) for bad input: wrong shape, too few or no finite points,
-            no plane, nothing above the plane, a planner name that resolves to nothing.
+            no plane, nothing above the plane, a planner name that resolves to nothing, a
+            ``config`` that is no ``GraspConfig``.
     """
-    config = config or GraspConfig()
+    config = GraspConfig() if config is None else config
+    if not isinstance(config, GraspConfig):
+        raise ConfigError(
+            f"config must be a graspgen.GraspConfig (GraspConfig(**values) for a dict), got "
+            f"{type(config).__name__}"
+        )
+    if not (callable(method) or isinstance(method, str)):
+        raise UnknownPlannerError(
+            f"method must be a planner's name or a planner function, got {method!r}"
+        )
     function = method if callable(method) else planners.resolve(method).function
     return planners.call(function, points, config, reachable, context)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -96,6 +98,20 @@ def test_object_smaller_than_the_minimum_cluster_is_refused():
 def test_bad_parameters_are_refused(changes, message):
     with pytest.raises(graspgen.ConfigError, match=message):
         graspgen.GraspConfig(**changes)
+
+
+@pytest.mark.parametrize(
+    ("arguments", "error", "message"),
+    [
+        ({"config": {"pregrasp_distance": 0.3}}, graspgen.ConfigError, "GraspConfig(**values)"),
+        ({"method": None}, graspgen.UnknownPlannerError, "a planner's name or a planner function"),
+        ({"method": 3}, graspgen.UnknownPlannerError, "got 3"),
+    ],
+)
+def test_plan_refuses_a_config_or_method_of_another_kind(arguments, error, message):
+    view = scene_points([lying("box", (0.05, 0.03, 0.02), (0.45, 0.0), 0.0)])
+    with pytest.raises(error, match=re.escape(message)):
+        graspgen.plan(view, **arguments)
 
 
 def test_parameters_are_held_as_their_fields_types():
