@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from graspgen import planners
 from graspgen.candidates import Target, side_grasp, top_grasp
 from graspgen.config import GraspConfig
-from graspgen.errors import ConfigError, UnknownPlannerError
+from graspgen.errors import ConfigError
 from graspgen.estimate import ObjectEstimate, estimate
 from graspgen.grasp import Grasp
 from graspgen.planners import PlanContext
@@ -157,9 +157,6 @@ def plan(
             f"config must be a graspgen.GraspConfig (GraspConfig(**values) for a dict), got "
             f"{type(config).__name__}"
         )
-    if not (callable(method) or isinstance(method, str)):
-        raise UnknownPlannerError(
-            f"method must be a planner's name or a planner function, got {method!r}"
-        )
-    function = method if callable(method) else planners.resolve(method).function
+    # name_of refuses what is neither a name nor callable; a function is called as it is
+    function = method if callable(method) else planners.resolve(planners.name_of(method)).function
     return planners.call(function, points, config, reachable, context)

@@ -262,10 +262,15 @@ def name_of(planner: str | Callable[..., Grasp]) -> str:
     worker process can import it: define it at a module's top level).
 
     Raises:
-        UnknownPlannerError: a function that cannot be found again by its name.
+        UnknownPlannerError: a function that cannot be found again by its name, or something
+            that is neither a name nor callable.
     """
     if isinstance(planner, str):
         return planner
+    if not callable(planner):
+        raise UnknownPlannerError(
+            f"a planner is a name or a planner function, not {type(planner).__name__} {planner!r}"
+        )
     module = getattr(planner, "__module__", None)
     qualname = getattr(planner, "__qualname__", None) or _global_name(planner, module)
     target = f"{module}:{qualname}"

@@ -227,5 +227,7 @@ def test_evaluate_takes_a_planner_function_or_object_and_refuses_one_it_cannot_n
         eval.evaluate(objects=("tube",), methods=(local,))
     with pytest.raises(graspgen.UnknownPlannerError, match="top level of a module"):
         eval.evaluate(objects=("tube",), methods=(type(configured)(),))  # bound to no name
+    with pytest.raises(graspgen.UnknownPlannerError, match="not NoneType None"):
+        eval.evaluate(objects=("tube",), methods=(None,))  # was run as planner 'None:None'
     with pytest.raises(RunConfigError, match="unknown run field"):
         eval.evaluate(objects=("tube",), no_such_field=1)

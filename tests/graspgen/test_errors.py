@@ -104,8 +104,8 @@ def test_bad_parameters_are_refused(changes, message):
     ("arguments", "error", "message"),
     [
         ({"config": {"pregrasp_distance": 0.3}}, graspgen.ConfigError, "GraspConfig(**values)"),
-        ({"method": None}, graspgen.UnknownPlannerError, "a planner's name or a planner function"),
-        ({"method": 3}, graspgen.UnknownPlannerError, "got 3"),
+        ({"method": None}, graspgen.UnknownPlannerError, "a name or a planner function, not"),
+        ({"method": 3}, graspgen.UnknownPlannerError, "not int 3"),
     ],
 )
 def test_plan_refuses_a_config_or_method_of_another_kind(arguments, error, message):
