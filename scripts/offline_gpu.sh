@@ -28,6 +28,13 @@
 #                                      bench_padded.py (PADDED=1), bench_backends.py (not
 #                                      with BACKENDS=0) and, with PARITY=N, `run --reps N` through
 #                                      both backends here, compared row by row
+#   scripts/offline_gpu.sh save-kernels [LOGS] there, after bench, in a call of its own (a call
+#                                      brings back 8 files): the Warp kernels bench built, into
+#                                      LOGS as warp-kernels.tar.xz.NN (15 MB parts); copy them
+#                                      into .gpu4/ here
+#   scripts/offline_gpu.sh kernels [LOGS] there, before bench, with .gpu4/ copied over: those
+#                                      kernels installed, so the warm-up skips its kernel build
+#                                      (165 s on an H200; H100 and H200 are both sm_90)
 #   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: this machine's
 #                                      object cache (the hulls and poses of the pybullet wheel's
 #                                      1,000 objects, so the run finds it warm), then `graspeval
@@ -47,6 +54,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 parts=/tmp/gpu-parts  # what host keeps for bench: its part of warp, the prepared trials
 site=/tmp/site  # where host installs the wheels and bench warp
+export WARP_CACHE_PATH=/tmp/warp-kernels  # the kernels bench builds, carried back by it
 
 pins() {  # NAME==VERSION of each package named, as installed here
   python3 - "$@" <<'PY'
@@ -207,6 +215,19 @@ bench() {
   log "done in $((SECONDS - start)) s"
 }
 
+save_kernels() {
+  begin "$@"
+  tar -C "$WARP_CACHE_PATH" -cf - . | xz -T0 -6 | split -b 15000000 -d - "$logs/warp-kernels.tar.xz."
+  log "kernels saved: $(du -cb "$logs"/warp-kernels.tar.xz.* | tail -1 | cut -f1) bytes"
+}
+
+kernels() {
+  begin "$@"
+  mkdir -p "$WARP_CACHE_PATH"
+  cat .gpu4/warp-kernels.tar.xz.* | xz -d | tar -x -C "$WARP_CACHE_PATH"
+  log "kernels installed in $((SECONDS - start)) s: $(du -sh "$WARP_CACHE_PATH" | cut -f1)"
+}
+
 dataset() {
   begin "$@"
   if [[ ! -e "$site"/.warp ]]; then
@@ -227,7 +248,10 @@ case ${1:-} in
   stage) stage ;;
   host) host "${2:-}" ;;
   bench) bench "${2:-}" ;;
+  save-kernels) save_kernels "${2:-}" ;;
+  kernels) kernels "${2:-}" ;;
   dataset) dataset "${2:-}" ;;
-  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | bench [LOGS] | dataset [LOGS]" >&2
+  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | bench [LOGS] |" \
+       "save-kernels [LOGS] | dataset [LOGS]" >&2
      exit 2 ;;
 esac
