@@ -36,6 +36,10 @@ class Parser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:
+        typo = _INVALID_CHOICE.search(message)
+        if typo is not None:  # a subcommand's name mistyped: say which was meant
+            choices = [choice.strip(" '") for choice in typo["choices"].split(",")]
+            message = f"{message}{configargs.did_you_mean(typo['given'], choices)}"
         _refuse(self.prog, message)
 
     def parse_known_args(self, args=None, namespace=None):
@@ -54,6 +58,9 @@ class Parser(argparse.ArgumentParser):
         return namespace
 
 
+_INVALID_CHOICE = re.compile(
+    r"invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>[^)]*)\)"
+)
 _UNKNOWN_TO = "_graspeval_unknown_to"  # namespace key: the parser that met unknown arguments
 
 

@@ -23,6 +23,10 @@ def test_list_names_every_builtin(capsys):
     assert capsys.readouterr().err == (
         "graspeval objects list: error: unrecognized arguments: --bogus (see --help)\n"
     )
+    for argv, meant in ((["objects", "lst"], "list"), (["runx"], "run")):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert capsys.readouterr().err.endswith(f"(did you mean '{meant}'?) (see --help)\n")
 
 
 def test_list_of_items_prints_the_objects_a_run_of_them_takes(tmp_path, capsys):
