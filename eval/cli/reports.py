@@ -28,6 +28,11 @@ def _compare(args: argparse.Namespace) -> int:
     comparison = compare_runs(Path(args.a), Path(args.b))
     print(markdown(comparison), end="")
     if args.json:
+        from eval.results.files import file_in_the_way
+
+        file = file_in_the_way(Path(args.json).parent)
+        if file is not None:  # mkdir would say only "File exists"
+            raise UserError(f"--json {args.json}: {file} is a file, not a folder")
         try:
             Path(args.json).parent.mkdir(parents=True, exist_ok=True)
             Path(args.json).write_text(json.dumps(comparison, indent=1))

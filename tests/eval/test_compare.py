@@ -89,12 +89,18 @@ def test_cli_prints_the_table_and_writes_json(runs, tmp_path, capsys):
     assert out.is_file()
 
 
-@pytest.mark.parametrize("where", ["{folder}", "{folder}/trials.parquet/c.json"])
-def test_a_json_file_that_cannot_be_written_is_a_one_line_error(runs, capsys, where):
-    where = where.format(folder=runs[0])
+@pytest.mark.parametrize(
+    ("where", "why"),
+    [
+        ("{folder}", "cannot write it (Is a directory)"),
+        ("{folder}/trials.parquet/c.json", "{folder}/trials.parquet is a file, not a folder"),
+    ],
+)
+def test_a_json_file_that_cannot_be_written_is_a_one_line_error(runs, capsys, where, why):
+    where, why = where.format(folder=runs[0]), why.format(folder=runs[0])
     assert main(["compare", str(runs[0]), str(runs[1]), "--json", where]) == EXIT_USER_ERROR
     error = capsys.readouterr().err
-    assert error.count("\n") == 1 and f"--json {where}: cannot write it" in error
+    assert error.count("\n") == 1 and f"--json {where}: {why}" in error
 
 
 def test_a_folder_without_a_run_is_a_one_line_error(runs, tmp_path, capsys):
