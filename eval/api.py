@@ -100,7 +100,8 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
     names; a lone string is taken as a one-item tuple for ``objects`` and ``methods``.
 
     Raises:
-        RunConfigError: an unknown field or a value out of range (the message names it).
+        RunConfigError: an unknown field, a value out of range (the message names it), or a
+            ``config`` that is no ``RunConfig``.
         graspgen.GraspError, mjcf.ObjectError: a planner or object that cannot be used.
     """
     config = _config(config, fields)
@@ -129,6 +130,11 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
 
 
 def _config(config: RunConfig | None, fields: dict[str, Any]) -> RunConfig:
+    if config is not None and not isinstance(config, RunConfig):
+        raise RunConfigError(
+            f"config must be an eval.RunConfig, got {type(config).__name__} (give fields as "
+            "keywords: evaluate(poses=2), or evaluate(**values) for a dict)"
+        )
     known = {f.name for f in dataclasses.fields(RunConfig)}
     unknown = sorted(set(fields) - known)
     if unknown:

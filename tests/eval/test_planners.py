@@ -231,3 +231,5 @@ def test_evaluate_takes_a_planner_function_or_object_and_refuses_one_it_cannot_n
         eval.evaluate(objects=("tube",), methods=(None,))  # was run as planner 'None:None'
     with pytest.raises(RunConfigError, match="unknown run field"):
         eval.evaluate(objects=("tube",), no_such_field=1)
+    with pytest.raises(RunConfigError, match=r"config must be an eval.RunConfig, got dict"):
+        eval.evaluate({"poses": 1})  # was a TypeError from dataclasses.replace
