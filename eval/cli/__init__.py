@@ -88,17 +88,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser({_command(argv)}).parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
-    command = " ".join(filter(None, (args.command, getattr(args, "verb", None))))  # objects list
     try:
         with _stopped_by_sigterm():
             return handler(args)
     except (EvalError, GraspError, ObjectError) as exc:
-        sys.stderr.write(f"graspeval {command}: error: {exc}\n")
+        sys.stderr.write(f"{args.command_prog}: error: {exc}\n")
         return EXIT_USER_ERROR
     except RuntimeError as exc:
         if "MUJOCO_GL" not in str(exc):  # mujoco refuses the variable's value at its import
             raise
-        sys.stderr.write(f"graspeval {command}: error: {exc} (egl renders off-screen)\n")
+        sys.stderr.write(f"{args.command_prog}: error: {exc} (egl renders off-screen)\n")
         return EXIT_USER_ERROR
     except Terminated:
         sys.stderr.write("graspeval: terminated (SIGTERM)\n")

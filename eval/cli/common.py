@@ -79,8 +79,14 @@ def add_command(
     """A subcommand: its one-line ``summary`` in ``graspeval --help``, its ``description`` in
     its own, and the function that runs it."""
     parser = commands.add_parser(name, help=summary, description=description)
-    parser.set_defaults(handler=handler)
+    set_handler(parser, handler)
     return parser
+
+
+def set_handler(parser: argparse.ArgumentParser, handler) -> None:
+    """``handler`` runs what ``parser`` parsed; its refusals are named by the parser's ``prog``
+    (``graspeval objects build``), the deepest subcommand's where one nests in another."""
+    parser.set_defaults(handler=handler, command_prog=parser.prog)
 
 
 def run_config(args: argparse.Namespace):

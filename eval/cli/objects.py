@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from eval.cli.common import writable_folder
+from eval.cli.common import set_handler, writable_folder
 from eval.errors import RunConfigError
 
 if TYPE_CHECKING:
@@ -162,7 +162,7 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
     )
     listing.add_argument("objects", nargs="*", help=f"{items} (none: the built-ins)")
     listing.add_argument("--seed", type=int, default=0, help=seed)
-    listing.set_defaults(handler=list_objects)
+    set_handler(listing, list_objects)
     build = verbs.add_parser(
         "build", help="decompose objects into convex parts (cached) and compile them"
     )
@@ -214,4 +214,4 @@ def _objects_flags(objects: argparse.ArgumentParser) -> None:
         help="also write each object as MJCF (DIR/NAME.xml: its convex parts, visual mesh, "
         "inertia and friction, loadable by mujoco.MjModel.from_xml_path)",
     )
-    build.set_defaults(handler=build_objects)
+    set_handler(build, build_objects)
