@@ -142,7 +142,10 @@ def _raw_step(model, stored, n: int, steps: int, impl: str) -> dict:
 
     if impl == "warp":
         model = warp_model(model)
-    backend = MjxBackend(impl=impl)
+    # The ceiling is MJX's own JAX step; on one GPU the backend would choose graph mode native,
+    # which steps without JAX, so the JAX path's staged capture is named.
+    on_gpu = impl == "warp" and jax.default_backend() == "gpu"
+    backend = MjxBackend(impl=impl, graph_mode="warp_staged" if on_gpu else None)
     mx = backend._jax.put_model(model)
     contacts = backend.stats.contacts_per_world
     template = backend._jax.template(model, n, contacts, constraint_rows(model, contacts))
