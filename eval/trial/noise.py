@@ -164,31 +164,63 @@ def incidence_angles(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     the columns, each taken towards the neighbour nearer in depth: a pixel on the rim of a step
     takes its own surface's slope, not the gap's.
     """
-    rows, cols = np.indices(depth.shape)
-    points = np.stack(
-        [(cols - intrinsics.cx) * depth / intrinsics.fx,
-         (rows - intrinsics.cy) * depth / intrinsics.fy,
-         depth],
-        axis=-1,
-    )  # fmt: skip
-    normals = np.cross(_same_surface_difference(points, 1), _same_surface_difference(points, 0))
-    dot = np.abs(np.sum(normals * points, axis=-1))
-    norms = np.linalg.norm(normals, axis=-1) * np.linalg.norm(points, axis=-1)
+    height, width = depth.shape
+    # One (H, W) array a coordinate, not an (H, W, 3) stack: a view's noise is drawn per trial,
+    # and on the stack the same arithmetic took 3x as long.
+    points = (
+        (np.arange(width) - intrinsics.cx) * depth / intrinsics.fx,
+        (np.arange(height)[:, None] - intrinsics.cy) * depth / intrinsics.fy,
+        depth,
+    )
+    ax, ay, az = _same_surface_difference(points, 1)
+    bx, by, bz = _same_surface_difference(points, 0)
+    normals = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
+    dot = np.abs(sum_of_products(normals, points))
+    norms = np.sqrt(sum_of_products(normals, normals)) * np.sqrt(sum_of_products(points, points))
     with np.errstate(invalid="ignore", divide="ignore"):
         cosine = np.where(norms > 0, dot / norms, 0.0)
     return np.arccos(np.clip(np.nan_to_num(cosine), 0.0, 1.0))
 
 
-def _same_surface_difference(points: np.ndarray, axis: int) -> np.ndarray:
-    """Forward or backward difference along ``axis``, whichever changes the depth less."""
-    forward = np.diff(points, axis=axis, append=np.take(points, [-1], axis=axis))
-    backward = np.diff(points, axis=axis, prepend=np.take(points, [0], axis=axis))
-    forward_step = np.nan_to_num(np.abs(forward[..., 2]), nan=np.inf)
-    backward_step = np.nan_to_num(np.abs(backward[..., 2]), nan=np.inf)
+def sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Elementwise sum of ``a[i] * b[i]``, added in order (as NumPy sums a 3-vector)."""
+    total = a[0] * b[0]
+    for left, right in zip(a[1:], b[1:], strict=True):
+        total = total + left * right
+    return total
+
+
+def _same_surface_difference(points: tuple[np.ndarray, ...], axis: int) -> list[np.ndarray]:
+    """Forward or backward difference of each coordinate along ``axis``, whichever changes the
+    depth (the last coordinate) less."""
+    forward = [_forward_difference(coordinate, axis) for coordinate in points]
+    backward = [_shifted_back(difference, coordinate, axis)
+                for difference, coordinate in zip(forward, points, strict=True)]  # fmt: skip
+    forward_step = np.nan_to_num(np.abs(forward[-1]), nan=np.inf)
+    backward_step = np.nan_to_num(np.abs(backward[-1]), nan=np.inf)
     # At the image border one of the two is zero-length: take the other.
-    forward_step[np.all(forward == 0, axis=-1)] = np.inf
-    backward_step[np.all(backward == 0, axis=-1)] = np.inf
-    return np.where((forward_step <= backward_step)[..., None], forward, backward)
+    forward_step[np.logical_and.reduce([d == 0 for d in forward])] = np.inf
+    backward_step[np.logical_and.reduce([d == 0 for d in backward])] = np.inf
+    nearer = forward_step <= backward_step
+    return [np.where(nearer, f, b) for f, b in zip(forward, backward, strict=True)]
+
+
+def _forward_difference(values: np.ndarray, axis: int) -> np.ndarray:
+    """``values[i + 1] - values[i]`` along ``axis``; the last entry its value minus itself."""
+    return np.diff(values, axis=axis, append=np.take(values, [-1], axis=axis))
+
+
+def _shifted_back(forward: np.ndarray, values: np.ndarray, axis: int) -> np.ndarray:
+    """The backward difference from the forward one (``values[i] - values[i - 1]`` is the
+    forward difference at ``i - 1``); the first entry its value minus itself."""
+    backward = np.empty_like(forward)
+    body = [slice(None)] * forward.ndim
+    shifted = list(body)
+    first = list(body)
+    body[axis], shifted[axis], first[axis] = slice(1, None), slice(None, -1), slice(0, 1)
+    backward[tuple(body)] = forward[tuple(shifted)]
+    backward[tuple(first)] = values[tuple(first)] - values[tuple(first)]
+    return backward
 
 
 def _displaced(depth: np.ndarray, rng: np.random.Generator, sigma_px: float) -> np.ndarray:
@@ -196,20 +228,24 @@ def _displaced(depth: np.ndarray, rng: np.random.Generator, sigma_px: float) -> 
     if sigma_px <= 0:
         return depth.copy()
     height, width = depth.shape
-    rows, cols = np.indices(depth.shape)
-    rows = np.clip(rows + np.rint(rng.normal(0, sigma_px, depth.shape)).astype(int), 0, height - 1)
-    cols = np.clip(cols + np.rint(rng.normal(0, sigma_px, depth.shape)).astype(int), 0, width - 1)
-    return depth[rows, cols]
+    rows = np.arange(height)[:, None] + np.rint(rng.normal(0, sigma_px, depth.shape)).astype(int)
+    cols = np.arange(width) + np.rint(rng.normal(0, sigma_px, depth.shape)).astype(int)
+    flat = np.clip(rows, 0, height - 1) * width + np.clip(cols, 0, width - 1)
+    return depth.take(flat)
 
 
 def _edges(depth: np.ndarray, jump: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels next to a depth step over ``jump``, and the depth across the largest such step."""
+    """Pixels next to a depth step over ``jump``, and the depth across the largest such step
+    (the first of the neighbours above, below, left, right where steps tie)."""
     padded = np.pad(depth, 1, mode="edge")
     centre = padded[1:-1, 1:-1]
-    neighbours = np.stack(
-        [padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]]
-    )
-    steps = np.nan_to_num(np.abs(neighbours - centre), nan=0.0)
-    largest = np.argmax(steps, axis=0)
-    far = np.take_along_axis(neighbours, largest[None], axis=0)[0]
-    return steps.max(axis=0) > jump, far
+    largest = far = None
+    for neighbour in (padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]):
+        step = np.nan_to_num(np.abs(neighbour - centre), nan=0.0)
+        if largest is None:
+            largest, far = step, neighbour.copy()
+            continue
+        larger = step > largest
+        largest = np.where(larger, step, largest)
+        far = np.where(larger, neighbour, far)
+    return largest > jump, far
