@@ -175,14 +175,14 @@ def incidence_angles(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     ax, ay, az = _same_surface_difference(points, 1)
     bx, by, bz = _same_surface_difference(points, 0)
     normals = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-    dot = np.abs(sum_of_products(normals, points))
-    norms = np.sqrt(sum_of_products(normals, normals)) * np.sqrt(sum_of_products(points, points))
+    dot = np.abs(_sum_of_products(normals, points))
+    norms = np.sqrt(_sum_of_products(normals, normals)) * np.sqrt(_sum_of_products(points, points))
     with np.errstate(invalid="ignore", divide="ignore"):
         cosine = np.where(norms > 0, dot / norms, 0.0)
     return np.arccos(np.clip(np.nan_to_num(cosine), 0.0, 1.0))
 
 
-def sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np.ndarray:
+def _sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np.ndarray:
     """Elementwise sum of ``a[i] * b[i]``, added in order (as NumPy sums a 3-vector)."""
     total = a[0] * b[0]
     for left, right in zip(a[1:], b[1:], strict=True):
