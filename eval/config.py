@@ -18,9 +18,9 @@ if TYPE_CHECKING:
 
 _WORKSPACE = CellConfig().workspace
 # Objects padded into one model structure under MuJoCo Warp. The issue's rule: as many as keep
-# the step rate >= 80 % of five objects'. scripts/bench_padded.py on this 2-core VM's CPU (Warp's
-# CPU kernels, 64 worlds): 25 objects 1.04x, 50 0.79x, 100 0.75x, 250 0.61x. Not yet measured on
-# a GPU, where the answer may differ.
+# the step rate >= 80 % of five objects'. scripts/bench_padded.py on an H200 (8,192 worlds, 512
+# steps, 2026-12-21): 25 objects 0.891x the five objects' 6.34M steps/s, 100 0.692x, 250 0.489x;
+# 25 is the largest size measured within the rule (on this VM's CPU, 64 worlds, 50 was 0.79x).
 OBJECTS_PER_STRUCTURE = 25
 # A planner call's time limit: generous beside the built-ins (tens of milliseconds a view here)
 # and a learned planner's forward pass on a CPU (seconds), short beside a run's hours.
