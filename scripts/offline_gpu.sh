@@ -39,7 +39,7 @@
 #                                      object cache (the hulls and poses of the pybullet wheel's
 #                                      1,000 objects, so the run finds it warm), then `graspeval
 #                                      run --backend mjx --objects pybullet:all --poses 1
-#                                      --reps 10`
+#                                      --reps 10` (DATASET_REPS, DATASET_FLAGS: see dataset())
 #
 # Each timed program is stopped after RUN_TIMEOUT (240) s; logs and manifests go to LOGS ($OUT).
 # Called again on the same machine, a step skips the install and the warm-up, so a machine taken
@@ -240,7 +240,12 @@ dataset() {
     log "the object cache installed in $((SECONDS - start)) s"
   fi
   export GRASPEVAL_CACHE=/tmp/gpu-cache
-  run dataset10k --objects pybullet:all --poses 1 --reps 10
+  # DATASET_REPS=2 (about 4,000 rows) finishes within one call where the 19,980 rows did not,
+  # so its manifest shows where the time goes (pool widths, rebuilds, GPU seconds);
+  # DATASET_FLAGS tries other settings, e.g. "--mjx-objects-per-structure 100"
+  local reps=${DATASET_REPS:-10}
+  # shellcheck disable=SC2086  # the flags split into words
+  run "dataset_reps$reps" --objects pybullet:all --poses 1 --reps "$reps" ${DATASET_FLAGS:-}
   log "dataset done in $((SECONDS - start)) s"
 }
 
