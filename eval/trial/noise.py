@@ -166,7 +166,7 @@ def incidence_angles(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     """
     height, width = depth.shape
     # One (H, W) array a coordinate, not an (H, W, 3) stack: a view's noise is drawn per trial,
-    # and on the stack the same arithmetic took 3x as long.
+    # and on the stack the same arithmetic took 1.7x as long.
     points = (
         (np.arange(width) - intrinsics.cx) * depth / intrinsics.fx,
         (np.arange(height)[:, None] - intrinsics.cy) * depth / intrinsics.fy,

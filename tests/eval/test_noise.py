@@ -89,6 +89,18 @@ def test_incidence_angle_of_a_tilted_plane():
     assert centre == pytest.approx(tilt, abs=np.radians(0.5))
 
 
+def test_rims_of_a_step_and_the_image_border_keep_their_own_surfaces_angle():
+    # A table facing the camera at 1.2 m and a box top facing it at 0.9 m: every pixel, on the
+    # rims of the step and on the image border too, sees a surface whose normal is the optical
+    # axis, so its angle is the ray's own off-axis angle.
+    k = KINECT_V2_DEPTH
+    depth = np.full((k.height, k.width), 1.2)
+    depth[150:260, 200:330] = 0.9
+    rows, cols = np.indices(depth.shape)
+    off_axis = np.arctan(np.hypot((cols - k.cx) / k.fx, (rows - k.cy) / k.fy))
+    np.testing.assert_allclose(incidence_angles(depth, k), off_axis, atol=1e-6)
+
+
 def test_same_seed_same_noise_other_seed_other_noise(box_view):
     built, data = box_view
     a, _ = _depth(built, data, KinectV2Noise(), seed=1)
