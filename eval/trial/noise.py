@@ -193,9 +193,8 @@ def _sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np
 def _same_surface_difference(points: tuple[np.ndarray, ...], axis: int) -> list[np.ndarray]:
     """Forward or backward difference of each coordinate along ``axis``, whichever changes the
     depth (the last coordinate) less."""
-    forward = [_forward_difference(coordinate, axis) for coordinate in points]
-    backward = [_shifted_back(difference, coordinate, axis)
-                for difference, coordinate in zip(forward, points, strict=True)]  # fmt: skip
+    forward = [np.diff(p, axis=axis, append=np.take(p, [-1], axis=axis)) for p in points]
+    backward = [np.diff(p, axis=axis, prepend=np.take(p, [0], axis=axis)) for p in points]
     forward_step = np.nan_to_num(np.abs(forward[-1]), nan=np.inf)
     backward_step = np.nan_to_num(np.abs(backward[-1]), nan=np.inf)
     # At the image border one of the two is zero-length: take the other.
@@ -203,24 +202,6 @@ def _same_surface_difference(points: tuple[np.ndarray, ...], axis: int) -> list[
     backward_step[np.logical_and.reduce([d == 0 for d in backward])] = np.inf
     nearer = forward_step <= backward_step
     return [np.where(nearer, f, b) for f, b in zip(forward, backward, strict=True)]
-
-
-def _forward_difference(values: np.ndarray, axis: int) -> np.ndarray:
-    """``values[i + 1] - values[i]`` along ``axis``; the last entry its value minus itself."""
-    return np.diff(values, axis=axis, append=np.take(values, [-1], axis=axis))
-
-
-def _shifted_back(forward: np.ndarray, values: np.ndarray, axis: int) -> np.ndarray:
-    """The backward difference from the forward one (``values[i] - values[i - 1]`` is the
-    forward difference at ``i - 1``); the first entry its value minus itself."""
-    backward = np.empty_like(forward)
-    body = [slice(None)] * forward.ndim
-    shifted = list(body)
-    first = list(body)
-    body[axis], shifted[axis], first[axis] = slice(1, None), slice(None, -1), slice(0, 1)
-    backward[tuple(body)] = forward[tuple(shifted)]
-    backward[tuple(first)] = values[tuple(first)] - values[tuple(first)]
-    return backward
 
 
 def _displaced(depth: np.ndarray, rng: np.random.Generator, sigma_px: float) -> np.ndarray:
