@@ -193,15 +193,23 @@ def _sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np
 def _same_surface_difference(points: tuple[np.ndarray, ...], axis: int) -> list[np.ndarray]:
     """Forward or backward difference of each coordinate along ``axis``, whichever changes the
     depth (the last coordinate) less."""
-    forward = [np.diff(p, axis=axis, append=np.take(p, [-1], axis=axis)) for p in points]
-    backward = [np.diff(p, axis=axis, prepend=np.take(p, [0], axis=axis)) for p in points]
-    forward_step = np.nan_to_num(np.abs(forward[-1]), nan=np.inf)
-    backward_step = np.nan_to_num(np.abs(backward[-1]), nan=np.inf)
+    # Each coordinate's differences with its border pixels repeated: the forward ones are those
+    # from the second on, the backward ones those up to the last, each subtraction made once.
+    first, last = _along(axis, 0, 1), _along(axis, -1, None)
+    both = [np.diff(np.concatenate([p[first], p, p[last]], axis), axis=axis) for p in points]
+    steps = np.abs(both[-1])
+    steps[np.isnan(steps)] = np.inf  # a render's depth holds NaN where dropped, no infinity
     # At the image border one of the two is zero-length: take the other.
-    forward_step[np.logical_and.reduce([d == 0 for d in forward])] = np.inf
-    backward_step[np.logical_and.reduce([d == 0 for d in backward])] = np.inf
-    nearer = forward_step <= backward_step
-    return [np.where(nearer, f, b) for f, b in zip(forward, backward, strict=True)]
+    steps[np.logical_and.reduce([d == 0 for d in both])] = np.inf
+    forward, backward = _along(axis, 1, None), _along(axis, 0, -1)
+    nearer = steps[forward] <= steps[backward]
+    return [np.where(nearer, d[forward], d[backward]) for d in both]
+
+
+def _along(axis: int, start: int | None, stop: int | None) -> tuple[slice, slice]:
+    """The index of rows (``axis`` 0) or columns (1) ``start`` to ``stop`` of an image."""
+    part = slice(start, stop)
+    return (part, slice(None)) if axis == 0 else (slice(None), part)
 
 
 def _displaced(depth: np.ndarray, rng: np.random.Generator, sigma_px: float) -> np.ndarray:
@@ -222,11 +230,12 @@ def _edges(depth: np.ndarray, jump: float) -> tuple[np.ndarray, np.ndarray]:
     centre = padded[1:-1, 1:-1]
     largest = far = None
     for neighbour in (padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]):
-        step = np.nan_to_num(np.abs(neighbour - centre), nan=0.0)
+        step = np.abs(neighbour - centre)
+        step[np.isnan(step)] = 0.0
         if largest is None:
             largest, far = step, neighbour.copy()
             continue
         larger = step > largest
-        largest = np.where(larger, step, largest)
-        far = np.where(larger, neighbour, far)
+        np.copyto(largest, step, where=larger)
+        np.copyto(far, neighbour, where=larger)
     return largest > jump, far
