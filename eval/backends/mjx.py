@@ -44,11 +44,6 @@ class MjxUnavailableError(BackendUnavailableError):
 
 POOL_WORLDS = 16384  # the widest pool on a GPU
 POOL_FEED = 256  # trials a batch handed to a pool (it takes them as they are planned)
-# A pool's width moves in steps of its widest / POOL_WIDTH_STEPS, so a structure with few trials
-# gets about as many worlds. In steps of a sixteenth (1,024 of 16,384 worlds), pybullet:all
-# --reps 2 on an H200 (40 structures of ~100 trials, 2026-12-21) stepped 11.8 world steps a
-# trial step and took 388 s.
-POOL_WIDTH_STEPS = 128
 
 
 class MjxBackend:
@@ -190,7 +185,7 @@ class MjxBackend:
             self._device(),
             self.stats,
             max_width=self.pool,
-            quantum=max(1, self.pool // POOL_WIDTH_STEPS),
+            quantum=max(1, self.pool // 16),
             capacity_retries=CAPACITY_RETRIES,
         )
 

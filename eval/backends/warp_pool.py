@@ -28,18 +28,13 @@ from eval.backends.warp_worlds import Worlds, leading_columns, move_rows, on_str
 GROWTH = 1.5  # a pool that grows takes at least this factor more worlds: few rebuilds
 SHRINK_BELOW = 0.75  # a pool whose work fits in this share of its worlds is narrowed
 LENGTH_QUANTUM = 1024  # trial lengths the worlds take are rounded up to this many steps
-# A narrowing sheds at least the widest pool / NARROW_SHEDS worlds. On an H200 a step of the
-# worlds took about 1.3 ms + 0.32 us a world (bench_backends: 2.59 ms at 4,096 worlds, 6.47 ms at
-# 16,384) and a rebuild 0.57 s (a 10,020-row run: 18 in 10.2 s, 2026-12-21): shedding fewer than
-# about 1,000 of 16,384 saves less than the rebuild costs over a trial's few thousand steps left.
-NARROW_SHEDS = 16
 
 
 def next_width(width: int | None, demand: int, quantum: int, widest: int) -> int:
     """The pool's width for ``demand`` trials (running and waiting) when it has ``width``
     worlds (None: none yet): widened by ``GROWTH`` at least while the work outgrows it, narrowed
-    to fit once the work fills at most ``SHRINK_BELOW`` of it and that sheds ``widest /
-    NARROW_SHEDS`` worlds at least, else kept; a multiple of ``quantum``, at most ``widest``."""
+    to fit once the work fills at most ``SHRINK_BELOW`` of it, else kept; a multiple of
+    ``quantum``, at most ``widest``."""
 
     def fit(trials: int) -> int:
         return min(widest, max(quantum, -(-trials // quantum) * quantum))
@@ -48,9 +43,8 @@ def next_width(width: int | None, demand: int, quantum: int, widest: int) -> int
         return fit(demand)
     if demand > width:
         return fit(max(demand, round(width * GROWTH)))
-    narrower = fit(demand)
-    if demand <= SHRINK_BELOW * width and width - narrower >= widest // NARROW_SHEDS:
-        return narrower
+    if demand <= SHRINK_BELOW * width:
+        return fit(demand)
     return width
 
 

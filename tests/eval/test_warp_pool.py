@@ -158,7 +158,7 @@ def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
     np.testing.assert_allclose(results["again"], results["second"], atol=1e-6)
 
 
-def test_the_width_widens_by_half_at_least_narrows_to_fit_by_a_sixteenth_and_else_stays():
+def test_the_width_widens_by_half_at_least_narrows_to_fit_and_else_stays():
     from eval.backends.warp_pool import next_width
 
     quantum, widest = 1024, 16384
@@ -171,19 +171,3 @@ def test_the_width_widens_by_half_at_least_narrows_to_fit_by_a_sixteenth_and_els
     assert next_width(2048, 1500, quantum, widest) == 2048  # fits in 3/4, but needs all 2048
     assert next_width(4096, 1500, quantum, widest) == 2048  # the drain: narrowed to fit
     assert next_width(1024, 10, quantum, widest) == 1024  # never below one quantum
-    quantum = 128  # a narrowing sheds 16384 / 16 = 1024 worlds at least
-    assert next_width(None, 100, quantum, widest) == 128  # few trials: about as many worlds
-    assert next_width(2048, 1500, quantum, widest) == 2048  # 1536 would shed only 512
-    assert next_width(2048, 1000, quantum, widest) == 1024  # sheds 1024
-    assert next_width(2048, 100, quantum, widest) == 128
-    assert next_width(1024, 100, quantum, widest) == 1024  # 128 would shed only 896
-
-
-def test_a_structure_of_few_trials_gets_about_as_many_worlds(trials, alone):
-    # The widest pool 1,024 worlds: its width moves in steps of 1024 / 128 = 8, so the two trials
-    # of a structure run in 8 worlds (in steps of a sixteenth it was 64), for its four blocks.
-    second, second_alone = trials[1], alone[1]
-    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=1024)
-    np.testing.assert_allclose(backend.run(second), second_alone, atol=1e-6)
-    assert backend.stats.pool_widths == [8]
-    assert backend.stats.world_steps == 8 * 4 * BLOCK
