@@ -22,6 +22,14 @@ _WORKSPACE = CellConfig().workspace
 # steps, 2026-12-21): 25 objects 0.891x the five objects' 6.34M steps/s, 100 0.692x, 250 0.489x;
 # 25 is the largest size measured within the rule (on this VM's CPU, 64 worlds, 50 was 0.79x).
 OBJECTS_PER_STRUCTURE = 25
+# ... unless the objects have so few trials each that such structures hold fewer than
+# STRUCTURE_TRIALS: a structure's pool is then narrow, and a narrow pool's step costs nearly
+# what a wide one's does (on an H200 about 1.3 ms + 0.32 us a world), so many narrow pools
+# stepping in turn leave the GPU waiting. pybullet:all --poses 1 --reps 2 (4 trials an object):
+# 40 structures of 25 objects, 388 s on an H200; 4 of 250, 126 s on an H100 (2026-12-21). Up to
+# MOST_OBJECTS_PER_STRUCTURE, the largest size measured (0.49x the five objects' step rate).
+STRUCTURE_TRIALS = 4096
+MOST_OBJECTS_PER_STRUCTURE = 250
 # A planner call's time limit: generous beside the built-ins (tens of milliseconds a view here)
 # and a learned planner's forward pass on a CPU (seconds), short beside a run's hours.
 PLAN_TIMEOUT_SECONDS = 120.0
@@ -179,11 +187,13 @@ class RunConfig:
             "16384 worlds on a GPU, chunks on a CPU"
         ),
     )
-    mjx_objects_per_structure: int = field(
-        default=OBJECTS_PER_STRUCTURE,
+    mjx_objects_per_structure: int | None = field(
+        default=None,
         metadata=_help(
             "mjx warp: most objects padded into one model structure (one compilation, one "
-            "pool of worlds each); a structure's step slows with the hulls it carries"
+            "pool of worlds each); a structure's step slows with the hulls it carries; none: "
+            f"{OBJECTS_PER_STRUCTURE}, or as many as hold {STRUCTURE_TRIALS} trials (at most "
+            f"{MOST_OBJECTS_PER_STRUCTURE}) where the objects have few trials each"
         ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))
@@ -342,7 +352,7 @@ class RunConfig:
             raise RunConfigError("mjx_chunk, mjx_contacts and mjx_streams must be at least 1")
         if self.mjx_pool is not None and self.mjx_pool < 0:
             raise RunConfigError(f"mjx_pool must be 0 (no pool) or more, got {self.mjx_pool}")
-        if self.mjx_objects_per_structure < 1:
+        if self.mjx_objects_per_structure is not None and self.mjx_objects_per_structure < 1:
             raise RunConfigError(
                 "mjx_objects_per_structure must be at least 1, got "
                 f"{self.mjx_objects_per_structure}"

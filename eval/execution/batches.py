@@ -12,7 +12,12 @@ import numpy as np
 from tqdm import tqdm
 
 from eval.backends import Backend, Batch, SharedModel, make_backend
-from eval.config import RunConfig
+from eval.config import (
+    MOST_OBJECTS_PER_STRUCTURE,
+    OBJECTS_PER_STRUCTURE,
+    STRUCTURE_TRIALS,
+    RunConfig,
+)
 from eval.timer import Timer
 from eval.trial.objects import PreparedObject
 from eval.trial.prepare import Pending
@@ -39,12 +44,23 @@ def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str,
 def padded_scenes(
     prepared: dict[str, PreparedObject], config: RunConfig, backend: Backend
 ) -> PaddedScenes | None:
-    """The objects padded to model structures of at most ``config.mjx_objects_per_structure``
+    """The objects padded to model structures of at most ``objects_per_structure(config)``
     each, for a backend that batches them together."""
     if not backend.pads_objects:
         return None
     assets = [item.asset for item in prepared.values()]
-    return pad_in_groups(assets, config.mjx_objects_per_structure, config.gripper)
+    return pad_in_groups(assets, objects_per_structure(config), config.gripper)
+
+
+def objects_per_structure(config: RunConfig) -> int:
+    """``config.mjx_objects_per_structure``; if none, ``OBJECTS_PER_STRUCTURE``, raised to as
+    many objects as hold ``STRUCTURE_TRIALS`` trials (each object's: its poses, repetitions
+    and methods) but not past ``MOST_OBJECTS_PER_STRUCTURE``."""
+    if config.mjx_objects_per_structure is not None:
+        return config.mjx_objects_per_structure
+    per_object = config.poses * config.reps * len(config.methods)
+    holding = -(-STRUCTURE_TRIALS // per_object)
+    return min(MOST_OBJECTS_PER_STRUCTURE, max(OBJECTS_PER_STRUCTURE, holding))
 
 
 def trial_model(item: PreparedObject, trial: TrialSpec) -> mujoco.MjModel:

@@ -1,0 +1,33 @@
+"""How many objects share a padded model structure under MuJoCo Warp: the configured number, or
+25 raised until a structure holds 4,096 trials, at most 250 (counts worked by hand)."""
+
+from __future__ import annotations
+
+import pytest
+
+from eval.config import RunConfig
+from eval.execution.batches import objects_per_structure
+
+BOTH = ("denoun", "suzuki")
+
+
+@pytest.mark.parametrize(
+    ("poses", "reps", "methods", "expected"),
+    [
+        (3, 334, BOTH, 25),  # 2,004 trials an object: 25 objects hold far more than 4,096
+        (1, 10, BOTH, 205),  # 20 an object: 4,096 / 20 = 204.8, so 205 objects
+        (1, 10, ("denoun",), 250),  # 10 an object would take 410: held at 250
+        (1, 2, BOTH, 250),  # 4 an object: 1,024 objects, held at 250
+        (2, 50, BOTH, 25),  # 200 an object: 21 objects would do, 25 at least
+    ],
+)
+def test_structures_grow_to_hold_4096_trials_between_25_and_250_objects(
+    poses, reps, methods, expected
+):
+    config = RunConfig(poses=poses, reps=reps, methods=methods)
+    assert objects_per_structure(config) == expected
+
+
+def test_a_configured_number_of_objects_per_structure_is_kept():
+    config = RunConfig(poses=1, reps=2, methods=BOTH, mjx_objects_per_structure=7)
+    assert objects_per_structure(config) == 7
