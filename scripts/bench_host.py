@@ -7,7 +7,7 @@ drives it (worker processes, padded batches made in the main process), so its tr
 ceiling that no physics backend can raise. Prints JSON: wall and ``host_wall`` seconds, trials/s,
 the workers' core-seconds per stage, the main process's CPU seconds, and the machine.
 
-Run: ``python scripts/bench_host.py [--reps N] [--workers W] [--chunk C]``.
+Run: ``python scripts/bench_host.py [--reps N] [--workers W] [--chunk C] [--objects SET]``.
 """
 
 from __future__ import annotations
@@ -61,9 +61,13 @@ def main() -> None:
     parser.add_argument("--poses", type=int, default=3, help="resting poses of each object")
     parser.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
     parser.add_argument("--chunk", type=int, default=4096, help="trials a batch")
+    parser.add_argument(
+        "--objects", default=None, help="an object set, as run takes it (default: the built-ins)"
+    )
     args = parser.parse_args()
 
-    config = RunConfig(poses=args.poses, reps=args.reps, workers=args.workers)
+    objects = {} if args.objects is None else {"objects": (args.objects,)}
+    config = RunConfig(poses=args.poses, reps=args.reps, workers=args.workers, **objects)
     backend = InstantBackend(args.chunk)
     (point,) = prepare_points([config], ProtocolConfig(), backend)
     timer = point.timer
