@@ -33,11 +33,17 @@ SHARD_TRIALS = 8
 
 
 def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str, list[TrialSpec]]]:
-    """Each object's trials, in order, cut into shards of ``SHARD_TRIALS``."""
+    """Each object's trials, in order, cut into shards of ``SHARD_TRIALS``, a remainder of fewer
+    than half a shard joining the shard before it: each shard builds its object's scene and
+    opens a camera on it again (a dataset's 10 trials an object were shards of 8 and 2)."""
     cut = []
     for name in objects:
         mine = [t for t in trials if t.object == name]
-        cut += [(name, mine[i : i + SHARD_TRIALS]) for i in range(0, len(mine), SHARD_TRIALS)]
+        starts = list(range(0, len(mine), SHARD_TRIALS))
+        if len(starts) > 1 and len(mine) - starts[-1] < SHARD_TRIALS / 2:
+            starts.pop()
+        ends = [*starts[1:], len(mine)] if mine else []
+        cut += [(name, mine[a:b]) for a, b in zip(starts, ends, strict=True)]
     return cut
 
 

@@ -1,12 +1,15 @@
-"""How many objects share a padded model structure under MuJoCo Warp: the configured number, or
-25 raised until a structure holds 4,096 trials, at most 250 (counts worked by hand)."""
+"""How a run's trials are grouped: the shards of host work (8 trials of one object, a small
+remainder joined to the last), and the objects sharing a padded model structure under MuJoCo
+Warp (the configured number, or 25 raised until a structure holds 4,096 trials, at most 250);
+counts worked by hand."""
 
 from __future__ import annotations
 
 import pytest
 
 from eval.config import RunConfig
-from eval.execution.batches import objects_per_structure
+from eval.execution.batches import objects_per_structure, shards
+from eval.trial.sampling import TrialSpec
 
 BOTH = ("denoun", "suzuki")
 
@@ -31,3 +34,14 @@ def test_structures_grow_to_hold_4096_trials_between_25_and_250_objects(
 def test_a_configured_number_of_objects_per_structure_is_kept():
     config = RunConfig(poses=1, reps=2, methods=BOTH, mjx_objects_per_structure=7)
     assert objects_per_structure(config) == 7
+
+
+@pytest.mark.parametrize(
+    ("count", "sizes"),
+    [(10, [10]), (11, [11]), (12, [8, 4]), (3, [3]), (16, [8, 8]), (19, [8, 11]), (0, [])],
+)
+def test_an_objects_trials_are_shards_of_8_a_remainder_under_4_joining_the_last(count, sizes):
+    trials = [TrialSpec(i, "tube", 0, 0, i, (0.6, 0.0), 0.0, 1.0, 1.0, i) for i in range(count)]
+    cut = shards(("tube", "gloves"), trials)
+    assert [len(part) for _, part in cut] == sizes
+    assert [t for _, part in cut for t in part] == trials  # in order, each once
