@@ -128,6 +128,11 @@ class PaddedScenes:
         """The structure that pads object ``name``."""
         return self.scenes[self.index(name)]
 
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """The number of objects each structure pads."""
+        return tuple(len(padded.names) for padded in self.scenes)
+
 
 def pad_in_groups(
     assets: Sequence[ObjectAsset],

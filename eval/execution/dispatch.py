@@ -130,7 +130,9 @@ def run_points(
             for point in points:
                 _run_here(point, bar)
     for point in points:
-        point.timer.backend = backend.record()
+        padded = point.simulation.padded
+        structures = {} if padded is None else {"objects_per_structure": list(padded.sizes)}
+        point.timer.backend = backend.record() | structures
     return points
 
 

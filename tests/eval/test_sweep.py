@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -103,6 +104,11 @@ def test_objects_are_padded_in_structures_of_at_most_the_size_asked(tmp_path, mo
     assert sorted(map(sorted, backend.structures.values())) == [
         ["gloves", "tube"], ["screwdriver"]
     ]  # fmt: skip
+    manifest = json.loads((grouped / "manifest.json").read_text())
+    assert manifest["backend"]["objects_per_structure"] == [2, 1]
+    assert (
+        "objects_per_structure" not in json.loads((alone / "manifest.json").read_text())["backend"]
+    )
     pandas.testing.assert_frame_equal(
         pd.read_parquet(alone / "trials.parquet"), pd.read_parquet(grouped / "trials.parquet")
     )

@@ -67,6 +67,7 @@ def test_objects_padded_in_groups_fill_as_few_structures_of_near_equal_size(obje
     groups = pad_in_groups(assets, 2)
     assert [p.names for p in groups.scenes] == [("tube", "gloves"), ("screwdriver",)]
     assert groups.index("tube") == groups.index("gloves") == 0
+    assert groups.sizes == (2, 1)
     values = groups.of("screwdriver").values("screwdriver", own["screwdriver"])
     np.testing.assert_array_equal(values["body_mass"], own["screwdriver"].body_mass)
     assert [p.names for p in pad_in_groups(assets, 3).scenes] == [("tube", "gloves", "screwdriver")]
