@@ -28,6 +28,8 @@
 #                                      bench_padded.py (PADDED=1), bench_backends.py (not
 #                                      with BACKENDS=0) and, with PARITY=N, `run --reps N` through
 #                                      both backends here, compared row by row
+#   scripts/offline_gpu.sh warp [LOGS] there, with .gpu1/ copied over: only bench's install of
+#                                      warp, for a dataset call without the warm-up
 #   scripts/offline_gpu.sh save-kernels [LOGS] there, after bench, in a call of its own (a call
 #                                      brings back 8 files): the Warp kernels bench built, into
 #                                      LOGS as warp-kernels.tar.xz.NN (15 MB parts); copy them
@@ -179,8 +181,7 @@ run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and ro
   done
 }
 
-bench() {
-  begin "$@"
+install_warp() {  # with .gpu1/ copied over, after host: MuJoCo Warp into the site folder, once
   if [[ ! -e "$site"/.wheels ]]; then
     log "the wheels are not installed: run 'scripts/offline_gpu.sh host' first, .gpu2/ copied over"
     exit 1
@@ -190,6 +191,16 @@ bench() {
     touch "$site"/.warp
     log "warp installed in $((SECONDS - start)) s"
   fi
+}
+
+warp() {
+  begin "$@"
+  install_warp
+}
+
+bench() {
+  begin "$@"
+  install_warp
   [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
   local flags
   IFS=';' read -ra sets <<<"${RUN_FLAGS:-defaults}"
@@ -231,7 +242,7 @@ kernels() {
 dataset() {
   begin "$@"
   if [[ ! -e "$site"/.warp ]]; then
-    log "warp is not installed: run 'scripts/offline_gpu.sh host' and 'bench' first"
+    log "warp is not installed: run 'scripts/offline_gpu.sh host' and 'warp' (or 'bench') first"
     exit 1
   fi
   if [[ ! -e /tmp/gpu-cache ]]; then
@@ -252,11 +263,12 @@ dataset() {
 case ${1:-} in
   stage) stage ;;
   host) host "${2:-}" ;;
+  warp) warp "${2:-}" ;;
   bench) bench "${2:-}" ;;
   save-kernels) save_kernels "${2:-}" ;;
   kernels) kernels "${2:-}" ;;
   dataset) dataset "${2:-}" ;;
-  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | bench [LOGS] |" \
-       "save-kernels [LOGS] | dataset [LOGS]" >&2
+  *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | warp [LOGS] |" \
+       "bench [LOGS] | save-kernels [LOGS] | dataset [LOGS]" >&2
      exit 2 ;;
 esac
