@@ -171,3 +171,19 @@ def test_the_width_widens_by_half_at_least_narrows_to_fit_and_else_stays():
     assert next_width(2048, 1500, quantum, widest) == 2048  # fits in 3/4, but needs all 2048
     assert next_width(4096, 1500, quantum, widest) == 2048  # the drain: narrowed to fit
     assert next_width(1024, 10, quantum, widest) == 1024  # never below one quantum
+
+
+def test_new_worlds_hold_the_models_value_of_each_per_world_field_in_every_row():
+    from mujoco.mjx.third_party import mujoco_warp as mjw
+
+    from eval.backends.mjx_device import constraint_rows, warp_model
+    from eval.backends.warp_worlds import Worlds
+
+    model = warp_model(close_and_lift_batch()[0])
+    fields = ("geom_friction", "geom_rbound", "body_mass")
+    worlds = Worlds(
+        model, mjw.put_model(model), fields, 3, BLOCK, 1, 8, constraint_rows(model, 8), None
+    )
+    for name in fields:
+        expected = np.repeat(getattr(model, name)[None], 3, axis=0).astype(np.float32)
+        np.testing.assert_array_equal(getattr(worlds.model, name).numpy(), expected)
