@@ -60,18 +60,20 @@ def build_scene(
     gripper: str = "ezgripper",
     cell: CellConfig | None = None,
     padded_with: Sequence[ObjectAsset] = (),
+    mesh_slots: bool = False,
 ) -> Scene:
     """Compiles the cell with the UR5, the named gripper and ``asset`` on the table.
 
     With ``padded_with``, the scene is a shape for all those objects at once (see
-    ``mjcf.padded``): the object body carries every object's hulls, and placeholder mass
-    properties that each object's values replace.
+    ``mjcf.padded``): the object body carries every object's hulls (with ``mesh_slots``, only
+    as many hull geoms as the object with the most hulls has, every object's hulls as meshes
+    they can take), and placeholder mass properties that each object's values replace.
 
     Raises:
         ObjectError: unknown gripper name, or a scene that does not compile.
     """
     cell = cell or CellConfig()
-    spec, info = build_spec(asset, gripper, cell, padded_with)
+    spec, info = build_spec(asset, gripper, cell, padded_with, mesh_slots)
     try:
         model = spec.compile()
     except ValueError as exc:  # MuJoCo's compiler error, e.g. a degenerate mesh
@@ -84,6 +86,7 @@ def build_spec(
     gripper: str = "ezgripper",
     cell: CellConfig | None = None,
     padded_with: Sequence[ObjectAsset] = (),
+    mesh_slots: bool = False,
 ) -> tuple[mujoco.MjSpec, GripperInfo]:
     """The cell's ``MjSpec`` before compiling (see ``build_scene``), and the gripper's
     description.
@@ -108,16 +111,22 @@ def build_spec(
     add_cell(spec, cell)
     flange = add_ur5(spec, (0.0, 0.0, cell.table_top))
     info = GRIPPERS[gripper](spec, flange)
-    add_object(spec, (asset, *padded_with), (*cell.table_centre, cell.table_top + 0.3))
+    position = (*cell.table_centre, cell.table_top + 0.3)
+    add_object(spec, (asset, *padded_with), position, mesh_slots)
     _add_sensors(spec, info)
     return spec, info
 
 
 def add_object(
-    spec: mujoco.MjSpec, assets: Sequence[ObjectAsset], position: Sequence[float]
+    spec: mujoco.MjSpec,
+    assets: Sequence[ObjectAsset],
+    position: Sequence[float],
+    mesh_slots: bool = False,
 ) -> mujoco.MjsBody:
     """The object body at ``position`` (its free joint moves it) with the hulls of
-    ``assets[0]``; with more assets, padded for all."""
+    ``assets[0]``; with more assets, padded for all: every object's hulls as geoms, or with
+    ``mesh_slots`` as meshes only, the body carrying as many hull geoms as the most hulls of
+    one object (each world points them at its object's meshes)."""
     asset = assets[0]
     body = spec.worldbody.add_body(name=OBJECT, pos=list(position))
     body.explicitinertial = True
@@ -133,20 +142,11 @@ def add_object(
     for j, other in enumerate(assets):
         for i, hull in enumerate(other.hulls):
             spec.add_mesh(name=hull_mesh(i, j), uservert=np.asarray(hull, dtype=float).ravel())
-            body.add_geom(
-                name=hull_mesh(i, j),
-                type=mujoco.mjtGeom.mjGEOM_MESH,
-                meshname=hull_mesh(i, j),
-                # The object's material sets its contacts with the fingers (see OBJECT_PRIORITY);
-                # condim 4 keeps the pads' torsional friction against a twisting object.
-                friction=[other.friction, 0.005, 0.0001],
-                priority=OBJECT_PRIORITY,
-                condim=4,
-                rgba=[0.9, 0.5, 0.2, 0.35],
-                contype=1,
-                conaffinity=3,
-                group=3,
-            )
+            if not mesh_slots:
+                _add_hull_geom(body, hull_mesh(i, j), hull_mesh(i, j), other.friction)
+    for i in range(max(len(a.hulls) for a in assets) if mesh_slots else 0):
+        owner = next(j for j, other in enumerate(assets) if len(other.hulls) > i)
+        _add_hull_geom(body, hull_mesh(i), hull_mesh(i, owner), asset.friction)
     visual = spec.add_mesh(
         name="object_visual", uservert=asset.vertices.ravel(), userface=asset.faces.ravel()
     )
@@ -162,6 +162,23 @@ def add_object(
     )
     body.add_site(name="object_com", pos=[0, 0, 0], size=[0.005, 0, 0])
     return body
+
+
+def _add_hull_geom(body: mujoco.MjsBody, name: str, mesh: str, friction: float) -> None:
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname=mesh,
+        # The object's material sets its contacts with the fingers (see OBJECT_PRIORITY);
+        # condim 4 keeps the pads' torsional friction against a twisting object.
+        friction=[friction, 0.005, 0.0001],
+        priority=OBJECT_PRIORITY,
+        condim=4,
+        rgba=[0.9, 0.5, 0.2, 0.35],
+        contype=1,
+        conaffinity=3,
+        group=3,
+    )
 
 
 def hull_mesh(hull: int, owner: int = 0) -> str:

@@ -73,3 +73,29 @@ def test_objects_padded_in_groups_fill_as_few_structures_of_near_equal_size(obje
     assert [p.names for p in pad_in_groups(assets, 3).scenes] == [("tube", "gloves", "screwdriver")]
     with pytest.raises(PaddingError, match="not one of the padded objects"):
         groups.index("duct_tape")
+
+
+def test_mesh_slots_point_one_objects_worth_of_hull_geoms_at_each_objects_meshes(objects):
+    assets, own, _ = objects
+    padded = pad_scenes(assets, mesh_slots=True)
+    tube = own["tube"]  # the most hulls (8): the slot structure is the tube's own scene's shape
+    assert padded.model.ngeom == tube.ngeom and padded.model.nmesh == tube.nmesh + 2 + 3
+    for asset in assets:
+        model = own[asset.name]
+        values = padded.values(asset.name, model)
+        slots = padded.hull_geoms(asset.name)
+        np.testing.assert_array_equal(slots, np.arange(len(asset.hulls)) + slots[0])
+        theirs = [model.geom(f"object_hull_{i}").id for i in range(len(asset.hulls))]
+        for slot, geom in zip(slots, theirs, strict=True):
+            mesh, own_mesh = values["geom_dataid"][slot], model.geom_dataid[geom]
+            first, n = padded.model.mesh_vertadr[mesh], padded.model.mesh_vertnum[mesh]
+            own_first = model.mesh_vertadr[own_mesh]
+            assert n == model.mesh_vertnum[own_mesh]
+            np.testing.assert_array_equal(
+                padded.model.mesh_vert[first : first + n],
+                model.mesh_vert[own_first : own_first + n],
+            )
+        for field in ("geom_pos", "geom_quat", "geom_size", "geom_aabb", "geom_rbound"):
+            np.testing.assert_array_equal(values[field][slots], getattr(model, field)[theirs])
+        unused = np.arange(slots[0] + len(asset.hulls), slots[0] + 8)
+        assert np.isnan(values["geom_rbound"][unused]).all()  # absent from the broadphase
