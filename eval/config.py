@@ -191,9 +191,11 @@ class RunConfig:
         default=None,
         metadata=_help(
             "mjx warp: most objects padded into one model structure (one compilation, one "
-            "pool of worlds each); a structure's step slows with the hulls it carries; none: "
-            f"{OBJECTS_PER_STRUCTURE}, or as many as hold {STRUCTURE_TRIALS} trials (at most "
-            f"{MOST_OBJECTS_PER_STRUCTURE}) where the objects have few trials each"
+            "pool of worlds each); none: all in one in the native graph mode (each world "
+            "points a few hull geoms at its object's meshes), else "
+            f"{OBJECTS_PER_STRUCTURE} (a structure's step slows with the hulls it carries), or "
+            f"as many as hold {STRUCTURE_TRIALS} trials (at most {MOST_OBJECTS_PER_STRUCTURE}) "
+            "where the objects have few trials each"
         ),
     )
     seed: int = field(default=0, metadata=_help("seed of every random draw of the run"))

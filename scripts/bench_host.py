@@ -38,7 +38,7 @@ class InstantBackend:
     """Takes batches from a queue as the mjx backend does and returns NaN sensors at once."""
 
     name = "instant"
-    pads_objects = True
+    pads_objects = mesh_slots = True
     takes_queue = True
 
     def __init__(self, chunk: int) -> None:

@@ -23,6 +23,9 @@ class Backend(Protocol):
         chunk: trials it steps together (the batches the host fills are sized to it).
         pads_objects: it batches several objects' scenes on one padded structure
             (``Batch.shared``); otherwise a batch holds one object's trials.
+        mesh_slots: its padded structures point a few hull geoms at each world's meshes
+            (``mjcf.padded``), so a structure's step costs the same for any number of
+            objects and one structure takes them all.
         takes_queue: it also has ``run_queue(jobs, done) -> seconds``, taking ``(key, batch)``
             jobs from a queue until ``None`` as they fill, stepping them side by side and
             calling ``done(key, traces)`` for each; otherwise batches run one by one.
@@ -31,6 +34,7 @@ class Backend(Protocol):
     name: str
     chunk: int
     pads_objects: bool
+    mesh_slots: bool
     takes_queue: bool
 
     def run(self, batch: Batch) -> np.ndarray:

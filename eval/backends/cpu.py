@@ -37,6 +37,7 @@ class CpuBackend:
 
     name = "cpu"
     pads_objects = False  # a batch of one object's trials: C MuJoCo takes a model per trial
+    mesh_slots = False
     takes_queue = True
 
     def __init__(self, workers: int = 0, chunk: int = 32) -> None:

@@ -220,6 +220,12 @@ class MjxBackend:
         """Whether trials of different objects (see ``mjcf.padded``) can share a batch."""
         return self.impl == "warp"
 
+    @property
+    def mesh_slots(self) -> bool:
+        """Whether padded structures may point their hull geoms at each world's meshes: MuJoCo
+        Warp takes a mesh id per world, MJX's JAX path does not."""
+        return self.impl == "warp" and self.graph_mode == "native"
+
     def _model(self, batch: Batch) -> mujoco.MjModel:
         """The one model the batch's trials are simulated on (per-world values aside), as the
         implementation takes it."""
@@ -238,6 +244,11 @@ class MjxBackend:
                 raise MjxUnavailableError(
                     "trials of several objects, or with mass/friction jitter, share a batch "
                     "only under MuJoCo Warp: --mjx-impl warp, or the cpu backend"
+                )
+            if "geom_dataid" in batch.shared.values[0] and not self.mesh_slots:
+                raise MjxUnavailableError(
+                    "objects padded with per-world meshes (mjcf.padded, mesh_slots) run only "
+                    "in MuJoCo Warp's native graph mode: --mjx-impl warp --mjx-graph-mode native"
                 )
             return batch.shared.model
         model = batch.models[0]

@@ -17,8 +17,8 @@ import numpy as np
 from eval.backends import mjx_device
 from eval.backends.batch import Batch
 from eval.backends.mjx_device import control_blocks, state_slices
+from eval.backends.warp_worlds import flat_rows, on_stream
 from eval.backends.warp_worlds import kernels as worlds_kernels
-from eval.backends.warp_worlds import on_stream
 
 QUEUED_BLOCKS = 2  # blocks of steps a chunk may have queued on the GPU
 
@@ -164,6 +164,9 @@ def _with_world_values(device_model, batch: Batch, rows: np.ndarray):
     model = copy.copy(device_model)
     for name in batch.shared.values[0]:
         like = getattr(device_model, name)
-        stacked = np.stack([batch.shared.values[r][name] for r in rows]).astype(np.float32)
-        setattr(model, name, wp.array(stacked, dtype=like.dtype))
+        array = wp.empty((len(rows), *like.shape[1:]), dtype=like.dtype)
+        flat = flat_rows(array)  # MuJoCo's layout, row by row (geom_aabb: 6 values a geom)
+        stacked = np.stack([batch.shared.values[r][name] for r in rows]).reshape(len(rows), -1)
+        wp.copy(flat, wp.array(stacked, dtype=flat.dtype))
+        setattr(model, name, array)
     return model

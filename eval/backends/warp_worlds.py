@@ -145,12 +145,12 @@ class Worlds:
         self.width, self.length, self.contacts, self.fields = width, length, contacts, fields
         self.stream = stream
         self.model = copy.copy(device_model)
-        # Each world its own row, the model's value until a trial sets it: one row uploaded and
-        # copied to every world on the device (a 200-object structure's fields at 4,096 worlds
-        # were 146 MB to repeat and convert on the host, 0.6 s here, at every rebuild).
+        # Each world its own row, the model's value until a trial sets it: the device model's one
+        # row copied to every world on the device (a 200-object structure's fields at 4,096
+        # worlds were 146 MB to repeat and convert on the host, 0.6 s here, at every rebuild).
         first, every = wp.zeros(width, dtype=int), wp.array(np.arange(width), dtype=int)
         for name in fields:
-            one = wp.array(getattr(model, name)[None], dtype=getattr(device_model, name).dtype)
+            one = getattr(device_model, name)
             rows = wp.empty((width, *one.shape[1:]), dtype=one.dtype)
             move_rows(flat_rows(one), first, flat_rows(rows), every)
             setattr(self.model, name, rows)

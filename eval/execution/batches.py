@@ -50,12 +50,17 @@ def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str,
 def padded_scenes(
     prepared: dict[str, PreparedObject], config: RunConfig, backend: Backend
 ) -> PaddedScenes | None:
-    """The objects padded to model structures of at most ``objects_per_structure(config)``
-    each, for a backend that batches them together."""
+    """The objects padded to model structures for a backend that batches them together: all
+    in one where the backend points hull geoms at each world's meshes (its step cost does not
+    grow with the objects), else at most ``objects_per_structure(config)`` each; a number set
+    in ``config`` holds for both."""
     if not backend.pads_objects:
         return None
     assets = [item.asset for item in prepared.values()]
-    return pad_in_groups(assets, objects_per_structure(config), config.gripper)
+    slots = backend.mesh_slots
+    every = slots and config.mjx_objects_per_structure is None
+    per_structure = len(assets) if every else objects_per_structure(config)
+    return pad_in_groups(assets, per_structure, config.gripper, mesh_slots=slots)
 
 
 def objects_per_structure(config: RunConfig) -> int:

@@ -229,18 +229,16 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
 
 @pytest.fixture(scope="module")
 def tumbling():
-    """Two objects (8 and 2 hulls) tumbling onto the table: (object position sensor indices,
-    a batch of both in the padded scene, each one's sensors alone in its own scene: the
-    reference)."""
+    """Two objects (8 and 2 hulls) tumbling onto the table: (the objects, their scenes' models,
+    initial states, controls and checkpoints, the object position sensor indices, and each
+    one's sensors alone in its own scene: the reference)."""
     import mujoco
 
-    from eval.backends import Batch, SharedModel, initial_state
+    from eval.backends import Batch, initial_state
     from mjcf import library
-    from mjcf.padded import pad_scenes
 
     assets = [library.resolve(name) for name in ("tube", "gloves")]
     scenes = [scene.build_scene(a) for a in assets]
-    padded = pad_scenes(assets)
     states, controls = [], []
     for k, built in enumerate(scenes):
         data = built.home_data()
@@ -251,30 +249,49 @@ def tumbling():
         controls.append(np.tile(data.ctrl, (300, 1)))
     checkpoints = np.array([[50, 150, 299]] * 2)
     models = [s.model for s in scenes]
-    values = [padded.values(a.name, m) for a, m in zip(assets, models, strict=True)]
-    together = Batch(
-        models, np.array(states), controls, checkpoints, SharedModel(padded.model, values)
-    )
     alone = [
         mjx_backend.MjxBackend(impl="warp").run(
             Batch([model], np.array(states[k : k + 1]), controls[k : k + 1], checkpoints[:1])
         )[0]
         for k, model in enumerate(models)
     ]
-    return scenes[0].model.sensor("object_pos").adr[0] + np.arange(3), together, alone
+    pos = scenes[0].model.sensor("object_pos").adr[0] + np.arange(3)
+    return assets, models, np.array(states), controls, checkpoints, pos, alone
 
 
-@pytest.mark.parametrize("way", WAYS)
-def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, way):
+def _together(tumbling, mesh_slots: bool):
+    """A batch of both tumbling objects in their padded scene."""
+    from eval.backends import Batch, SharedModel
+    from mjcf.padded import pad_scenes
+
+    assets, models, states, controls, checkpoints, _, _ = tumbling
+    padded = pad_scenes(assets, mesh_slots=mesh_slots)
+    values = [padded.values(a.name, m) for a, m in zip(assets, models, strict=True)]
+    return Batch(models, states, controls, checkpoints, SharedModel(padded.model, values))
+
+
+@pytest.mark.parametrize(
+    ("mesh_slots", "way"),
+    [*((False, way) for way in WAYS), (True, "chunks"), (True, "pool")],
+)
+def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, mesh_slots, way):
     # The same trajectory as each object alone, to float32 rounding (in the pool, one world
-    # takes the second object after the first: its per-world fields replaced).
-    pos, together, alone = tumbling
+    # takes the second object after the first: its per-world fields replaced; with mesh slots,
+    # its hull geoms pointed at the other object's meshes).
+    *_, pos, alone = tumbling
     backend = mjx_backend.MjxBackend(impl="warp", **WAYS[way])
-    ours = backend.run(together)
+    ours = backend.run(_together(tumbling, mesh_slots))
     assert backend.stats.compiles == (way == "jax")
     for k, reference in enumerate(alone):
         np.testing.assert_allclose(ours[k][:, pos], reference[:, pos], atol=1e-5)
         assert ours[k][-1, pos[2]] < 0.1  # it fell onto the table, not through it
+
+
+def test_mesh_slots_are_refused_where_meshes_cannot_change_per_world(tumbling):
+    backend = mjx_backend.MjxBackend(impl="warp", **WAYS["jax"])
+    assert not backend.mesh_slots and mjx_backend.MjxBackend(impl="warp", **WAYS["pool"]).mesh_slots
+    with pytest.raises(mjx_backend.MjxUnavailableError, match="native graph mode"):
+        backend.run(_together(tumbling, mesh_slots=True))
 
 
 def test_a_cuda_graph_mode_is_refused_without_a_gpu():
