@@ -1,5 +1,7 @@
 """Steps/s and GPU memory of MuJoCo Warp against the number of objects padded into one model
-structure (``mjcf.padded``), for ``--sizes`` (default 5, 25, 100, 250), on one GPU.
+structure (``mjcf.padded``), for ``--sizes`` (default 5, 25, 100, 250, 1000), on one GPU, in
+each ``--layouts`` (default both): ``every`` (the body carries every object's hulls) and
+``slots`` (as many hull geoms as one object has, pointed at each world's meshes).
 
 The objects are synthetic so that the GPU host needs neither CoACD nor a dataset: object k is a
 cluster of 1 to 8 boxes (the hull counts CoACD gives real objects here: 2 to 8), 4 to 12 cm
@@ -56,14 +58,14 @@ def synthetic_object(k: int, rng: np.random.Generator):
     )
 
 
-def batch_of(assets: list, own: list, worlds: int, steps: int):
+def batch_of(assets: list, own: list, worlds: int, steps: int, mesh_slots: bool):
     """A padded batch: world w drops object w % len(assets) (its scene ``own[w]``) onto the
     table."""
     from eval.backends import Batch, SharedModel, initial_state
     from mjcf import scene
     from mjcf.padded import pad_scenes
 
-    padded = pad_scenes(assets)
+    padded = pad_scenes(assets, mesh_slots=mesh_slots)
     states, values, controls = [], [], []
     for built, asset in zip(own, assets, strict=True):
         data = built.home_data()
@@ -84,7 +86,7 @@ def batch_of(assets: list, own: list, worlds: int, steps: int):
     return padded, batch, own[0]
 
 
-def measure(assets: list, own: list, worlds: int, steps: int, contacts: int) -> dict:
+def measure(assets: list, own: list, worlds: int, steps: int, contacts: int, layout: str) -> dict:
     """Steps/s of one chunk of ``worlds`` worlds after a block of warm-up, GPU memory, and
     the highest object above the table at the end."""
     import warp as wp
@@ -94,7 +96,7 @@ def measure(assets: list, own: list, worlds: int, steps: int, contacts: int) -> 
     from eval.backends.warp_native import NativeWarp
 
     block = mjx_device.BLOCK_STEPS
-    padded, batch, one = batch_of(assets, own, worlds, steps + block)
+    padded, batch, one = batch_of(assets, own, worlds, steps + block, layout == "slots")
     model = warp_model(padded.model)
     device = "cuda:0" if wp.is_cuda_available() else "cpu"
     built_at = time.perf_counter()
@@ -111,6 +113,7 @@ def measure(assets: list, own: list, worlds: int, steps: int, contacts: int) -> 
     adr = one.model.sensor("object_pos").adr[0] + 2
     used = wp.get_mempool_used_mem_current(device) if device != "cpu" else 0
     return {
+        "layout": layout,
         "objects": len(assets),
         "hull_geoms": int(sum(len(a.hulls) for a in assets)),
         "ngeom": int(padded.model.ngeom),
@@ -125,7 +128,8 @@ def measure(assets: list, own: list, worlds: int, steps: int, contacts: int) -> 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--sizes", default="5,25,100,250", help="objects per padded structure")
+    parser.add_argument("--sizes", default="5,25,100,250,1000", help="objects per padded structure")
+    parser.add_argument("--layouts", default="every,slots", help="every, slots or both")
     parser.add_argument("--worlds", type=int, default=8192)
     parser.add_argument("--steps", type=int, default=1024, help="steps timed, after warm-up")
     parser.add_argument("--contacts", type=int, default=64, help="contact buffer per world")
@@ -140,9 +144,15 @@ def main() -> None:
     rng = np.random.default_rng(0)
     assets = [synthetic_object(k, rng) for k in range(max(sizes))]
     own = [scene.build_scene(a) for a in assets]
-    results = [measure(assets[:n], own[:n], args.worlds, args.steps, args.contacts) for n in sizes]
-    for entry in results:
-        entry["rate_vs_smallest"] = round(entry["steps_per_s"] / results[0]["steps_per_s"], 3)
+    results = []
+    for layout in args.layouts.split(","):
+        mine = [
+            measure(assets[:n], own[:n], args.worlds, args.steps, args.contacts, layout)
+            for n in sizes
+        ]
+        for entry in mine:
+            entry["rate_vs_smallest"] = round(entry["steps_per_s"] / mine[0]["steps_per_s"], 3)
+        results += mine
     device = wp.get_device("cuda:0" if wp.is_cuda_available() else "cpu")
     print(json.dumps({"device": device.name, "sizes": results}, indent=1))
 

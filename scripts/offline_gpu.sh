@@ -138,6 +138,10 @@ host() {
     ldconfig
     mkdir -p "$site" "$parts"
     python3 -m pip install -q --no-index --no-deps --no-compile --target "$site" .gpu2/*.whl
+    # Compiled on every core at once, as pip would one by one: without it the first run's 15
+    # spawned workers each compiled every module they import (the first dataset run on a fresh
+    # machine spent 32 s on 1,000 cached objects, a second 4 s).
+    python3 -m compileall -q -j0 "$site" >/dev/null || true
     xz -d <.gpu2/pybullet_data.tar.xz | tar -x -C "$site"
     cp -r .gpu2/warp.tar.xz.0[1-9] .gpu2/tube "$parts"/
     touch "$site"/.wheels
@@ -188,6 +192,7 @@ install_warp() {  # with .gpu1/ copied over, after host: MuJoCo Warp into the si
   fi
   if [[ ! -e "$site"/.warp ]]; then
     cat .gpu1/warp.tar.xz.00 "$parts"/warp.tar.xz.0[1-9] | xz -d | tar -x -C "$site"
+    python3 -m compileall -q -j0 "$site" >/dev/null || true  # what it added (see host)
     touch "$site"/.warp
     log "warp installed in $((SECONDS - start)) s"
   fi
