@@ -1,7 +1,7 @@
 """How a run's trials are grouped: the shards of host work (8 trials of one object, a small
 remainder joined to the last), and the objects sharing a padded model structure under MuJoCo
-Warp (the configured number, or 25 raised until a structure holds 4,096 trials, at most 250);
-counts worked by hand."""
+Warp (the configured number; all in one with mesh slots; else 25 raised until a structure holds
+4,096 trials, at most 250); counts worked by hand."""
 
 from __future__ import annotations
 
@@ -45,3 +45,29 @@ def test_an_objects_trials_are_shards_of_8_a_remainder_under_4_joining_the_last(
     cut = shards(("tube", "gloves"), trials)
     assert [len(part) for _, part in cut] == sizes
     assert [t for _, part in cut for t in part] == trials  # in order, each once
+
+
+@pytest.mark.parametrize(
+    ("mesh_slots", "configured", "sizes"),
+    [
+        (True, None, (3,)),  # slots: every object in one structure, whatever the rule says
+        (True, 2, (2, 1)),  # a configured number holds for slots too
+        (False, None, (3,)),  # every hull: 25 at least, so the three share one
+        (False, 1, (1, 1, 1)),
+    ],
+)
+def test_a_backend_with_mesh_slots_pads_all_objects_into_one_structure(
+    mesh_slots, configured, sizes
+):
+    from types import SimpleNamespace
+
+    from eval.execution.batches import padded_scenes
+    from mjcf import library
+
+    names = ("tube", "gloves", "screwdriver")
+    prepared = {name: SimpleNamespace(asset=library.resolve(name)) for name in names}
+    backend = SimpleNamespace(pads_objects=True, mesh_slots=mesh_slots)
+    config = RunConfig(objects=names, poses=1, reps=1, mjx_objects_per_structure=configured)
+    padded = padded_scenes(prepared, config, backend)
+    assert padded.sizes == sizes
+    assert all(scene.mesh_slots == mesh_slots for scene in padded.scenes)
