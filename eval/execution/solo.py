@@ -8,7 +8,7 @@ import multiprocessing
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from eval.execution.whereabouts import Whereabouts, start_worker
+from eval.execution.whereabouts import Whereabouts, one_thread_each, start_worker
 from mjcf.child import exit_cause
 
 
@@ -64,7 +64,8 @@ class SoloWorker:
         arguments = (child, self._whereabouts, self._initializer, self._initargs, self._work)
         # not a daemon: what it runs may start processes of its own (CoACD's child)
         self._process = context.Process(target=_serve, args=arguments)
-        self._process.start()
+        with one_thread_each():
+            self._process.start()
         child.close()
 
     def run(self, *task) -> object | Death:

@@ -78,3 +78,11 @@ def tell_then_finish_late(task: int, path: str) -> None:
 def call(task: int, function, *args):
     """A pool task that is ``function(task, *args)``: tasks of different kinds in one pool."""
     return function(task, *args)
+
+
+def threads(task: int) -> dict[str, str | None]:
+    """The thread settings of BLAS and OpenMP this process started with."""
+    return {name: os.environ.get(name) for name in THREAD_SETTINGS}
+
+
+THREAD_SETTINGS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")

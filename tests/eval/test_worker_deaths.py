@@ -329,3 +329,20 @@ def test_show_replays_a_planner_death_without_planning_it_again(monkeypatch, tmp
     done = subprocess.run(command, env=environment, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert [p.suffix for p in sorted((run / "show").iterdir())] == [".gif", ".png"]
+
+
+def test_workers_start_with_one_blas_thread_each_unless_the_user_set_one(monkeypatch):
+    from eval.execution.whereabouts import watched_pool
+
+    for name in solo_tasks.THREAD_SETTINGS:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    expected = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
+    pool = watched_pool(solo_tasks.threads, {0: (), 1: ()}, 2, solo_tasks.keep, (), {})
+    assert [settings for _, settings in pool] == [expected, expected]
+    solo = SoloWorker(solo_tasks.keep, (), solo_tasks.threads)
+    try:
+        assert solo.run(0) == expected
+    finally:
+        solo.close()
+    assert "OMP_NUM_THREADS" not in os.environ  # this process's own environment is unchanged
