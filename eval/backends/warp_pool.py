@@ -162,6 +162,7 @@ class WorldPool:
                 contacts,
                 constraint_rows(self.model, contacts),
                 self.stream,
+                field_rows=self.max_width,
             )
         trials, left = [None] * width, np.zeros(width, dtype=int)
         if old is not None:

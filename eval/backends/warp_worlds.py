@@ -124,6 +124,10 @@ class Worlds:
         contacts: contact buffer per world.
         constraint_rows: constraint rows per world.
         stream: the CUDA stream the worlds step on (None on a CPU).
+        field_rows: rows of each per-world field (default ``width``; world w reads row w). MuJoCo
+            Warp compiles its broadphase anew for every row count of these fields (the counts
+            are constants in its code: a first step at a new width took 0.4 to 3.4 s on this
+            VM's CPU), so a pool that changes width keeps one count.
     """
 
     def __init__(
@@ -137,6 +141,7 @@ class Worlds:
         contacts: int,
         constraint_rows: int,
         stream,
+        field_rows: int | None = None,
     ) -> None:
         import warp as wp
         from mujoco.mjx.third_party import mujoco_warp as mjw
@@ -148,10 +153,11 @@ class Worlds:
         # Each world its own row, the model's value until a trial sets it: the device model's one
         # row copied to every world on the device (a 200-object structure's fields at 4,096
         # worlds were 146 MB to repeat and convert on the host, 0.6 s here, at every rebuild).
-        first, every = wp.zeros(width, dtype=int), wp.array(np.arange(width), dtype=int)
+        field_rows = field_rows or width
+        first, every = wp.zeros(field_rows, dtype=int), wp.array(np.arange(field_rows), dtype=int)
         for name in fields:
             one = getattr(device_model, name)
-            rows = wp.empty((width, *one.shape[1:]), dtype=one.dtype)
+            rows = wp.empty((field_rows, *one.shape[1:]), dtype=one.dtype)
             move_rows(flat_rows(one), first, flat_rows(rows), every)
             setattr(self.model, name, rows)
         self.data = mjw.make_data(

@@ -287,6 +287,39 @@ def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, mes
         assert ours[k][-1, pos[2]] < 0.1  # it fell onto the table, not through it
 
 
+def test_a_pool_keeps_one_row_count_for_its_per_world_fields_at_every_width(tumbling, monkeypatch):
+    # MuJoCo Warp compiles its broadphase for each row count of the per-world fields: a pool
+    # whose fields followed its width compiled it again at every new width. Here the short
+    # batch's worlds end after one block and the pool narrows from 4 worlds to 2.
+    from eval.backends import warp_pool
+
+    rows = []
+
+    class Noted(warp_pool.Worlds):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            rows.append({getattr(self.model, name).shape[0] for name in self.fields})
+
+    monkeypatch.setattr(warp_pool, "Worlds", Noted)
+    *_, pos, alone = tumbling
+    full = _together(tumbling, mesh_slots=True)
+    short = dataclasses.replace(
+        full,
+        controls=[c[:SHORT_BLOCK] for c in full.controls],
+        checkpoints=np.minimum(full.checkpoints, SHORT_BLOCK - 1),
+    )
+    jobs = queue.Queue()
+    for job in (("short", short), ("full", full), None):
+        jobs.put(job)
+    results = {}
+    backend = mjx_backend.MjxBackend(impl="warp", **{**WAYS["pool"], "pool": 4})
+    backend.run_queue(jobs, results.__setitem__)
+    assert backend.stats.pool_widths == [4, 2] and rows == [{4}, {4}]
+    for k, reference in enumerate(alone):
+        np.testing.assert_allclose(results["full"][k][:, pos], reference[:, pos], atol=1e-5)
+        np.testing.assert_allclose(results["short"][k][0, pos], reference[0, pos], atol=1e-5)
+
+
 def test_mesh_slots_are_refused_where_meshes_cannot_change_per_world(tumbling):
     backend = mjx_backend.MjxBackend(impl="warp", **WAYS["jax"])
     assert not backend.mesh_slots and mjx_backend.MjxBackend(impl="warp", **WAYS["pool"]).mesh_slots

@@ -181,9 +181,8 @@ def test_new_worlds_hold_the_models_value_of_each_per_world_field_in_every_row()
 
     model = warp_model(close_and_lift_batch()[0])
     fields = ("geom_friction", "geom_rbound", "body_mass")
-    worlds = Worlds(
-        model, mjw.put_model(model), fields, 3, BLOCK, 1, 8, constraint_rows(model, 8), None
-    )
-    for name in fields:
-        expected = np.repeat(getattr(model, name)[None], 3, axis=0).astype(np.float32)
+    rows = constraint_rows(model, 8)
+    worlds = Worlds(model, mjw.put_model(model), fields, 3, BLOCK, 1, 8, rows, None, field_rows=5)
+    for name in fields:  # as many rows as asked for, more than the worlds (a pool's widest)
+        expected = np.repeat(getattr(model, name)[None], 5, axis=0).astype(np.float32)
         np.testing.assert_array_equal(getattr(worlds.model, name).numpy(), expected)
