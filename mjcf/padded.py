@@ -119,11 +119,12 @@ class PaddedScene:
 
 
 def _same_mesh(a: mujoco.MjModel, mesh_a: int, b: mujoco.MjModel, mesh_b: int) -> bool:
-    """Whether mesh ``mesh_a`` of ``a`` compiled to the vertices of mesh ``mesh_b`` of ``b``."""
+    """Whether mesh ``mesh_a`` of ``a`` compiled to the vertices of mesh ``mesh_b`` of ``b``
+    (bit for bit: the same vertices compile alike in any scene)."""
     if a.mesh_vertnum[mesh_a] != b.mesh_vertnum[mesh_b]:
         return False
     first_a, first_b, n = a.mesh_vertadr[mesh_a], b.mesh_vertadr[mesh_b], a.mesh_vertnum[mesh_a]
-    return np.allclose(a.mesh_vert[first_a : first_a + n], b.mesh_vert[first_b : first_b + n])
+    return np.array_equal(a.mesh_vert[first_a : first_a + n], b.mesh_vert[first_b : first_b + n])
 
 
 def pad_scenes(
