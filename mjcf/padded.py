@@ -61,6 +61,15 @@ class PaddedScene:
     names: tuple[str, ...]
     hulls: tuple[int, ...]  # hull count of each object
     mesh_slots: bool = False
+    _owners: dict[str, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # A structure may pad a thousand objects, and every trial's values look its object up
+        # (a name given twice: its first place, as names.index gave).
+        owners: dict[str, int] = {}
+        for n, name in enumerate(self.names):
+            owners.setdefault(name, n)
+        object.__setattr__(self, "_owners", owners)
 
     def hull_geoms(self, name: str) -> np.ndarray:
         """Geom ids of the hulls of object ``name``."""
@@ -113,9 +122,9 @@ class PaddedScene:
         return np.array([self.model.mesh(hull_mesh(i, owner)).id for i in range(self.hulls[owner])])
 
     def _owner(self, name: str) -> int:
-        if name not in self.names:
+        if name not in self._owners:
             raise PaddingError(f"{name!r} is not one of the padded objects {list(self.names)}")
-        return self.names.index(name)
+        return self._owners[name]
 
 
 def _same_mesh(a: mujoco.MjModel, mesh_a: int, b: mujoco.MjModel, mesh_b: int) -> bool:
