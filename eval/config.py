@@ -17,8 +17,10 @@ if TYPE_CHECKING:
     from mjcf.grippers import GripperInfo
 
 _WORKSPACE = CellConfig().workspace
-# Objects padded into one model structure under MuJoCo Warp. The issue's rule: as many as keep
-# the step rate >= 80 % of five objects'. scripts/bench_padded.py on an H200 (8,192 worlds, 512
+# Objects padded into one model structure under MuJoCo Warp where every object's hulls are on
+# the body (warp_staged; the native mode's mesh slots take all objects in one structure: 1,000
+# still 0.76x five objects' rate in bench_padded.py, H200 2026-12-22). The issue's rule: as
+# many as keep the step rate >= 80 % of five objects'. bench_padded.py on an H200 (8,192 worlds, 512
 # steps, 2026-12-21): 25 objects 0.891x the five objects' 6.34M steps/s, 100 0.692x, 250 0.489x;
 # 25 is the largest size measured within the rule (on this VM's CPU, 64 worlds, 50 was 0.79x).
 OBJECTS_PER_STRUCTURE = 25
