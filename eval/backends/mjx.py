@@ -44,6 +44,7 @@ class MjxUnavailableError(BackendUnavailableError):
 
 POOL_WORLDS = 16384  # the widest pool on a GPU
 POOL_FEED = 256  # trials a batch handed to a pool (it takes them as they are planned)
+TIMELINE_SECONDS = 1.0  # the pool's timeline in the manifest: an entry about this often
 
 
 class MjxBackend:
@@ -170,11 +171,25 @@ class MjxBackend:
                 if id(source) not in pools:
                     pools[id(source)] = source, self._pool(self._model(batch), batch)
                 pools[id(source)][1].add(opened, range(opened.running))
+            if not feed.more and self.stats.fed_seconds is None:
+                self.stats.fed_seconds = round(time.perf_counter() - start, 3)
             for _, pool in pools.values():
                 if pool.busy:
                     pool.advance()
+            self._sample(start, [pool for _, pool in pools.values()])
+        self._sample(start, [pool for _, pool in pools.values()], last=True)
         self.stats.gpu_seconds += sum(pool.staging.gpu_seconds() for _, pool in pools.values())
         return time.perf_counter() - start - feed.idle
+
+    def _sample(self, start: float, pools: list[WorldPool], last: bool = False) -> None:
+        """Adds the pools' worlds and trials to the timeline, ``TIMELINE_SECONDS`` after the
+        entry before (``last``: whenever)."""
+        now = time.perf_counter() - start
+        timeline = self.stats.timeline
+        if not last and timeline and now - timeline[-1][0] < TIMELINE_SECONDS:
+            return
+        counts = [sum(p.width for p in pools), sum(p.running for p in pools)]
+        timeline.append([round(now, 3), *counts, sum(len(p.waiting) for p in pools)])
 
     def _pool(self, model: mujoco.MjModel, batch: Batch) -> WorldPool:
         """A pool of worlds for the model structure of ``batch``."""

@@ -19,6 +19,10 @@ class MjxStats:
     gpu_seconds: float = 0.0  # pool: seconds the GPU spent on blocks of steps (CUDA events)
     pool_widths: list[int] = field(default_factory=list)  # pool: each set of worlds, in turn
     rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
+    # pool: [seconds into the physics, worlds, trials running, trials waiting] of all pools,
+    # about every TIMELINE_SECONDS and at the end: where a run's wall went (feeding, draining)
+    timeline: list[list[float]] = field(default_factory=list)
+    fed_seconds: float | None = None  # pool: seconds into the physics when the last batch came
     precision: str = "float32"
     deterministic: bool = True
     contacts_per_world: int = 0

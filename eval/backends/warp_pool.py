@@ -109,7 +109,7 @@ class WorldPool:
     @property
     def busy(self) -> bool:
         """Whether trials wait, run or have sensors on their way."""
-        return bool(self.waiting or self._reading or self._running)
+        return bool(self.waiting or self._reading or self.running)
 
     def advance(self) -> None:
         """Loads waiting trials into free worlds (resizing the pool if the work asks), queues a
@@ -118,20 +118,26 @@ class WorldPool:
         with on_stream(self.device, self.stream):
             self._resize()
             self._load()
-            if self._running:
+            if self.running:
                 self._step_block()
             self._read_out()
-        while len(self._reading) > (1 if self.waiting or self._running else 0):
+        while len(self._reading) > (1 if self.waiting or self.running else 0):
             self._deliver(self._reading.popleft())
 
     @property
-    def _running(self) -> int:
+    def running(self) -> int:
+        """Trials in the pool's worlds."""
         return sum(t is not None for t in self._trial)
+
+    @property
+    def width(self) -> int:
+        """The pool's worlds (0 before its first trials)."""
+        return 0 if self.worlds is None else self.worlds.width
 
     def _resize(self) -> None:
         """A new set of worlds when the work outgrows the pool, no longer fills it, needs longer
         trials or larger contact buffers; the running worlds move into it."""
-        demand = self._running + len(self.waiting)
+        demand = self.running + len(self.waiting)
         if not demand:
             return
         worlds = self.worlds

@@ -93,6 +93,7 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     results = {}
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=4)
     collecting_while_capturing = _watch_captures(monkeypatch)
+    monkeypatch.setattr(mjx_backend, "TIMELINE_SECONDS", 0.0)  # an entry every round
     backend.run_queue(jobs, results.__setitem__)
     np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
     np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
@@ -103,6 +104,12 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     # and not at every block: a full collection costs more than a block of steps.
     assert collecting_while_capturing == [False] * len(backend.stats.pool_widths)
     assert gc.isenabled()
+    # The timeline: worlds, trials running and waiting after each round (trials that ended in
+    # its block no longer running), then once more at the end; the last batch came in round 3.
+    timeline = backend.stats.timeline
+    counts = [entry[1:] for entry in timeline]
+    assert counts == [[2, 1, 0], [1, 1, 0], [3, 3, 0], [3, 2, 0], [2, 2, 0], [2, 0, 0], [2, 0, 0]]
+    assert timeline[1][0] <= backend.stats.fed_seconds <= timeline[2][0]
 
 
 def _watch_captures(monkeypatch) -> list[bool]:
