@@ -21,7 +21,8 @@ import mujoco
 import numpy as np
 
 from eval.trial.noise import KinectV2Noise
-from eval.trial.render import scene_camera
+from eval.trial.render import DepthCamera, scene_camera
+from graspgen.cloud import depth_to_points
 from mjcf import library, poses, scene
 
 
@@ -29,6 +30,25 @@ def _seconds(fn) -> tuple[float, object]:
     start = time.perf_counter()
     result = fn()
     return time.perf_counter() - start, result
+
+
+def _view_parts(camera: DepthCamera, data: mujoco.MjData, renders: int) -> dict[str, float]:
+    """Median milliseconds of each part of a noisy view: the depth render, the object's mask
+    (the segmentation render the noise's reflectivity needs), the noise, the back-projection."""
+    noise, rng = KinectV2Noise(), np.random.default_rng(0)
+    depth, mask = camera.depth(data), camera.object_mask(data)
+    reflectivity = np.where(mask, *camera.reflectivity)
+    pose = camera.pose(data)
+    parts = {
+        "depth_render": lambda: camera.depth(data),
+        "object_mask": lambda: camera.object_mask(data),
+        "noise": lambda: noise.apply(depth, rng, camera.intrinsics, reflectivity),
+        "back_projection": lambda: depth_to_points(depth, camera.intrinsics, pose),
+    }
+    return {
+        name: round(1e3 * float(np.median([_seconds(part)[0] for _ in range(renders)])), 2)
+        for name, part in parts.items()
+    }
 
 
 def main() -> None:
@@ -51,6 +71,7 @@ def main() -> None:
                     _seconds(lambda d=data: camera.view(d, KinectV2Noise(), 0).points)[0]
                     for _ in range(args.renders)
                 ]
+                parts = _view_parts(camera, data, args.renders)
             report["objects"][name] = {
                 "hulls": len(asset.hulls),
                 "build_cold_s": round(cold, 3),
@@ -58,6 +79,7 @@ def main() -> None:
                 "scene_compile_s": round(compile_s, 4),
                 "depth_render_ms_median": round(1e3 * float(np.median(depth_s)), 2),
                 "noisy_cloud_ms_median": round(1e3 * float(np.median(cloud_s)), 2),
+                "noisy_cloud_parts_ms_median": parts,
             }
     report["machine"] = {
         "cpu": platform.processor() or platform.machine(),
