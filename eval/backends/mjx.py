@@ -221,7 +221,7 @@ class MjxBackend:
     def _open(self, key, batch: Batch, done) -> ChunkedBatch:
         model = self._model(batch)
         if self.graph_mode == "native":
-            start = NativeWarp(model, batch, self._device()).start
+            start = NativeWarp(model, batch, self._device(), field_rows=self.chunk).start
             multiple, pow2 = 1, False
         else:
             devices = self._devices()

@@ -58,15 +58,22 @@ def worlds_at(model: mujoco.MjModel, states: np.ndarray, contacts: int, constrai
 
 class NativeWarp:
     """MuJoCo Warp for the trials of one batch; the model goes to the device once, and each
-    chunk of trials starts as a ``ChunkRun`` of its own."""
+    chunk of trials starts as a ``ChunkRun`` of its own.
 
-    def __init__(self, model: mujoco.MjModel, batch: Batch, device: str) -> None:
+    ``field_rows``: rows of each per-world field, at least (the widest chunk): MuJoCo Warp
+    compiles its broadphase for each row count of these fields, so chunks of every size share
+    one count (see ``warp_worlds.Worlds``).
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, batch: Batch, device: str, field_rows: int = 0
+    ) -> None:
         import warp as wp
         from mujoco.mjx.third_party import mujoco_warp as mjw
 
         self.device = wp.get_device(device)
         self.model = model
-        self.batch = batch
+        self.batch, self.field_rows = batch, field_rows
         with wp.ScopedDevice(self.device):
             self.device_model = mjw.put_model(model)
             self.device_model.opt.warn_overflow = 0  # the backend reads the bits and reports
@@ -93,7 +100,7 @@ class ChunkRun:
         batch, model = engine.batch, engine.model
         n = len(rows)
         with on_stream(self.device, self.stream):
-            self._model = _with_world_values(engine.device_model, batch, rows)
+            self._model = _with_world_values(engine.device_model, batch, rows, engine.field_rows)
             self._data = worlds_at(model, batch.initial_states[rows], contacts, constraint_rows)
             mjw.forward(self._model, self._data)
             self._steps = wp.zeros(n, dtype=int)  # the same in every world of a chunk
@@ -154,19 +161,24 @@ class ChunkRun:
         return lambda: wp.capture_launch(graph, stream=stream)
 
 
-def _with_world_values(device_model, batch: Batch, rows: np.ndarray):
+def _with_world_values(device_model, batch: Batch, rows: np.ndarray, field_rows: int = 0):
     """The device model with each world's own fields (``SharedModel.values``) as per-world
-    arrays; a shallow copy, so chunks stepping side by side keep their own."""
+    arrays of at least ``field_rows`` rows (world w reads row w); a shallow copy, so chunks
+    stepping side by side keep their own."""
     if batch.shared is None:
         return device_model
     import warp as wp
 
     model = copy.copy(device_model)
+    n = len(rows)
     for name in batch.shared.values[0]:
         like = getattr(device_model, name)
-        array = wp.empty((len(rows), *like.shape[1:]), dtype=like.dtype)
+        array = wp.zeros((max(n, field_rows), *like.shape[1:]), dtype=like.dtype)
         flat = flat_rows(array)  # MuJoCo's layout, row by row (geom_aabb: 6 values a geom)
-        stacked = np.stack([batch.shared.values[r][name] for r in rows]).reshape(len(rows), -1)
-        wp.copy(flat, wp.array(stacked, dtype=flat.dtype))
+        worlds = wp.array(
+            ptr=flat.ptr, dtype=flat.dtype, shape=(n, flat.shape[1]), device=flat.device
+        )
+        stacked = np.stack([batch.shared.values[r][name] for r in rows]).reshape(n, -1)
+        wp.copy(worlds, wp.array(stacked, dtype=flat.dtype))
         setattr(model, name, array)
     return model

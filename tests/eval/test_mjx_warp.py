@@ -320,6 +320,38 @@ def test_a_pool_keeps_one_row_count_for_its_per_world_fields_at_every_width(tumb
         np.testing.assert_allclose(results["short"][k][0, pos], reference[0, pos], atol=1e-5)
 
 
+def test_chunks_of_every_size_keep_one_row_count_for_their_per_world_fields(tumbling, monkeypatch):
+    # As in the pool: three trials in chunks of two make a chunk of two and one of one, and
+    # the one's per-world fields keep two rows (a new count would compile the broadphase again).
+    from eval.backends import warp_native
+
+    rows, with_values = [], warp_native._with_world_values
+
+    def noted(*args, **kwargs):
+        model = with_values(*args, **kwargs)
+        rows.append({getattr(model, name).shape[0] for name in args[1].shared.values[0]})
+        return model
+
+    monkeypatch.setattr(warp_native, "_with_world_values", noted)
+    *_, pos, alone = tumbling
+    both = _together(tumbling, mesh_slots=True)
+    three = dataclasses.replace(
+        both,
+        models=[*both.models, both.models[0]],
+        initial_states=np.concatenate([both.initial_states, both.initial_states[:1]]),
+        controls=[*both.controls, both.controls[0]],
+        checkpoints=np.concatenate([both.checkpoints, both.checkpoints[:1]]),
+        shared=dataclasses.replace(
+            both.shared, values=[*both.shared.values, both.shared.values[0]]
+        ),
+    )
+    backend = mjx_backend.MjxBackend(impl="warp", **WAYS["chunks"], chunk=2, streams=1)
+    ours = backend.run(three)
+    assert rows == [{2}, {2}]
+    for k, reference in enumerate([*alone, alone[0]]):
+        np.testing.assert_allclose(ours[k][:, pos], reference[:, pos], atol=1e-5)
+
+
 def test_mesh_slots_are_refused_where_meshes_cannot_change_per_world(tumbling):
     backend = mjx_backend.MjxBackend(impl="warp", **WAYS["jax"])
     assert not backend.mesh_slots and mjx_backend.MjxBackend(impl="warp", **WAYS["pool"]).mesh_slots
