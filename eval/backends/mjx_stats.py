@@ -17,7 +17,8 @@ class MjxStats:
     world_steps: int = 0  # physics steps of all worlds, padding included
     trial_steps: int = 0  # physics steps the trials asked for
     gpu_seconds: float = 0.0  # pool: seconds the GPU spent on blocks of steps (CUDA events)
-    pool_widths: list[int] = field(default_factory=list)  # pool: each set of worlds, in turn
+    pool_widths: list[int] = field(default_factory=list)  # pool: the widths it stepped, in turn
+    pool_allocations: int = 0  # pool: sets of worlds allocated (a narrower width reuses one)
     rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
     # pool: [seconds into the physics, worlds, trials running, trials waiting] of all pools,
     # about every TIMELINE_SECONDS and at the end: where a run's wall went (feeding, draining)

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from eval.backends import mjx_device
-from eval.backends.mjx_device import collection_paused, constraint_rows
+from eval.backends.mjx_device import constraint_rows
 from eval.backends.mjx_stats import MjxStats
 from eval.backends.warp_stage import Staging
 from eval.backends.warp_worlds import Worlds, leading_columns, move_rows, on_stream, trial_rows
@@ -97,7 +97,7 @@ class WorldPool:
         self.worlds: Worlds | None = None
         self._trial: list[PoolTrial | None] = []  # each world's trial
         self._left = np.zeros(0, dtype=int)  # steps each world's trial still has to run
-        self._blank = np.zeros(0, dtype=bool)  # worlds that never held a trial
+        self._valid = np.zeros(0, dtype=bool)  # worlds holding a state: a trial's, or a copy
         self._reading: collections.deque = collections.deque()  # read-outs on their way
         self.checkpoints = 0
 
@@ -151,25 +151,49 @@ class WorldPool:
                 return  # the worlds as they are serve
         length += -length % LENGTH_QUANTUM
         began = time.perf_counter()
-        self._rebuild(width, length, contacts)
+        if worlds is not None and width <= worlds.capacity and worlds.fits(length, contacts):
+            self._rewiden(width)
+        else:
+            self._rebuild(width, length, contacts)
+        self.stats.pool_widths.append(width)
         self.stats.rebuild_seconds += time.perf_counter() - began
+
+    def _rewiden(self, width: int) -> None:
+        """Steps ``width`` of the worlds there are: narrower, the running trials beyond it
+        moved into free worlds within it; wider, worlds not stepped for a while join in."""
+        worlds = self.worlds
+        if width < worlds.width:
+            beyond = [w for w in range(width, worlds.width) if self._trial[w] is not None]
+            free = [w for w in range(width) if self._trial[w] is None][: len(beyond)]
+            if beyond:  # rows from beyond the new width into rows within it: none read twice
+                src, dst = self.staging.indices(beyond), self.staging.indices(free)
+                for rows in worlds.rows.values():
+                    move_rows(rows, src, rows, dst)
+            for a, b in zip(beyond, free, strict=True):
+                self._trial[b], self._left[b] = self._trial[a], self._left[a]
+            self._trial, self._left = self._trial[:width], self._left[:width]
+        else:
+            self._trial += [None] * (width - worlds.width)
+            self._left = np.concatenate([self._left, np.zeros(width - worlds.width, dtype=int)])
+        dropped = worlds.use(width)
+        if dropped is not None:
+            self.staging.keep(dropped)  # the blocks queued may still replay it
 
     def _rebuild(self, width: int, length: int, contacts: int) -> None:
         """Moves the running trials into ``width`` new worlds."""
         old, running = self.worlds, [w for w, t in enumerate(self._trial) if t is not None]
-        with collection_paused():  # the new worlds capture their step; replays need no pause
-            new = Worlds(
-                self.model,
-                self.device_model,
-                self.fields,
-                width,
-                length,
-                self.checkpoints,
-                contacts,
-                constraint_rows(self.model, contacts),
-                self.stream,
-                field_rows=self.max_width,
-            )
+        new = Worlds(
+            self.model,
+            self.device_model,
+            self.fields,
+            width,
+            length,
+            self.checkpoints,
+            contacts,
+            constraint_rows(self.model, contacts),
+            self.stream,
+            field_rows=self.max_width,
+        )
         trials, left = [None] * width, np.zeros(width, dtype=int)
         if old is not None:
             src, dst = self.staging.indices(running), self.staging.indices(range(len(running)))
@@ -182,8 +206,8 @@ class WorldPool:
                 trials[i], left[i] = self._trial[w], self._left[w]
             self.staging.keep(old)  # freed once the moves have run
         self.worlds, self._trial, self._left = new, trials, left
-        self._blank = np.array([t is None for t in trials])
-        self.stats.pool_widths.append(width)
+        self._valid = np.array([t is not None for t in trials])
+        self.stats.pool_allocations += 1
         self.stats.contacts_per_world = contacts
         self.stats.constraints_per_world = constraint_rows(self.model, contacts)
 
@@ -202,15 +226,15 @@ class WorldPool:
                 self._trial[w] = trial
                 self._left[w] = len(trial.run.batch.controls[trial.row])
                 self.stats.trial_steps += int(self._left[w])
-            self._blank[targets] = False
-        running = np.flatnonzero(~self._blank)
-        if self._blank.any() and len(running):
-            blank = np.flatnonzero(self._blank)
-            src = self.staging.indices(np.full(len(blank), running[0]))
+            self._valid[targets] = True
+        stepped = self._valid[: worlds.width]
+        if not stepped.all() and stepped.any():
+            blank = np.flatnonzero(~stepped)
+            src = self.staging.indices(np.full(len(blank), np.flatnonzero(stepped)[0]))
             dst = self.staging.indices(blank)
             for rows in worlds.rows.values():
                 move_rows(rows, src, rows, dst)
-            self._blank[:] = False
+            stepped[:] = True
 
     def _write(self, trials: list[PoolTrial], worlds: list[int]) -> None:
         """Each trial's initial state, controls, checkpoints and per-world fields into its

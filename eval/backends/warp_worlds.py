@@ -9,20 +9,24 @@ data is recomputed at the start of a step. Controls come from the world's own ro
 ``controls``, so no control is uploaded while the worlds step.
 """
 
+import collections
 import contextlib
 import copy
+import dataclasses
 import functools  # no postponed annotations here: Warp reads the kernels' at definition
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from eval.backends.mjx_device import state_slices
+from eval.backends.mjx_device import collection_paused, state_slices
 
 # What moves with a world besides the model's per-world fields: MuJoCo Warp's data fields ...
 DATA_ROWS = ("qpos", "qvel", "act", "time", "qacc_warmstart", "overflow")
 # ... and the trial's own arrays here.
 TRIAL_ROWS = ("controls", "lengths", "steps", "checkpoints", "diverged", "out")
+KEPT_STEPS = 4  # captured steps of a set of worlds kept for widths it may return to
 
 
 @functools.cache
@@ -110,15 +114,56 @@ def move_rows(src, src_rows, dst, dst_rows) -> None:
         )
 
 
+def first_worlds(data, width: int, contacts: int):
+    """MuJoCo Warp ``data`` cut to its first ``width`` worlds, in ``data``'s memory: what
+    ``make_data`` gives for ``width`` worlds of ``contacts`` contacts each, every array that
+    MuJoCo Warp declares per world or per contact slot a view of its first rows."""
+    from mujoco.mjx.third_party.mujoco_warp._src import types
+
+    sizes = {"nworld": (data.nworld, width), "naconmax": (data.naconmax, width * contacts)}
+    view = _first_rows(data, types.Data, sizes)
+    view.nworld, view.naconmax = width, width * contacts
+    view.naccdmax = min(data.naccdmax, view.naconmax)
+    return view
+
+
+def _first_rows(struct, kind, sizes: dict[str, tuple[int, int]]):
+    """A shallow copy of ``struct`` (a MuJoCo Warp dataclass ``kind``) whose arrays declared
+    with a leading size named in ``sizes`` (name: (its size, the rows kept)) are cut to their
+    first rows, nested structs alike."""
+    view = copy.copy(struct)
+    for spec in dataclasses.fields(kind):
+        value = getattr(struct, spec.name)
+        if dataclasses.is_dataclass(spec.type):
+            setattr(view, spec.name, _first_rows(value, spec.type, sizes))
+        elif (size := sizes.get(getattr(spec.type, "shape", ("",))[0])) is not None:
+            setattr(view, spec.name, _first(value, *size))
+    return view
+
+
+def _first(array, size: int, rows: int):
+    """The first ``rows`` rows of a Warp array whose leading size is ``size``; an empty one
+    (unused: its other sizes 0, or left unallocated) has no rows to view and is made anew."""
+    if array.size:
+        return array[:rows]
+    if array.shape[0] != size:
+        return array
+    import warp as wp
+
+    return wp.empty((rows, *array.shape[1:]), dtype=array.dtype, device=array.device)
+
+
 class Worlds:
     """``width`` MuJoCo Warp worlds of one model structure, with room for trials of up to
     ``length`` steps, stepped together by ``replay()`` (a CUDA graph launch; on a CPU, launches).
+    ``use`` narrows the worlds stepped to the first of them (and widens them back), so a pool
+    that drains steps fewer worlds without allocating new ones.
 
     Args:
         model: the host model (its structure and default values).
         device_model: ``model`` on the device (``mjw.put_model``), shared by every ``Worlds``.
         fields: names of the model fields that differ between trials (``SharedModel.values``).
-        width: the number of worlds.
+        width: the number of worlds (``capacity``), all stepped at first.
         length: the longest trial the worlds take.
         checkpoints: checkpoints per trial.
         contacts: contact buffer per world.
@@ -147,7 +192,7 @@ class Worlds:
         from mujoco.mjx.third_party import mujoco_warp as mjw
 
         self._wp, self._mjw = wp, mjw
-        self.width, self.length, self.contacts, self.fields = width, length, contacts, fields
+        self.capacity, self.length, self.contacts, self.fields = width, length, contacts, fields
         self.stream = stream
         self.model = copy.copy(device_model)
         # Each world its own row, the model's value until a trial sets it: the device model's one
@@ -170,7 +215,30 @@ class Worlds:
         self.diverged = wp.zeros(width, dtype=int)
         self.out = wp.zeros((width, checkpoints, model.nsensordata), dtype=float)
         self.rows = self._rows()
-        self.replay = self._step_function()
+        self._captured: collections.OrderedDict[int, Callable[[], None]] = collections.OrderedDict()
+        self.use(width)
+
+    def use(self, width: int) -> Callable[[], None] | None:
+        """Steps the first ``width`` worlds (at most ``capacity``) from now on, the rest left as
+        they are: ``replay`` becomes their step, captured for that width once (the last
+        ``KEPT_STEPS`` widths' are kept). Returns a step no longer kept, which queued work may
+        still replay: the caller holds it until that work has run."""
+        if width not in self._captured:
+            data = self.data
+            if width != self.capacity:
+                data = first_worlds(self.data, width, self.contacts)
+            with collection_paused():  # a capture must not see device memory freed
+                self._captured[width] = self._step_function(data)
+        self._captured.move_to_end(width)
+        self.width, self.replay = width, self._captured[width]
+        if len(self._captured) > KEPT_STEPS:
+            return self._captured.popitem(last=False)[1]
+        return None
+
+    def fits(self, length: int, contacts: int) -> bool:
+        """Whether these worlds take trials of ``length`` steps with ``contacts`` contacts
+        each (the contact buffer is not resized in place)."""
+        return length <= self.length and contacts == self.contacts
 
     def _rows(self) -> dict:
         """Flat views of everything that moves with a world, by name."""
@@ -179,9 +247,10 @@ class Worlds:
         rows |= {name: getattr(self.model, name) for name in self.fields}
         return {name: flat_rows(array) for name, array in rows.items() if array.shape[-1] != 0}
 
-    def _step_function(self):
-        """One step of every world as a callable: a CUDA graph launch, or launches on a CPU."""
-        wp, mjw, data = self._wp, self._mjw, self.data
+    def _step_function(self, data) -> Callable[[], None]:
+        """One step of every world of ``data`` (all worlds, or the first of them) as a
+        callable: a CUDA graph launch, or launches on a CPU."""
+        wp, mjw = self._wp, self._mjw
         load, record, _ = kernels()
         width, nu = data.ctrl.shape
 

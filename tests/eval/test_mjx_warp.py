@@ -290,8 +290,10 @@ def test_objects_padded_into_one_batch_move_as_in_their_own_models(tumbling, mes
 def test_a_pool_keeps_one_row_count_for_its_per_world_fields_at_every_width(tumbling, monkeypatch):
     # MuJoCo Warp compiles its broadphase for each row count of the per-world fields: a pool
     # whose fields followed its width compiled it again at every new width. Here the short
-    # batch's worlds end after one block and the pool narrows from 4 worlds to 2.
+    # batch comes while the full one runs in 2 worlds: the pool grows to 4 (new worlds); the
+    # short batch's worlds end after one block and it narrows back to 2 (within the 4).
     from eval.backends import warp_pool
+    from tests.eval.test_warp_pool import _Trickle
 
     rows = []
 
@@ -308,13 +310,12 @@ def test_a_pool_keeps_one_row_count_for_its_per_world_fields_at_every_width(tumb
         controls=[c[:SHORT_BLOCK] for c in full.controls],
         checkpoints=np.minimum(full.checkpoints, SHORT_BLOCK - 1),
     )
-    jobs = queue.Queue()
-    for job in (("short", short), ("full", full), None):
-        jobs.put(job)
+    jobs = _Trickle([("full", full), ("short", short), None], at=[1, 3, 3])
     results = {}
     backend = mjx_backend.MjxBackend(impl="warp", **{**WAYS["pool"], "pool": 4})
     backend.run_queue(jobs, results.__setitem__)
-    assert backend.stats.pool_widths == [4, 2] and rows == [{4}, {4}]
+    assert backend.stats.pool_widths == [2, 4, 2] and backend.stats.pool_allocations == 2
+    assert rows == [{4}, {4}]
     for k, reference in enumerate(alone):
         np.testing.assert_allclose(results["full"][k][:, pos], reference[:, pos], atol=1e-5)
         np.testing.assert_allclose(results["short"][k][0, pos], reference[0, pos], atol=1e-5)

@@ -75,8 +75,9 @@ def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials,
     ours = backend.run(both)
     np.testing.assert_allclose(ours[:2], second_alone, atol=1e-6)
     np.testing.assert_allclose(ours[2:], first_alone[:1], atol=1e-6)
-    # Two worlds for four blocks; then the third trial alone, in a pool narrowed to one world.
-    assert backend.stats.pool_widths == [2, 1]
+    # Two worlds for four blocks; then the third trial alone, in a pool narrowed to one world
+    # (the first of the two: no new worlds).
+    assert backend.stats.pool_widths == [2, 1] and backend.stats.pool_allocations == 1
     assert backend.stats.world_steps == 4 * 2 * BLOCK + BLOCK
     assert backend.stats.trial_steps == 256 + 256 + BLOCK
 
@@ -87,7 +88,8 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     # Iteration 1: the first batch in two worlds; its trial 0 ends after one block. 2: the pool
     # narrows to one world, trial 1 moved from world 1 to 0. 3: the second batch comes, the pool
     # widens to three worlds (trial 1 moved again). After two more blocks trial 1 ends and the
-    # pool narrows to two worlds, the second batch's trials moved from worlds 1, 2 to 0, 1.
+    # pool narrows to two worlds, the second batch's trial in world 2 moved to world 0. Only
+    # widening past the worlds there are allocates new ones (2, then 3 worlds).
     (first, second), (first_alone, second_alone) = trials, alone
     jobs = _Trickle([("first", first), ("second", second), None], at=[1, 4, 4])
     results = {}
@@ -97,7 +99,7 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     backend.run_queue(jobs, results.__setitem__)
     np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
     np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
-    assert backend.stats.pool_widths == [2, 1, 3, 2]
+    assert backend.stats.pool_widths == [2, 1, 3, 2] and backend.stats.pool_allocations == 2
     blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
     # Garbage is collected before each capture of new worlds, with collection off during it,
@@ -121,10 +123,10 @@ def _watch_captures(monkeypatch) -> list[bool]:
     capture = warp_worlds.Worlds._step_function
     collect = mjx_device.gc.collect
 
-    def watched(self):
+    def watched(self, data):
         assert len(collections) == len(seen) + 1  # one collection just before
         seen.append(gc.isenabled())
-        return capture(self)
+        return capture(self, data)
 
     def counted(*args):
         collections.append(1)
@@ -193,3 +195,37 @@ def test_new_worlds_hold_the_models_value_of_each_per_world_field_in_every_row()
     for name in fields:  # as many rows as asked for, more than the worlds (a pool's widest)
         expected = np.repeat(getattr(model, name)[None], 5, axis=0).astype(np.float32)
         np.testing.assert_array_equal(getattr(worlds.model, name).numpy(), expected)
+
+
+def test_the_first_worlds_of_a_set_look_as_make_data_makes_that_many_in_its_memory():
+    import dataclasses
+
+    import warp as wp
+    from mujoco.mjx.third_party import mujoco_warp as mjw
+    from mujoco.mjx.third_party.mujoco_warp._src import types
+
+    from eval.backends.mjx_device import constraint_rows, warp_model
+    from eval.backends.warp_worlds import first_worlds
+
+    model = warp_model(close_and_lift_batch()[0])
+    njmax = constraint_rows(model, 8)
+    six = mjw.make_data(model, nworld=6, naconmax=6 * 8, njmax=njmax)
+    two = mjw.make_data(model, nworld=2, naconmax=2 * 8, njmax=njmax)
+    view = first_worlds(six, 2, 8)
+
+    def compare(ours, theirs, whole, kind) -> int:
+        arrays = 0
+        for spec in dataclasses.fields(kind):
+            mine, made, full = (getattr(x, spec.name) for x in (ours, theirs, whole))
+            if dataclasses.is_dataclass(spec.type):
+                arrays += compare(mine, made, full, spec.type)
+            elif isinstance(made, wp.array):
+                assert mine.shape == made.shape, spec.name
+                assert not mine.size or mine.ptr == full.ptr, spec.name  # a view, not a copy
+                arrays += 1
+            else:
+                assert mine == made, spec.name
+        return arrays
+
+    assert compare(view, two, six, types.Data) > 100
+    assert (view.nworld, view.naconmax, view.qpos.shape) == (2, 16, (2, model.nq))
