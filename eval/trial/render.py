@@ -9,14 +9,13 @@ true one.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from eval.errors import RenderError
 from eval.trial.noise import Noise
+from eval.trial.offscreen import OffscreenCamera, cannot_render
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics, depth_to_points
 from mjcf.cell import CAMERA
 from mjcf.objects import ObjectAsset
@@ -52,11 +51,7 @@ def offscreen_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco
     try:
         return mujoco.Renderer(model, height=height, width=width)
     except Exception as exc:  # each GL platform fails its own way (FatalError, OpenGL errors)
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise RenderError(
-            f"cannot render off-screen with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')} "
-            f"({reason}); set MUJOCO_GL=egl (libEGL, a GPU's or Mesa's) or osmesa (libOSMesa)"
-        ) from exc
+        raise cannot_render(exc) from exc
 
 
 class DepthCamera:
@@ -74,12 +69,12 @@ class DepthCamera:
         self.camera = camera
         self.intrinsics = intrinsics
         self.reflectivity = reflectivity
-        self._renderer = offscreen_renderer(model, intrinsics.height, intrinsics.width)
+        self._gl = OffscreenCamera(model, camera, intrinsics.height, intrinsics.width)
         self._object_geoms = np.flatnonzero(model.geom_bodyid == model.body(OBJECT).id)
 
     def close(self) -> None:
         """Frees the OpenGL context."""
-        self._renderer.close()
+        self._gl.close()
 
     def __enter__(self) -> DepthCamera:
         return self
@@ -89,26 +84,20 @@ class DepthCamera:
 
     def depth(self, data: mujoco.MjData, noise: Noise | None = None, seed: int = 0):
         """(H, W) float32 depth along the optical axis in metres (NaN where dropped)."""
-        self._renderer.enable_depth_rendering()
-        self._renderer.update_scene(data, camera=self.camera)
-        depth = self._renderer.render().astype(np.float32)
-        self._renderer.disable_depth_rendering()
+        obj, rest = self.reflectivity
+        masked = noise is not None and noise.needs_reflectivity and obj != rest
+        depth = self._gl.render(data, segments=masked)  # the object's pixels from the same draw
         if noise is not None:
-            obj, rest = self.reflectivity
             reflectivity = rest
-            if noise.needs_reflectivity and obj != rest:
-                reflectivity = np.where(self.object_mask(data), obj, rest)
+            if masked:
+                reflectivity = np.where(self._gl.shows(self._object_geoms), obj, rest)
             depth = noise.apply(depth, np.random.default_rng(seed), self.intrinsics, reflectivity)
         return depth
 
     def object_mask(self, data: mujoco.MjData) -> np.ndarray:
-        """(H, W) bool: pixels showing the object, from the segmentation render."""
-        self._renderer.enable_segmentation_rendering()
-        self._renderer.update_scene(data, camera=self.camera)
-        segmentation = self._renderer.render()
-        self._renderer.disable_segmentation_rendering()
-        is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
-        return is_geom & np.isin(segmentation[..., 0], self._object_geoms)
+        """(H, W) bool: pixels showing the object."""
+        self._gl.render(data, segments=True)
+        return self._gl.shows(self._object_geoms)
 
     def pose(self, data: mujoco.MjData) -> np.ndarray:
         """4x4 camera-to-world pose of the OpenCV optical frame."""

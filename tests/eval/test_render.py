@@ -121,7 +121,8 @@ def test_a_machine_without_off_screen_gl_is_one_line_naming_mujoco_gl(
     def no_context(*args, **kwargs):  # what MUJOCO_GL=glfw does on a machine with no display
         raise mujoco.FatalError("an OpenGL platform library has not loaded\ninto this process")
 
-    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    monkeypatch.setattr(mujoco, "Renderer", no_context)  # the sheets' colour renders
+    monkeypatch.setattr(mujoco, "GLContext", no_context)  # the depth camera's context
     monkeypatch.setenv("MUJOCO_GL", "glfw")
     said = r"MUJOCO_GL=glfw \(an OpenGL platform library has not loaded\)"
     with pytest.raises(RenderError, match=said):  # its first line only
