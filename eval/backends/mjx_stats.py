@@ -20,6 +20,7 @@ class MjxStats:
     pool_widths: list[int] = field(default_factory=list)  # pool: the widths it stepped, in turn
     pool_allocations: int = 0  # pool: sets of worlds allocated (a narrower width reuses one)
     rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
+    rewiden_seconds: float = 0.0  # pool: host seconds spent changing the worlds stepped in a set
     # pool: [seconds into the physics, worlds, trials running, trials waiting] of all pools,
     # about every TIMELINE_SECONDS and at the end: where a run's wall went (feeding, draining)
     timeline: list[list[float]] = field(default_factory=list)

@@ -153,10 +153,11 @@ class WorldPool:
         began = time.perf_counter()
         if worlds is not None and width <= worlds.capacity and worlds.fits(length, contacts):
             self._rewiden(width)
+            self.stats.rewiden_seconds += time.perf_counter() - began
         else:
             self._rebuild(width, length, contacts)
+            self.stats.rebuild_seconds += time.perf_counter() - began
         self.stats.pool_widths.append(width)
-        self.stats.rebuild_seconds += time.perf_counter() - began
 
     def _rewiden(self, width: int) -> None:
         """Steps ``width`` of the worlds there are: narrower, the running trials beyond it
