@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from graspgen import planners
 from graspgen.candidates import Target, side_grasp, top_grasp
 from graspgen.config import GraspConfig
@@ -34,6 +36,25 @@ def analyse(points: object, config: GraspConfig | None = None) -> Analysis:
     config = config or GraspConfig()
     seg = segment(points, config)
     return Analysis(seg, estimate(seg.object_points, seg.plane, config.top_percentile))
+
+
+_last_analysis: tuple[np.ndarray, GraspConfig, Analysis] | None = None
+
+
+def _shared_analysis(points: object, config: GraspConfig) -> Analysis:
+    """``analyse(points, config)``, the last one kept: the methods of one trial plan from the
+    same view (each from a copy of its own), and the analysis, a pure function of the points
+    and the config, is most of a built-in planner's time. The kept analysis is the built-ins'
+    alone; ``analyse`` itself always computes."""
+    global _last_analysis
+    if isinstance(points, np.ndarray) and _last_analysis is not None:
+        seen, seen_config, analysis = _last_analysis
+        if seen_config == config and seen.dtype == points.dtype and np.array_equal(seen, points):
+            return analysis
+    analysis = analyse(points, config)
+    if isinstance(points, np.ndarray):
+        _last_analysis = points.copy(), config, analysis
+    return analysis
 
 
 def denoun_candidates(analysis: Analysis, config: GraspConfig) -> list[Grasp]:
@@ -98,7 +119,7 @@ def plan_candidates(
         raise ConfigError(
             f"{method!r} has no candidate list: built-in planners are {sorted(METHODS)}"
         )
-    candidates = METHODS[method](analyse(points, config), config)
+    candidates = METHODS[method](_shared_analysis(points, config), config)
     if reachable is None:
         return candidates
     return [g if reachable(g) else g.with_issues("unreachable by the robot") for g in candidates]
@@ -123,7 +144,7 @@ def denoun(
 ) -> Grasp:
     """Denoun et al.'s planner: a top or a side grasp (see ``denoun_candidates``)."""
     config = config or GraspConfig()
-    return choose(denoun_candidates(analyse(points, config), config), reachable)
+    return choose(denoun_candidates(_shared_analysis(points, config), config), reachable)
 
 
 def suzuki(
@@ -131,7 +152,7 @@ def suzuki(
 ) -> Grasp:
     """The baseline: a top grasp (see ``suzuki_candidates``)."""
     config = config or GraspConfig()
-    return choose(suzuki_candidates(analyse(points, config), config), reachable)
+    return choose(suzuki_candidates(_shared_analysis(points, config), config), reachable)
 
 
 def plan(

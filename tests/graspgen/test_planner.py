@@ -217,3 +217,34 @@ def test_planning_leaves_numpys_global_random_state_alone():
     state = np.random.get_state()[1].copy()
     graspgen.plan(scene_points([lying("box", (0.05, 0.03, 0.02), (0.45, 0.0), 0.0)]), config=CONFIG)
     np.testing.assert_array_equal(np.random.get_state()[1], state)
+
+
+def test_the_methods_of_one_view_share_its_analysis_and_a_new_view_gets_its_own(monkeypatch):
+    from graspgen import planner
+
+    calls = []
+    analyse = planner.analyse
+
+    def counted(points, config=None):
+        calls.append(len(points))
+        return analyse(points, config)
+
+    monkeypatch.setattr(planner, "analyse", counted)
+    monkeypatch.setattr(planner, "_last_analysis", None)
+    view = scene_points([lying("box", (0.06, 0.03, 0.02), (0.5, 0.05), 0.4)], noise_seed=1)
+    other = scene_points([standing("cylinder", (0.025, 0.06), (0.45, -0.1), 0.0)], noise_seed=2)
+    alone = {m: graspgen.plan(view.copy(), m, CONFIG) for m in ("denoun", "suzuki")}
+    assert len(calls) == 1  # the second method's copy of the view: the first's analysis
+    again = graspgen.plan(view.copy(), "suzuki", CONFIG.replace(seed=5))  # another RANSAC seed
+    moved = view.copy()
+    moved[0, 0] += 1e-6  # one coordinate of one point
+    graspgen.plan(moved, "suzuki", CONFIG)
+    standing_grasp = graspgen.plan(other, "denoun", CONFIG)
+    assert len(calls) == 4
+    assert standing_grasp.kind == "side"  # the other view's own analysis, not the box's
+    # The shared analysis gives what each method finds on its own.
+    monkeypatch.setattr(planner, "_last_analysis", None)
+    fresh = graspgen.plan(view.copy(), "suzuki", CONFIG)
+    np.testing.assert_array_equal(fresh.position, alone["suzuki"].position)
+    np.testing.assert_array_equal(fresh.closing, alone["suzuki"].closing)
+    assert again.kind == "top"
