@@ -26,7 +26,10 @@ from eval.backends.mjx_device import collection_paused, state_slices
 DATA_ROWS = ("qpos", "qvel", "act", "time", "qacc_warmstart", "overflow")
 # ... and the trial's own arrays here.
 TRIAL_ROWS = ("controls", "lengths", "steps", "checkpoints", "diverged", "out")
-KEPT_STEPS = 4  # captured steps of a set of worlds kept for widths it may return to
+# Captured steps of a set of worlds kept for widths it may return to. Each holds the scratch
+# buffers MuJoCo Warp allocates in its step (counted on this VM's CPU: 361 kB a world, most of it
+# convex collision's, so ~3 GB at 9,216 worlds): two at most, the one in use and the last.
+KEPT_STEPS = 2
 
 
 @functools.cache
