@@ -6,8 +6,9 @@ the GPU steps trials rather than the padding of chunks that run as long as their
 Everything between two blocks (read-out, loading, the next block) is queued on the pool's CUDA
 stream without waiting for the GPU: the host waits only for the read-out of the block before
 last. The pool's width follows the work: it grows (to at most ``max_width`` worlds) while trials
-wait, and shrinks as the last trials drain, the worlds still running moved into a narrower set
-(``Worlds``), so idle worlds stay a small share of the steps.
+wait, and shrinks as the last trials drain to the first worlds of its set (``Worlds.use``), the
+trials beyond them moved into free worlds within them, so idle worlds stay a small share of the
+steps.
 """
 
 from __future__ import annotations
@@ -135,8 +136,10 @@ class WorldPool:
         return 0 if self.worlds is None else self.worlds.width
 
     def _resize(self) -> None:
-        """A new set of worlds when the work outgrows the pool, no longer fills it, needs longer
-        trials or larger contact buffers; the running worlds move into it."""
+        """The worlds stepped follow the work: a new set when the work outgrows the set there
+        is, needs longer trials or larger contact buffers (the running worlds moved into it);
+        fewer or more of the set's own worlds when the work no longer fills them or outgrows
+        them within the set."""
         demand = self.running + len(self.waiting)
         if not demand:
             return
