@@ -17,7 +17,10 @@ import numpy as np
 
 from eval.errors import RenderError
 
-MAX_GEOMS = 10000  # scene geoms: mujoco.Renderer's default
+# Room in the scene for what a model shows: allocating mujoco.Renderer's 10,000 geoms took ~20
+# ms a camera here (1 ms for 200), paid for every object of a dataset; a scene that fills up is
+# made twice as large and drawn again. Room: SCENE_ROOM geoms a model geom or site, and spare.
+SCENE_ROOM, SCENE_SPARE = 4, 100
 
 
 class OffscreenCamera:
@@ -40,9 +43,7 @@ class OffscreenCamera:
             raise cannot_render(exc) from exc
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        self._scene = mujoco.MjvScene(model, maxgeom=MAX_GEOMS)
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        self._scene = self._new_scene(SCENE_ROOM * (model.ngeom + model.nsite) + SCENE_SPARE)
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -69,6 +70,26 @@ class OffscreenCamera:
     def render(self, data: mujoco.MjData, segments: bool = False) -> np.ndarray:
         """(H, W) float32 depth along the optical axis (m) of ``data`` seen by the camera; with
         ``segments``, what each pixel shows is read from the same draw (``shows``)."""
+        self._update_scene(data)
+        while self._scene.ngeom >= self._scene.maxgeom:  # full: geoms may have been left out
+            self._scene = self._new_scene(2 * self._scene.maxgeom)
+            self._update_scene(data)
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        colour = self._colour if segments else None
+        mujoco.mjr_readPixels(colour, self._depth, self._rect, self._context)
+        self._segments = self._segment_ids() if segments else None
+        c, d = self._depth_scale
+        return np.flipud((d / (self._depth.astype(np.float64) + c)).astype(np.float32))
+
+    def _new_scene(self, geoms: int) -> mujoco.MjvScene:
+        """An abstract scene with room for ``geoms`` geoms, drawn in segment colours."""
+        scene = mujoco.MjvScene(self.model, maxgeom=geoms)
+        scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        return scene
+
+    def _update_scene(self, data: mujoco.MjData) -> None:
         mujoco.mjv_updateScene(
             self.model,
             data,
@@ -78,13 +99,6 @@ class OffscreenCamera:
             mujoco.mjtCatBit.mjCAT_ALL,
             self._scene,
         )
-        self._gl.make_current()
-        mujoco.mjr_render(self._rect, self._scene, self._context)
-        colour = self._colour if segments else None
-        mujoco.mjr_readPixels(colour, self._depth, self._rect, self._context)
-        self._segments = self._segment_ids() if segments else None
-        c, d = self._depth_scale
-        return np.flipud((d / (self._depth.astype(np.float64) + c)).astype(np.float32))
 
     def shows(self, geoms: np.ndarray) -> np.ndarray:
         """(H, W) bool: the pixels of the last render (made with ``segments``) that show one of

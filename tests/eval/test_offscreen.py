@@ -54,3 +54,17 @@ def test_depth_and_the_object_pixels_are_mujoco_renderers_from_one_draw(tube_sce
             camera.shows(object_geoms)
     finally:
         camera.close()
+
+
+def test_a_scene_too_small_for_the_model_grows_and_draws_everything(tube_scene, monkeypatch):
+    from eval.trial import offscreen
+
+    built, data = tube_scene
+    model = built.model
+    monkeypatch.setattr(offscreen, "SCENE_ROOM", 0)
+    monkeypatch.setattr(offscreen, "SCENE_SPARE", 3)  # room for 3 geoms: the model shows 26
+    camera = OffscreenCamera(model, CAMERA, 424, 512)
+    try:
+        np.testing.assert_array_equal(camera.render(data), _mujoco_renderer(model, data, "depth"))
+    finally:
+        camera.close()
