@@ -10,6 +10,7 @@ reversed-Z buffer, float32 clipping planes, float64 arithmetic, a float32 result
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import mujoco
@@ -66,6 +67,10 @@ class OffscreenCamera:
         if self._gl is not None:
             self._gl.free()
             self._gl = None
+
+    def __del__(self) -> None:  # a camera dropped unclosed still frees its context
+        with contextlib.suppress(Exception):  # at interpreter exit GL may be gone first
+            self.close()
 
     def render(self, data: mujoco.MjData, segments: bool = False) -> np.ndarray:
         """(H, W) float32 depth along the optical axis (m) of ``data`` seen by the camera; with
