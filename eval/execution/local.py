@@ -15,8 +15,6 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 from tqdm import tqdm
 
@@ -33,8 +31,6 @@ from eval.trial.protocol import ProtocolConfig
 from eval.trial.render import DepthCamera
 from eval.trial.sampling import TrialSpec
 from graspgen.planners import BUILTINS
-
-_SINGLE_THREADED = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 _worker: dict = {}
 
@@ -99,21 +95,6 @@ def _camera(key: tuple) -> DepthCamera:
     return _worker["camera"][1]
 
 
-@contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """Workers inherit one BLAS thread each: N processes, not N times the cores in threads."""
-    saved = {name: os.environ.get(name) for name in _SINGLE_THREADED}
-    os.environ.update(dict.fromkeys(_SINGLE_THREADED, "1"))
-    try:
-        yield
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
-
-
 def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
     """Every row of every point, into its ``Point``: host stages in ``processes`` workers,
     physics on the points' one backend here.
@@ -136,14 +117,13 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
     initargs = [p.config for p in points], points[0].simulation.protocol
     start = time.perf_counter()
     try:
-        with _single_threaded_children():
-            isolation = Isolation(points, SoloWorker(_start_worker, initargs, _prepare_task))
-            try:
-                while tasks:
-                    left, where = _prepare_in_pool(tasks, processes, initargs, batches)
-                    tasks = isolation.retry(left, where, batches.add) if left else {}
-            finally:
-                isolation.close()
+        isolation = Isolation(points, SoloWorker(_start_worker, initargs, _prepare_task))
+        try:
+            while tasks:
+                left, where = _prepare_in_pool(tasks, processes, initargs, batches)
+                tasks = isolation.retry(left, where, batches.add) if left else {}
+        finally:
+            isolation.close()
         for point in points:
             point.timer.seconds["host_wall"] += time.perf_counter() - start
     except BaseException:  # stopped, or failed: nor simulate the batches still waiting
