@@ -10,7 +10,6 @@ reversed-Z buffer, float32 clipping planes, float64 arithmetic, a float32 result
 
 from __future__ import annotations
 
-import contextlib
 import os
 
 import mujoco
@@ -69,8 +68,12 @@ class OffscreenCamera:
             self._gl = None
 
     def __del__(self) -> None:  # a camera dropped unclosed still frees its context
-        with contextlib.suppress(Exception):  # at interpreter exit GL may be gone first
+        # Not contextlib.suppress: at interpreter exit this module's globals may be cleared
+        # (None) before the camera is collected, and GL may be gone first.
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass
 
     def render(self, data: mujoco.MjData, segments: bool = False) -> np.ndarray:
         """(H, W) float32 depth along the optical axis (m) of ``data`` seen by the camera; with

@@ -3,6 +3,11 @@ pixels, bit for bit, from one draw where ``mujoco.Renderer`` takes two."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -68,3 +73,27 @@ def test_a_scene_too_small_for_the_model_grows_and_draws_everything(tube_scene, 
         np.testing.assert_array_equal(camera.render(data), _mujoco_renderer(model, data, "depth"))
     finally:
         camera.close()
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_a_camera_alive_at_interpreter_exit_goes_quietly(closed):
+    # A camera held in a module's globals meets its __del__ after the interpreter has begun
+    # clearing modules: nothing it needs may come from a module then.
+    program = (
+        "from eval.trial.offscreen import OffscreenCamera\n"
+        "from mjcf import library, scene\n"
+        "from mjcf.cell import CAMERA\n"
+        "built = scene.build_scene(library.resolve('tube'))\n"
+        "camera = OffscreenCamera(built.model, CAMERA, 424, 512)\n"
+        f"{'camera.close()' if closed else ''}\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", program],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).parents[2],
+        env=os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")},
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "Exception ignored" not in done.stderr, done.stderr
