@@ -14,6 +14,8 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
+from eval.execution.whereabouts import ONE_THREAD_EACH
+
 SCHEMA = "graspeval.manifest/2"
 
 
@@ -46,10 +48,44 @@ def manifest(config, timings: dict[str, float], extra: dict | None = None) -> di
             "platform": platform.platform(),
             "cores": os.cpu_count(),
             "python": platform.python_version(),
+            **_processor(),
+            "worker_threads": worker_threads(),
         },
         "seconds": {k: round(v, 3) for k, v in timings.items()},
         **(extra or {}),
     }
+
+
+def worker_threads() -> dict[str, str]:
+    """The BLAS/OpenMP thread counts the run's worker processes start with: the environment's
+    where it sets one, else 1 (``whereabouts.one_thread_each``)."""
+    return {name: os.environ.get(name, "1") for name in ONE_THREAD_EACH}
+
+
+def _processor(cpuinfo: str = "/proc/cpuinfo") -> dict:
+    """The CPU's model name and its physical cores (``cores`` counts hardware threads: two
+    threads of one core share its arithmetic, so host stages scale with these), where Linux's
+    ``cpuinfo`` tells them."""
+    try:
+        text = Path(cpuinfo).read_text()
+    except OSError:
+        return {}
+    entries = [dict(_fields(block)) for block in text.split("\n\n") if block.strip()]
+    found = {}
+    models = {e["model name"] for e in entries if "model name" in e}
+    if models:
+        found["cpu"] = "; ".join(sorted(models))
+    cores = {(e.get("physical id"), e["core id"]) for e in entries if "core id" in e}
+    if cores:
+        found["physical_cores"] = len(cores)
+    return found
+
+
+def _fields(block: str):
+    for line in block.splitlines():
+        name, colon, value = line.partition(":")
+        if colon:
+            yield name.strip(), value.strip()
 
 
 def _git_commit() -> str | None:
