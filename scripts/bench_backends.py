@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -26,6 +25,7 @@ import mujoco
 import numpy as np
 
 from eval.backends import Batch
+from eval.results.manifest import machine
 
 
 def prepare(folder: Path, trials: int, keep_steps: int = 2000) -> None:
@@ -128,7 +128,7 @@ def run(
         "threads": os.cpu_count(),
         "steps_per_s": round(cpu_trials * steps / seconds),
     }
-    report["machine"] = {"cpu": platform.processor(), "cores": os.cpu_count()}
+    report["machine"] = machine()
     return report
 
 

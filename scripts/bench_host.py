@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import queue
 import sys
 import time
@@ -31,6 +30,7 @@ from tqdm import tqdm
 from eval.config import RunConfig
 from eval.execution.local import process_count, run_in_processes
 from eval.execution.points import prepare_points
+from eval.results.manifest import machine
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -89,10 +89,7 @@ def main() -> None:
                 "rows_per_s": round(len(rows) / wall, 1),
                 "core_s": {k: round(timer.seconds[k], 2) for k in ("render", "plan", "ik")},
                 "main_process_cpu_s": round(time.process_time() - cpu_start, 2),
-                "machine": {
-                    "cpu": platform.processor() or platform.machine(),
-                    "cores": os.cpu_count(),
-                },
+                "machine": machine(),
             },
             indent=1,
         )

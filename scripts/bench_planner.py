@@ -15,7 +15,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -24,6 +23,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import graspgen  # noqa: E402
+from eval.results.manifest import machine  # noqa: E402
 from eval.trial.noise import KinectV2Noise  # noqa: E402
 from eval.trial.render import scene_camera  # noqa: E402
 from mjcf import library, poses, scene  # noqa: E402
@@ -71,24 +71,10 @@ def main() -> None:
         "views": list(views),
         "repeats_per_view": args.repeats,
         "threads": 1,
-        "machine": {
-            "cpu": _cpu_name(),
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-        },
+        "machine": machine() | {"numpy": np.__version__},
         "results": results,
     }
     print(json.dumps(report, indent=2))
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 if __name__ == "__main__":

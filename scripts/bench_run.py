@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -25,6 +24,7 @@ from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.config import RunConfig
 from eval.execution.dispatch import run_trials
+from eval.results.manifest import machine
 from eval.timer import Timer
 from eval.trial.objects import prepare_objects
 from eval.trial.prepare import prepare_trials
@@ -81,12 +81,7 @@ def main() -> None:
             "rows_per_s": round(len(run_rows) / elapsed, 2),
             "split_s": {k: round(v, 2) for k, v in run_timer.seconds.items()},
         },
-        "machine": {
-            "cpu": platform.processor() or platform.machine(),
-            "cores": os.cpu_count(),
-            "threads": args.workers,
-            "mujoco": mujoco.__version__,
-        },
+        "machine": machine() | {"threads": args.workers, "mujoco": mujoco.__version__},
     }
     print(json.dumps(report, indent=2))
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -20,6 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mujoco
 import numpy as np
 
+from eval.results.manifest import machine
 from eval.trial.noise import KinectV2Noise
 from eval.trial.render import DepthCamera, scene_camera
 from graspgen.cloud import depth_to_points
@@ -81,9 +81,7 @@ def main() -> None:
                 "noisy_cloud_ms_median": round(1e3 * float(np.median(cloud_s)), 2),
                 "noisy_cloud_parts_ms_median": parts,
             }
-    report["machine"] = {
-        "cpu": platform.processor() or platform.machine(),
-        "cores": os.cpu_count(),
+    report["machine"] = machine() | {
         "mujoco": mujoco.__version__,
         "gl": os.environ.get("MUJOCO_GL"),
     }

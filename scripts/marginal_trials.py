@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from eval.config import RunConfig
+from eval.results.manifest import machine
 from eval.studies.marginal import marginal_outcomes, summarise_marginal
 
 
@@ -36,7 +36,7 @@ def main() -> None:
         "repeats": args.repeats,
         "methods": summarise_marginal(frame),
         "seconds": round(time.perf_counter() - start, 1),
-        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
+        "machine": machine(),
     }
     print(json.dumps(report, indent=1))
 

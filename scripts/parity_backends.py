@@ -12,7 +12,6 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 
 from eval.config import RunConfig
 from eval.execution.dispatch import run_trials
+from eval.results.manifest import machine
 
 
 def main() -> None:
@@ -72,7 +72,7 @@ def main() -> None:
         },
         "seconds": seconds,
         "mjx": results["mjx"][1],
-        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
+        "machine": machine(),
     }
     print(json.dumps(report, indent=2))
 

@@ -44,15 +44,22 @@ def manifest(config, timings: dict[str, float], extra: dict | None = None) -> di
         "versions": versions,
         "git_commit": _git_commit(),
         "installed_from": _installed_from(),
-        "machine": {
-            "platform": platform.platform(),
-            "cores": os.cpu_count(),
-            "python": platform.python_version(),
-            **_processor(),
-            "worker_threads": worker_threads(),
-        },
+        "machine": machine(),
         "seconds": {k: round(v, 3) for k, v in timings.items()},
         **(extra or {}),
+    }
+
+
+def machine() -> dict:
+    """This machine, as manifests and the benchmarks in ``scripts/`` name it: the platform,
+    hardware threads (``cores``), Python, the CPU's model and physical cores where Linux tells
+    them, and the thread counts the workers start with."""
+    return {
+        "platform": platform.platform(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        **_processor(),
+        "worker_threads": worker_threads(),
     }
 
 
