@@ -8,7 +8,8 @@ import multiprocessing
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from eval.execution.whereabouts import Whereabouts, one_thread_each, start_worker
+from eval.execution.whereabouts import Whereabouts, start_worker
+from eval.threads import one_thread_each
 from mjcf.child import exit_cause
 
 

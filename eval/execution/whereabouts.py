@@ -16,16 +16,12 @@ from dataclasses import dataclass
 
 from tqdm import tqdm
 
+from eval.threads import one_thread_each
 from eval.trial.time_limit import WatchdogTimer
 
 # where a worker is in a shard; "start": its scene; "hung": ended by its Watchdog in the planner
 STAGES = ("start", "render", "plan", "ik", "hung")
 PARENT_CHECK_SECONDS = 1.0  # how often a worker looks whether its parent still lives
-# The thread pools of BLAS and OpenMP, one thread in each worker: the workers are as many as the
-# cores, and OpenBLAS's default of a thread per core in each (numpy's linear algebra, scipy's)
-# made 15 workers on a 16-core GPU host prepare 1,000 cached objects in 33.5 s, not 2.3 s
-# (H200 host, 2026-12-22). A value the user set is kept.
-ONE_THREAD_EACH = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class Whereabouts:
@@ -111,19 +107,6 @@ class WatchedTimer(WatchdogTimer):
     def hung(self) -> None:
         """Notes that the watchdog ends the process in the planner."""
         self.whereabouts.hung()
-
-
-@contextmanager
-def one_thread_each() -> Iterator[None]:
-    """Processes spawned inside start with one BLAS and OpenMP thread (``ONE_THREAD_EACH``);
-    this process's environment is as before afterwards."""
-    added = [name for name in ONE_THREAD_EACH if name not in os.environ]
-    os.environ.update(dict.fromkeys(added, "1"))
-    try:
-        yield
-    finally:
-        for name in added:
-            os.environ.pop(name, None)
 
 
 def start_worker(initializer: Callable, *args) -> None:

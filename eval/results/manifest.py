@@ -14,7 +14,7 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-from eval.execution.whereabouts import ONE_THREAD_EACH
+from eval.threads import worker_threads
 
 SCHEMA = "graspeval.manifest/2"
 
@@ -61,12 +61,6 @@ def machine() -> dict:
         **_processor(),
         "worker_threads": worker_threads(),
     }
-
-
-def worker_threads() -> dict[str, str]:
-    """The BLAS/OpenMP thread counts the run's worker processes start with: the environment's
-    where it sets one, else 1 (``whereabouts.one_thread_each``)."""
-    return {name: os.environ.get(name, "1") for name in ONE_THREAD_EACH}
 
 
 def _processor(cpuinfo: str = "/proc/cpuinfo") -> dict:

@@ -1,9 +1,10 @@
-"""The manifest's machine entry: the CPU as Linux describes it and the workers' thread counts."""
+"""The manifest's machine entry: the CPU as Linux describes it and the workers' thread counts
+(what spawned workers see is checked in ``test_worker_deaths``)."""
 
 from __future__ import annotations
 
 from eval.config import RunConfig
-from eval.results.manifest import _processor, manifest, worker_threads
+from eval.results.manifest import _processor, manifest
 
 # Two logical CPUs on each of two cores (hyper-threading), as /proc/cpuinfo lists them.
 _CPUINFO = "".join(
@@ -25,10 +26,9 @@ def test_a_cpuinfo_without_cores_or_at_all_says_only_what_it_knows(tmp_path):
     assert _processor(str(tmp_path / "absent")) == {}
 
 
-def test_worker_threads_are_the_environments_where_set_else_one(monkeypatch):
+def test_the_manifest_names_the_workers_thread_counts(monkeypatch):
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
     expected = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "4", "MKL_NUM_THREADS": "1"}
-    assert worker_threads() == expected
     assert manifest(RunConfig(), {})["machine"]["worker_threads"] == expected

@@ -333,6 +333,7 @@ def test_show_replays_a_planner_death_without_planning_it_again(monkeypatch, tmp
 
 def test_workers_start_with_one_blas_thread_each_unless_the_user_set_one(monkeypatch):
     from eval.execution.whereabouts import watched_pool
+    from eval.threads import worker_threads
 
     for name in solo_tasks.THREAD_SETTINGS:
         monkeypatch.delenv(name, raising=False)
@@ -346,3 +347,4 @@ def test_workers_start_with_one_blas_thread_each_unless_the_user_set_one(monkeyp
     finally:
         solo.close()
     assert "OMP_NUM_THREADS" not in os.environ  # this process's own environment is unchanged
+    assert worker_threads() == expected  # what the manifest says the workers started with
