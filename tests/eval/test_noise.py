@@ -42,6 +42,8 @@ def test_axial_sigma_is_fankhausers_formula():
     assert noise.axial_sigma(np.array(1.72), np.array(0.0)) == pytest.approx(1.52752e-3)
     # the angle term: 0.1 z^1.5 theta^2 / (pi/2 - theta)^2 at z = 1 m, theta = pi/4: +0.1 mm
     assert noise.axial_sigma(np.array(1.0), np.array(np.pi / 4)) == pytest.approx(1.4e-3)
+    # and its z^1.5 away from 1 m: at 1.72 m, 0.1 * 1.72 * sqrt(1.72) = +0.225576 mm
+    assert noise.axial_sigma(np.array(1.72), np.array(np.pi / 4)) == pytest.approx(1.753096e-3)
 
 
 def test_table_residual_at_1_72_m_matches_the_published_sigma(box_view):
