@@ -93,7 +93,8 @@ class KinectV2Noise:
             reflectivity: (H, W) or scalar near-infrared reflectivity in [0, 1].
         """
         clean = np.asarray(depth, dtype=np.float64)
-        theta = incidence_angles(clean, intrinsics)
+        cosine = incidence_cosines(clean, intrinsics)
+        theta = np.arccos(cosine)
         noisy = _displaced(clean, rng, self.lateral_px)
         noisy = noisy + rng.standard_normal(noisy.shape) * self.axial_sigma(noisy, theta)
         edges, far = _edges(clean, self.edge_jump)
@@ -104,7 +105,7 @@ class KinectV2Noise:
         dropped = edges & ~flying & (draw < self.flying_fraction + self.edge_dropout)
         start, end = np.radians(self.grazing_start_deg), np.radians(self.grazing_end_deg)
         grazing = np.clip((theta - start) / max(end - start, 1e-9), 0.0, 1.0)
-        amplitude = np.asarray(reflectivity) * np.cos(theta) / np.maximum(clean, 1e-6) ** 2
+        amplitude = np.asarray(reflectivity) * cosine / np.maximum(clean, 1e-6) ** 2
         weak = np.clip(1.0 - amplitude / self.min_amplitude, 0.0, 1.0)
         lost = rng.random(clean.shape) < np.maximum(grazing, weak)
         if self.quantisation > 0:
@@ -160,7 +161,14 @@ def make_noise(name: str) -> Noise | None:
 
 
 def incidence_angles(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
-    """(H, W) angle (rad) between each pixel's ray and the surface normal from the depth image.
+    """(H, W) angle (rad) between each pixel's ray and the surface normal from the depth image
+    (``incidence_cosines``)."""
+    return np.arccos(incidence_cosines(depth, intrinsics))
+
+
+def incidence_cosines(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """(H, W) cosine, in [0, 1], of the angle between each pixel's ray and the surface normal
+    from the depth image (0 where no normal is found).
 
     The normal is the cross product of the back-projected image's differences along the rows and
     the columns, each taken towards the neighbour nearer in depth: a pixel on the rim of a step
@@ -181,7 +189,7 @@ def incidence_angles(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     norms = np.sqrt(_sum_of_products(normals, normals)) * np.sqrt(_sum_of_products(points, points))
     with np.errstate(invalid="ignore", divide="ignore"):
         cosine = np.where(norms > 0, dot / norms, 0.0)
-    return np.arccos(np.clip(np.nan_to_num(cosine), 0.0, 1.0))
+    return np.clip(np.nan_to_num(cosine), 0.0, 1.0)
 
 
 def _sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np.ndarray:

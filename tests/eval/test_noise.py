@@ -8,7 +8,7 @@ import pytest
 import trimesh
 from scipy.ndimage import binary_erosion
 
-from eval.trial.noise import KinectV2Noise, incidence_angles
+from eval.trial.noise import KinectV2Noise, incidence_angles, incidence_cosines
 from eval.trial.render import DepthCamera
 from graspgen.cloud import KINECT_V2_DEPTH
 from mjcf import objects, poses, scene
@@ -89,6 +89,12 @@ def test_incidence_angle_of_a_tilted_plane():
     theta = incidence_angles(depth, KINECT_V2_DEPTH)
     centre = theta[int(KINECT_V2_DEPTH.cy), int(KINECT_V2_DEPTH.cx)]
     assert centre == pytest.approx(tilt, abs=np.radians(0.5))
+    # the cosines the noise's return strength reads, without the angles' round trip
+    cosine = incidence_cosines(depth, KINECT_V2_DEPTH)
+    np.testing.assert_allclose(cosine, np.cos(theta), atol=1e-12)
+    assert cosine[int(KINECT_V2_DEPTH.cy), int(KINECT_V2_DEPTH.cx)] == pytest.approx(
+        np.cos(tilt), abs=np.radians(0.5) * np.sin(tilt)
+    )
 
 
 def test_rims_of_a_step_and_the_image_border_keep_their_own_surfaces_angle():
