@@ -64,9 +64,8 @@ def machine() -> dict:
 
 
 def _processor(cpuinfo: str = "/proc/cpuinfo") -> dict:
-    """The CPU's model name and its physical cores (``cores`` counts hardware threads: two
-    threads of one core share its arithmetic, so host stages scale with these), where Linux's
-    ``cpuinfo`` tells them."""
+    """The CPU's model name and its physical cores (``cores`` counts hardware threads, and two
+    threads of one core share its arithmetic), where Linux's ``cpuinfo`` tells them."""
     try:
         text = Path(cpuinfo).read_text()
     except OSError:
