@@ -25,6 +25,8 @@ its source or, where no number is published, said to be a model choice:
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -97,20 +99,28 @@ class KinectV2Noise:
         theta = np.arccos(cosine)
         noisy = _displaced(clean, rng, self.lateral_px)
         noisy = noisy + rng.standard_normal(noisy.shape) * self.axial_sigma(noisy, theta)
+        # The edge and loss draws are made only where they can change a pixel (under 2 % of
+        # a view of the built-ins), not one per pixel: each pixel's outcome keeps its odds.
         edges, far = _edges(clean, self.edge_jump)
-        draw = rng.random(clean.shape)
-        flying = edges & (draw < self.flying_fraction)
-        mix = rng.random(clean.shape)
-        noisy[flying] = mix[flying] * noisy[flying] + (1 - mix[flying]) * far[flying]
-        dropped = edges & ~flying & (draw < self.flying_fraction + self.edge_dropout)
+        edge = np.flatnonzero(edges)
+        draw = rng.random(edge.size)
+        flying = edge[draw < self.flying_fraction]
+        mix = rng.random(flying.size)
+        noisy.flat[flying] = mix * noisy.flat[flying] + (1 - mix) * far.flat[flying]
+        flies_or_drops = self.flying_fraction + self.edge_dropout
+        dropped = edge[(draw >= self.flying_fraction) & (draw < flies_or_drops)]
         start, end = np.radians(self.grazing_start_deg), np.radians(self.grazing_end_deg)
         grazing = np.clip((theta - start) / max(end - start, 1e-9), 0.0, 1.0)
         amplitude = np.asarray(reflectivity) * cosine / np.maximum(clean, 1e-6) ** 2
         weak = np.clip(1.0 - amplitude / self.min_amplitude, 0.0, 1.0)
-        lost = rng.random(clean.shape) < np.maximum(grazing, weak)
+        chance = np.maximum(grazing, weak).ravel()
+        exposed = np.flatnonzero(chance > 0)
+        lost = exposed[rng.random(exposed.size) < chance[exposed]]
         if self.quantisation > 0:
             noisy = np.round(noisy / self.quantisation) * self.quantisation
-        noisy[dropped | lost | ~np.isfinite(clean)] = np.nan
+        noisy.flat[dropped] = np.nan
+        noisy.flat[lost] = np.nan
+        noisy[~np.isfinite(clean)] = np.nan
         return noisy.astype(np.float32)
 
 
@@ -174,46 +184,41 @@ def incidence_cosines(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     the columns, each taken towards the neighbour nearer in depth: a pixel on the rim of a step
     takes its own surface's slope, not the gap's.
     """
+    # With the ray r = ((u - cx) / fx, (v - cy) / fy, 1) and the point z r, the difference to
+    # the neighbour along the columns is dz r + (z' / fx, 0, 0) (z' the neighbour's depth),
+    # along the rows dz r + (0, z' / fy, 0). Their cross product, divided by z' z'' / fx fy,
+    # is (-gx, -gy, 1 + gx rx + gy ry) with gx = fx dz / z', gy = fy dz / z'', and its dot
+    # product with the ray is 1: the cosine is 1 / (|that| |r|). One pass a term instead of
+    # the points' three coordinates differenced and crossed (two fifths of the time).
     height, width = depth.shape
-    # One (H, W) array a coordinate, not an (H, W, 3) stack: a view's noise is drawn per trial,
-    # and on the stack the same arithmetic took 1.7x as long.
-    points = (
-        (np.arange(width) - intrinsics.cx) * depth / intrinsics.fx,
-        (np.arange(height)[:, None] - intrinsics.cy) * depth / intrinsics.fy,
-        depth,
-    )
-    ax, ay, az = _same_surface_difference(points, 1)
-    bx, by, bz = _same_surface_difference(points, 0)
-    normals = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-    dot = np.abs(_sum_of_products(normals, points))
-    norms = np.sqrt(_sum_of_products(normals, normals)) * np.sqrt(_sum_of_products(points, points))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cosine = np.where(norms > 0, dot / norms, 0.0)
+    ray_x = (np.arange(width) - intrinsics.cx) / intrinsics.fx
+    ray_y = (np.arange(height)[:, None] - intrinsics.cy) / intrinsics.fy
+    gx = intrinsics.fx * _slope_to_nearer(depth, 1)
+    gy = intrinsics.fy * _slope_to_nearer(depth, 0)
+    with np.errstate(invalid="ignore"):  # a zero depth's infinite slopes
+        tilt = 1.0 + gx * ray_x + gy * ray_y
+        cosine = 1.0 / np.sqrt((gx * gx + gy * gy + tilt * tilt) * (1.0 + ray_x**2 + ray_y**2))
     return np.clip(np.nan_to_num(cosine), 0.0, 1.0)
 
 
-def _sum_of_products(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> np.ndarray:
-    """Elementwise sum of ``a[i] * b[i]``, added in order (as NumPy sums a 3-vector)."""
-    total = a[0] * b[0]
-    for left, right in zip(a[1:], b[1:], strict=True):
-        total = total + left * right
-    return total
-
-
-def _same_surface_difference(points: tuple[np.ndarray, ...], axis: int) -> list[np.ndarray]:
-    """Forward or backward difference of each coordinate along ``axis``, whichever changes the
-    depth (the last coordinate) less."""
-    # Each coordinate's differences with its border pixels repeated: the forward ones are those
-    # from the second on, the backward ones those up to the last, each subtraction made once.
-    first, last = _along(axis, 0, 1), _along(axis, -1, None)
-    both = [np.diff(np.concatenate([p[first], p, p[last]], axis), axis=axis) for p in points]
-    steps = np.abs(both[-1])
-    steps[np.isnan(steps)] = np.inf  # a render's depth holds NaN where dropped, no infinity
-    # At the image border one of the two is zero-length: take the other.
-    steps[np.logical_and.reduce([d == 0 for d in both])] = np.inf
-    forward, backward = _along(axis, 1, None), _along(axis, 0, -1)
-    nearer = steps[forward] <= steps[backward]
-    return [np.where(nearer, d[forward], d[backward]) for d in both]
+def _slope_to_nearer(depth: np.ndarray, axis: int) -> np.ndarray:
+    """dz / z' to the forward or backward neighbour along ``axis``, whichever is nearer in
+    depth (forward on a tie; z' the neighbour's depth; NaN where neither has a depth)."""
+    step = np.diff(depth, axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        forward = step / depth[_along(axis, 1, None)]
+        backward = step / depth[_along(axis, 0, -1)]
+    slope = np.empty_like(depth)
+    # the image's first and last rows (columns) have one neighbour each
+    slope[_along(axis, 0, 1)] = forward[_along(axis, 0, 1)]
+    slope[_along(axis, -1, None)] = backward[_along(axis, -1, None)]
+    size = np.abs(step)
+    # a neighbour without depth (NaN) is never the nearer one while the other has a depth
+    ahead, behind = size[_along(axis, 1, None)], size[_along(axis, 0, -1)]
+    inner = slope[_along(axis, 1, -1)]
+    inner[...] = backward[_along(axis, 0, -1)]
+    np.copyto(inner, forward[_along(axis, 1, None)], where=(ahead <= behind) | np.isnan(behind))
+    return slope
 
 
 def _along(axis: int, start: int | None, stop: int | None) -> tuple[slice, slice]:
@@ -227,25 +232,44 @@ def _displaced(depth: np.ndarray, rng: np.random.Generator, sigma_px: float) -> 
     if sigma_px <= 0:
         return depth.copy()
     height, width = depth.shape
-    rows = np.arange(height)[:, None] + np.rint(rng.normal(0, sigma_px, depth.shape)).astype(int)
-    cols = np.arange(width) + np.rint(rng.normal(0, sigma_px, depth.shape)).astype(int)
+    offsets = _rounded_normal_table(sigma_px)
+    draws = rng.integers(0, offsets.size, (2, height, width), dtype=np.uint16)
+    rows = np.arange(height)[:, None] + offsets[draws[0]]
+    cols = np.arange(width) + offsets[draws[1]]
     flat = np.clip(rows, 0, height - 1) * width + np.clip(cols, 0, width - 1)
     return depth.take(flat)
 
 
+@functools.cache
+def _rounded_normal_table(sigma: float) -> np.ndarray:
+    """2^16 integers whose shares are those of rint(N(0, sigma)), each to the nearest 2^-16.
+
+    An offset is one table entry drawn uniformly: a third of the time of a normal draw rounded.
+    An offset rarer than 2^-16 may go undrawn (beyond 3 px at 0.8 px: 1 pixel in 80,000).
+    """
+    size = 1 << 16
+    reach = int(np.ceil(8 * sigma)) + 1
+    offsets = np.arange(-reach, reach + 1)
+    edges = (np.append(offsets, reach + 1) - 0.5) / (sigma * np.sqrt(2))
+    cumulative = 0.5 * (1 + np.vectorize(math.erf)(edges))
+    shares = np.diff(cumulative) / (cumulative[-1] - cumulative[0])
+    # largest remainders: the counts sum to the table's size and each is within one of its due
+    due = shares * size
+    counts = np.floor(due).astype(int)
+    counts[np.argsort(counts - due)[: size - counts.sum()]] += 1
+    return np.repeat(offsets, counts).astype(np.int16)
+
+
 def _edges(depth: np.ndarray, jump: float) -> tuple[np.ndarray, np.ndarray]:
     """Pixels next to a depth step over ``jump``, and the depth across the largest such step
-    (the first of the neighbours above, below, left, right where steps tie)."""
+    (the first of the neighbours above, below, left, right where steps tie; a neighbour without
+    depth makes no step; the depth is undefined where there is no step)."""
     padded = np.pad(depth, 1, mode="edge")
     centre = padded[1:-1, 1:-1]
-    largest = far = None
+    largest, far = np.zeros_like(depth), np.empty_like(depth)
     for neighbour in (padded[:-2, 1:-1], padded[2:, 1:-1], padded[1:-1, :-2], padded[1:-1, 2:]):
         step = np.abs(neighbour - centre)
-        step[np.isnan(step)] = 0.0
-        if largest is None:
-            largest, far = step, neighbour.copy()
-            continue
-        larger = step > largest
+        larger = step > largest  # False where NaN
         np.copyto(largest, step, where=larger)
         np.copyto(far, neighbour, where=larger)
     return largest > jump, far

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from scipy.ndimage import binary_erosion
+from scipy.ndimage import binary_dilation, binary_erosion
 
 from eval.trial.noise import KinectV2Noise, incidence_angles, incidence_cosines
 from eval.trial.render import DepthCamera
@@ -127,3 +127,103 @@ def test_a_camera_pose_error_shifts_the_cloud_by_it(box_view):
         believed = camera.view(data, pose_error=error).points
         shift = camera.pose(data)[:3, :3] @ error[:3, 3]
     np.testing.assert_allclose(believed - true, np.broadcast_to(shift, true.shape), atol=1e-5)
+
+
+def test_lateral_offsets_are_drawn_as_a_rounded_normal():
+    from scipy.stats import norm
+
+    from eval.trial.noise import _displaced, _rounded_normal_table
+
+    sigma = KinectV2Noise().lateral_px
+    table = _rounded_normal_table(sigma)
+    offsets, counts = np.unique(table, return_counts=True)
+    # each offset's share that of rint(N(0, sigma)) to within the table's step, 2^-16
+    shares = norm.cdf((offsets + 0.5) / sigma) - norm.cdf((offsets - 0.5) / sigma)
+    np.testing.assert_allclose(counts / table.size, shares, atol=2.0**-16)
+    assert shares.sum() > 1 - 2.0**-16  # the offsets left out are rarer than that together
+    # a depth image that names its own pixel: each pixel reads the one it was sent to
+    height, width = 424, 512
+    named = np.arange(height * width, dtype=float).reshape(height, width)
+    read = _displaced(named, np.random.default_rng(7), sigma).astype(int)
+    inner = (slice(8, -8), slice(8, -8))  # no border clipping the offsets
+    rows = (read // width - np.arange(height)[:, None])[inner].ravel()
+    cols = (read % width - np.arange(width))[inner].ravel()
+    for drawn in (rows, cols):
+        seen = np.array([(drawn == k).mean() for k in offsets])
+        spread = np.sqrt(shares * (1 - shares) / drawn.size)
+        assert np.all(np.abs(seen - shares) < 5 * spread + 1e-6)
+    assert abs(np.corrcoef(rows, cols)[0, 1]) < 0.01  # the two axes drawn independently
+
+
+def test_edge_pixels_fly_or_drop_in_the_models_shares():
+    # A box top at 0.9 m on a table at 1.2 m, both facing the camera: 476 pixels on the top's
+    # rim and 480 around it have a neighbour over 2 cm away; nothing else may change.
+    depth = np.full((KINECT_V2_DEPTH.height, KINECT_V2_DEPTH.width), 1.2)
+    depth[150:260, 200:330] = 0.9
+    noise = KinectV2Noise(lateral_px=0.0, axial_mm=(0, 0, 0, 0), quantisation=0.0)
+    noisy = noise.apply(depth, np.random.default_rng(11), KINECT_V2_DEPTH, reflectivity=1.0)
+    changed = ~np.isclose(noisy, depth, atol=1e-6, rtol=0)
+    rims = np.zeros(depth.shape, bool)
+    for surface in (depth == 1.2, depth == 0.9):
+        rims |= surface & ~binary_erosion(surface, border_value=1)
+    edges = rims.sum()
+    assert edges == 476 + 480
+    assert not changed[~rims].any()
+    flying = np.isfinite(noisy) & changed
+    assert np.all((noisy[flying] > 0.9) & (noisy[flying] < 1.2))  # a mix of the two depths
+    spread = np.sqrt(0.25 / edges)
+    assert flying.sum() / edges == pytest.approx(noise.flying_fraction, abs=4 * spread)
+    assert np.isnan(noisy).sum() / edges == pytest.approx(noise.edge_dropout, abs=4 * spread)
+
+
+def test_grazing_pixels_drop_out_in_proportion_to_the_angle():
+    # The tilted plane of the test above, at 80 deg: halfway through the 75-85 deg ramp.
+    k = KINECT_V2_DEPTH
+    ray_y = (np.indices((k.height, k.width))[0] - k.cy) / k.fy
+    ray_x = (np.arange(k.width) - k.cx) / k.fx
+    tilt = np.radians(80)
+    with np.errstate(divide="ignore"):
+        depth = np.where(1 + np.tan(tilt) * ray_y > 0.05, 1.0 / (1 + np.tan(tilt) * ray_y), np.nan)
+    # the plane z + tan(tilt) y = 1 has the normal (0, tan(tilt), 1): the angle to each ray
+    cosine = np.abs(1 + np.tan(tilt) * ray_y) / np.hypot(1, np.tan(tilt))
+    theta = np.degrees(np.arccos(cosine / np.sqrt(1 + ray_x**2 + ray_y**2)))
+    # steep in depth, its rows are over 2 cm apart: no edges here, only grazing drop-out
+    noise = KinectV2Noise(lateral_px=0.0, min_amplitude=1e-9, edge_jump=10.0)
+    noisy = noise.apply(depth, np.random.default_rng(3), k, reflectivity=1.0)
+    for low, high in ((70, 74), (76, 78), (79, 81), (82, 84), (86, 88)):
+        band = np.isfinite(depth) & (theta > low) & (theta < high)
+        band[:3], band[-3:], band[:, :3], band[:, -3:] = False, False, False, False
+        expected = np.clip((theta[band] - 75) / 10, 0, 1).mean()
+        assert band.sum() > 500
+        assert np.isnan(noisy[band]).mean() == pytest.approx(expected, abs=0.03)
+
+
+def test_incidence_cosines_of_a_sphere_are_its_normals_to_the_ray():
+    # A ball of 15 cm radius 1 m ahead, off the axis, in front of a wall at 1.5 m: each
+    # pixel's ray meets it where the normal is known. The image's differences are a pixel
+    # apart, z / fx across the ray, z / (fx cos) along the surface: one-sided, in each of the
+    # two directions, their normal is that of a point up to a pixel away, whose normal is
+    # turned by up to that distance over the radius (a cosine off by the sine times that).
+    k = KINECT_V2_DEPTH
+    rays = np.stack(
+        np.broadcast_arrays(
+            (np.arange(k.width) - k.cx) / k.fx, (np.arange(k.height)[:, None] - k.cy) / k.fy, 1.0
+        ),
+        axis=-1,
+    )
+    centre, radius = np.array([0.05, -0.03, 1.0]), 0.15
+    along = rays @ centre
+    square = (rays * rays).sum(-1)
+    reach = along**2 - square * (centre @ centre - radius**2)
+    hit = reach > 0
+    depth = np.full(hit.shape, 1.5)  # the wall faces the camera: its normal is the axis
+    depth[hit] = (along[hit] - np.sqrt(reach[hit])) / square[hit]
+    normals = (depth[..., None] * rays - centre) / radius
+    truth = np.where(hit, np.abs((normals * rays).sum(-1)), 1.0) / np.sqrt(square)
+    cosine = incidence_cosines(depth, k)
+    ball = binary_erosion(hit, iterations=2) & (truth > 0.5)  # up to 60 deg
+    wall = ~binary_dilation(hit)  # its pixels next to the ball take the ball's slope or its own
+    turn = depth / (k.fx * truth) / radius
+    bound = np.sqrt(1 - truth**2) * turn
+    assert np.all(np.abs(cosine - truth)[ball] <= bound[ball])
+    np.testing.assert_allclose(cosine[wall], truth[wall], atol=1e-9)
