@@ -183,3 +183,26 @@ def always_hangs_deaf(points, config, reachable=None):
 
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
     time.sleep(3600)
+
+
+def duct_tape_trial_3(points, config, reachable=None):
+    """The grasp denoun planned for trial 3 of the five built-ins (one pose each, seed 0, the
+    Kinect noise's draws of ``43920cd``): the row the two backends disagreed on
+    (``test_marginal``), whatever the noise draws now."""
+    return graspgen.Grasp(
+        kind="top",
+        method="denoun",
+        position=np.array([0.6169186960943004, 0.051672676882524166, 0.13139945394853159]),
+        pregrasp=np.array([0.6169175465855251, 0.051671012778639995, 0.27668724893749297]),
+        rotation=np.array(
+            [
+                [0.9326573785165556, -0.3607633770714922, 7.91194315508579e-06],
+                [-0.36076337714363893, -0.9326573784518761, 1.1453844998733118e-05],
+                [3.247004359286199e-06, -1.3536852382850638e-05, -0.9999999999031053],
+            ]
+        ),
+        centroid=np.array([0.6169195245713139, 0.05167387623988968, 0.026687248961716675]),
+        width=0.09792961322366267,
+        finger_length=0.10471220499696096,
+        upright=False,
+    )

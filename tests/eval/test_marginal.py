@@ -3,7 +3,9 @@ plan identical: ``scripts/parity_backends.py --graph-mode native``, trial 3 of t
 one pose, seed 0: duct tape, denoun; C MuJoCo failed attempt, Warp unstable) is at a bifurcation
 of the physics: C MuJoCo itself lifts the object from some starts a float32 rounding apart. Which
 held outcome those starts end in moves with the packages' rounding too: unstable under the
-packages of the parity run, dropped under NumPy 2.4.6, SciPy 1.17.1 (2 of 80 either way)."""
+packages of the parity run, dropped under NumPy 2.4.6, SciPy 1.17.1 (2 of 80 either way). The
+noise model has drawn differently since: the row's grasp is the one planned then (a plug-in
+planner returns it)."""
 
 from __future__ import annotations
 
@@ -27,12 +29,13 @@ def test_perturbed_starts_differ_by_float32_rounding_only():
 
 
 def test_the_row_the_backends_disagreed_on_flips_in_c_mujoco_itself():
-    config = RunConfig(objects=FIVE, poses=1, reps=1, methods=("denoun",), seed=0)
+    recorded = "tests.eval.plugins:duct_tape_trial_3"
+    config = RunConfig(objects=FIVE, poses=1, reps=1, methods=(recorded,), seed=0)
     frame = marginal_outcomes(config, repeats=80, trials={3})  # 2 of these 80 flip
     (row,) = frame.itertuples()
     assert row.object == "duct_tape" and row.outcome == "failed_attempt"  # as the cpu ran it
     held = set(row.perturbed) - {"failed_attempt"}  # lifted from a start 1e-7 away, as Warp did
     assert held and held <= {"unstable", "dropped", "success"}
-    summary = summarise_marginal(frame)["denoun"]
+    summary = summarise_marginal(frame)[recorded]
     assert summary["rows_changed_by_any_start"] == 1.0
     assert 0 < summary["starts_that_changed_the_outcome"] < 1
