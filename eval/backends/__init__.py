@@ -7,12 +7,20 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from eval.backends.batch import STATE_SPEC, Batch, SharedModel, initial_state
+from eval.backends.batch import STATE_SPEC, Batch, SharedModel, Stops, initial_state
 
 if TYPE_CHECKING:
     from eval.config import RunConfig
 
-__all__ = ["STATE_SPEC", "Backend", "Batch", "SharedModel", "initial_state", "make_backend"]
+__all__ = [
+    "STATE_SPEC",
+    "Backend",
+    "Batch",
+    "SharedModel",
+    "Stops",
+    "initial_state",
+    "make_backend",
+]
 
 
 class Backend(Protocol):
@@ -38,7 +46,8 @@ class Backend(Protocol):
     takes_queue: bool
 
     def run(self, batch: Batch) -> np.ndarray:
-        """Sensor data (n, k, nsensordata) at each trial's checkpoints (NaN: diverged)."""
+        """Sensor data (n, k, nsensordata) at each trial's checkpoints (NaN: diverged, or
+        after the checkpoint where the trial was ended, ``Batch.stops``)."""
         ...
 
     def record(self) -> dict:

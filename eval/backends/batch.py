@@ -29,6 +29,21 @@ class SharedModel:
 
 
 @dataclass(frozen=True)
+class Stops:
+    """Where a trial's outcome may be settled before its end, and how to tell: a trial for which
+    ``goes_on`` is false at one of the checkpoints ``at`` may be ended there, the sensors of its
+    later checkpoints left NaN; a backend that runs every trial to its end is as right.
+
+    Attributes:
+        at: checkpoint indices (columns of ``Batch.checkpoints``), in order.
+        goes_on: (..., nsensordata) sensors at such a checkpoint -> (...,) bool.
+    """
+
+    at: tuple[int, ...]
+    goes_on: Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
 class Batch:
     """Trials of one scene, or of several objects' scenes that share one padded structure.
 
@@ -41,6 +56,7 @@ class Batch:
         checkpoints: (n, k) step indices: the sensors after the control of that step acted.
         shared: the trials' models as one structure with per-trial values, for a backend that
             batches differing models (MuJoCo Warp); ``None`` when ``models`` suffice.
+        stops: where trials may end before their controls do (``None``: nowhere).
     """
 
     models: list[mujoco.MjModel]
@@ -48,6 +64,7 @@ class Batch:
     controls: list[np.ndarray]
     checkpoints: np.ndarray
     shared: SharedModel | None = None
+    stops: Stops | None = None
 
     def padded_controls(
         self, rows: np.ndarray | None = None, length: int | None = None, dtype=np.float64

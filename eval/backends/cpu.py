@@ -5,7 +5,10 @@ has few trials an object: a batch of two trials would keep two of sixteen cores 
 batch is cut into pieces of a few trials, and the pieces of one batch after another are
 simulated side by side on ``workers`` threads (``rollout`` releases the GIL), one thread a piece,
 the next batch taken as the last one's pieces are handed out: the cores stay busy whatever the
-number of objects, and the batches not begun stay queued.
+number of objects, and the batches not begun stay queued. A trial is rolled out to each of the
+batch's stops in turn (``Batch.stops``), the solver's warm start carried from piece to piece, so
+a trial that goes on has the sensors of one whole rollout to the bit, and one whose outcome is
+settled at a stop is not simulated past it.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ POLL_SECONDS = 0.05  # how often the loop looks for new batches while pieces run
 IN_FLIGHT = 2  # pieces handed to each thread at a time: one running, one ready to follow
 
 Done = Callable[[object, np.ndarray], None]  # called with a batch's key and its sensors
+CONTROLS = int(mujoco.mjtState.mjSTATE_CTRL)  # a rollout's controls are the actuators' only
 
 
 class CpuBackend:
@@ -113,15 +117,44 @@ class _Pending:
 
 def _simulate(batch: Batch, rows: np.ndarray) -> np.ndarray:
     """The checkpoint sensors of trials ``rows`` of ``batch``, on one thread."""
-    model = batch.models[rows[0]]
+    data = mujoco.MjData(batch.models[rows[0]])
+    if batch.stops is not None:
+        return np.array([_until_settled(batch, row, data) for row in rows])
     states, sensors = rollout.rollout(
         [batch.models[i] for i in rows],
-        mujoco.MjData(model),
+        data,
         batch.initial_states[rows],
         batch.padded_controls(rows),
-        control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+        control_spec=CONTROLS,
     )
-    # Sensors are not recomputed from a NaN state: blank them once the state diverged.
-    diverged = np.logical_or.accumulate(~np.isfinite(states).all(axis=-1), axis=1)
-    sensors[diverged] = np.nan
+    sensors[_diverged(states)] = np.nan
     return sensors[np.arange(len(rows))[:, None], batch.checkpoints[rows]]
+
+
+def _until_settled(batch: Batch, row: int, data: mujoco.MjData) -> np.ndarray:
+    """Trial ``row``'s checkpoint sensors, its rollout stopped at the first of ``batch.stops``
+    where it does not go on (NaN after it)."""
+    model, controls, marks = batch.models[row], batch.controls[row], batch.checkpoints[row]
+    out = np.full((len(marks), model.nsensordata), np.nan)
+    state, warmstart, start = batch.initial_states[row], None, 0
+    for stop in (*batch.stops.at, None):
+        end = len(controls) if stop is None else marks[stop] + 1
+        # the solver's warm start carried over: the pieces' sensors are the whole rollout's
+        states, sensors = rollout.rollout(
+            model, data, state, controls[None, start:end], control_spec=CONTROLS,
+            initial_warmstart=warmstart,
+        )  # fmt: skip
+        diverged = _diverged(states)[0]
+        sensors[0, diverged] = np.nan
+        inside = (marks >= start) & (marks < end)
+        out[inside] = sensors[0, marks[inside] - start]
+        if diverged[-1] or (stop is not None and not batch.stops.goes_on(out[stop])):
+            break
+        state, warmstart, start = states[0, -1], data.qacc_warmstart.copy()[None], end
+    return out
+
+
+def _diverged(states: np.ndarray) -> np.ndarray:
+    """(n, nstep) whether each rollout's state has been non-finite by each step: sensors are
+    not recomputed from a NaN state, so they are blanked from there on."""
+    return np.logical_or.accumulate(~np.isfinite(states).all(axis=-1), axis=1)

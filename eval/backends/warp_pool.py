@@ -8,7 +8,9 @@ stream without waiting for the GPU: the host waits only for the read-out of the 
 last. The pool's width follows the work: it grows (to at most ``max_width`` worlds) while trials
 wait, and shrinks as the last trials drain to the first worlds of its set (``Worlds.use``), the
 trials beyond them moved into free worlds within them, so idle worlds stay a small share of the
-steps.
+steps. A trial whose outcome settles at a checkpoint (``Batch.stops``) ends there: the sensors
+of the worlds that passed such a checkpoint in a block are read out with it and looked at once
+the next block is queued; a trial that does not go on is read out after that block.
 """
 
 from __future__ import annotations
@@ -29,6 +31,12 @@ from eval.backends.warp_worlds import Worlds, leading_columns, move_rows, on_str
 GROWTH = 1.5  # a pool that grows takes at least this factor more worlds: few rebuilds
 SHRINK_BELOW = 0.75  # a pool whose work fits in this share of its worlds is narrowed
 LENGTH_QUANTUM = 1024  # trial lengths the worlds take are rounded up to this many steps
+NO_STOP = np.iinfo(np.int64).max  # the step of a world's next stop when it has none to come
+# What the host keeps of each world: its trial's steps, those still to run, the step index of
+# its next stop's checkpoint (``NO_STOP`` once none is to come or the world is free), which of
+# the trial's stops that is, and the checkpoint it settled at (-1: none).
+WORLD = np.dtype([("length", np.int64), ("left", np.int64), ("stop_step", np.int64),
+                  ("stop", np.int64), ("settled", np.int64)])  # fmt: skip
 
 
 def next_width(width: int | None, demand: int, quantum: int, widest: int) -> int:
@@ -97,9 +105,10 @@ class WorldPool:
         self.waiting: collections.deque[PoolTrial] = collections.deque()
         self.worlds: Worlds | None = None
         self._trial: list[PoolTrial | None] = []  # each world's trial
-        self._left = np.zeros(0, dtype=int)  # steps each world's trial still has to run
+        self._host = np.zeros(0, dtype=WORLD)  # each world's steps left and stops (``WORLD``)
         self._valid = np.zeros(0, dtype=bool)  # worlds holding a state: a trial's, or a copy
         self._reading: collections.deque = collections.deque()  # read-outs on their way
+        self._stopping: collections.deque = collections.deque()  # stops' sensors on their way
         self.checkpoints = 0
 
     def add(self, run, rows) -> None:
@@ -116,11 +125,15 @@ class WorldPool:
         """Loads waiting trials into free worlds (resizing the pool if the work asks), queues a
         block of steps and the read-out of the trials that end in it, and delivers the
         read-out of the block before."""
+        before = len(self._stopping)  # queued with earlier blocks: their sensors have come
         with on_stream(self.device, self.stream):
             self._resize()
             self._load()
             if self.running:
                 self._step_block()
+                self._read_stops()
+            for _ in range(before):  # the trials they settle are read out after this block
+                self._stop(self._stopping.popleft())
             self._read_out()
         while len(self._reading) > (1 if self.waiting or self.running else 0):
             self._deliver(self._reading.popleft())
@@ -174,11 +187,11 @@ class WorldPool:
                 for rows in worlds.rows.values():
                     move_rows(rows, src, rows, dst)
             for a, b in zip(beyond, free, strict=True):
-                self._trial[b], self._left[b] = self._trial[a], self._left[a]
-            self._trial, self._left = self._trial[:width], self._left[:width]
+                self._trial[b], self._host[b] = self._trial[a], self._host[a]
+            self._trial, self._host = self._trial[:width], self._host[:width]
         else:
             self._trial += [None] * (width - worlds.width)
-            self._left = np.concatenate([self._left, np.zeros(width - worlds.width, dtype=int)])
+            self._host = np.concatenate([self._host, np.zeros(width - worlds.width, WORLD)])
         dropped = worlds.use(width)
         if dropped is not None:
             self.staging.keep(dropped)  # the blocks queued may still replay it
@@ -198,7 +211,7 @@ class WorldPool:
             self.stream,
             field_rows=self.max_width,
         )
-        trials, left = [None] * width, np.zeros(width, dtype=int)
+        trials, host = [None] * width, np.zeros(width, dtype=WORLD)
         if old is not None:
             src, dst = self.staging.indices(running), self.staging.indices(range(len(running)))
             for name, rows in old.rows.items():
@@ -207,9 +220,9 @@ class WorldPool:
                     target = leading_columns(target, rows.shape[1])
                 move_rows(rows, src, target, dst)
             for i, w in enumerate(running):
-                trials[i], left[i] = self._trial[w], self._left[w]
+                trials[i], host[i] = self._trial[w], self._host[w]
             self.staging.keep(old)  # freed once the moves have run
-        self.worlds, self._trial, self._left = new, trials, left
+        self.worlds, self._trial, self._host = new, trials, host
         self._valid = np.array([t is not None for t in trials])
         self.stats.pool_allocations += 1
         self.stats.contacts_per_world = contacts
@@ -228,8 +241,11 @@ class WorldPool:
             self._write(part, targets)
             for trial, w in zip(part, targets, strict=True):
                 self._trial[w] = trial
-                self._left[w] = len(trial.run.batch.controls[trial.row])
-                self.stats.trial_steps += int(self._left[w])
+                batch, row = trial.run.batch, trial.row
+                length, stops = len(batch.controls[row]), batch.stops
+                first = NO_STOP if stops is None else batch.checkpoints[row][stops.at[0]]
+                self._host[w] = (length, length, first, 0, -1)
+                self.stats.trial_steps += length
             self._valid[targets] = True
         stepped = self._valid[: worlds.width]
         if not stepped.all() and stepped.any():
@@ -273,20 +289,55 @@ class WorldPool:
                 worlds.replay()
         self.stats.world_steps += worlds.width * steps
         running = np.array([t is not None for t in self._trial])
-        self._left[running] -= steps
+        self._host["left"][running] -= steps
+
+    def _read_stops(self) -> None:
+        """Queues the read-out of the sensors of the worlds whose trial passed a stop's
+        checkpoint in the block just queued (its step index below the steps run)."""
+        host = self._host
+        passed = np.flatnonzero(host["stop_step"] < host["length"] - host["left"])
+        if not len(passed):
+            return
+        got = self.staging.download(self.worlds.rows["out"], self.staging.indices(passed))
+        asked = [(self._trial[w], int(host["stop"][w])) for w in passed]
+        self._stopping.append((self.staging.mark(), got, asked))
+        host["stop_step"][passed] = NO_STOP  # until its sensors have come
+
+    def _stop(self, reading) -> None:
+        """Ends the trials whose sensors at a stop say their outcome is settled (read out after
+        the block just queued); the others wait for their next stop."""
+        event, got, asked = reading
+        self.staging.wait(event)
+        sensors = got.numpy().reshape(len(asked), self.checkpoints, -1)
+        world = {id(t): w for w, t in enumerate(self._trial) if t is not None}  # moved since
+        for (trial, stop), trace in zip(asked, sensors, strict=True):
+            w = world.get(id(trial))
+            if w is None:
+                continue  # it ended before its stop's sensors came
+            stops, host = trial.run.batch.stops, self._host[w]
+            checkpoint = stops.at[stop]
+            if not stops.goes_on(trace[checkpoint]):
+                self.stats.trial_steps -= max(0, int(host["left"]))
+                host["left"], host["settled"] = 0, checkpoint
+            elif stop + 1 < len(stops.at):
+                host["stop"] = stop + 1
+                host["stop_step"] = trial.run.batch.checkpoints[trial.row][stops.at[stop + 1]]
 
     def _read_out(self) -> None:
         """Queues the read-out of the trials that have ended: their sensors and overflow bits
         into pinned host memory; their worlds are free for the next trials."""
-        ended = [w for w, t in enumerate(self._trial) if t is not None and self._left[w] <= 0]
+        host = self._host
+        ended = [w for w, t in enumerate(self._trial) if t is not None and host["left"][w] <= 0]
         if not ended:
             return
         worlds = self.worlds
         rows = self.staging.indices(ended)
         got = {name: self.staging.download(worlds.rows[name], rows) for name in ("out", "overflow")}
-        self._reading.append((self.staging.mark(), got, [self._trial[w] for w in ended], worlds))
+        trials = [(self._trial[w], int(host["settled"][w])) for w in ended]
+        self._reading.append((self.staging.mark(), got, trials, worlds))
         for w in ended:
             self._trial[w] = None
+        host["stop_step"][ended] = NO_STOP
 
     def _deliver(self, reading) -> None:
         """The sensors of a read-out into their batches; a batch complete is handed on."""
@@ -294,7 +345,7 @@ class WorldPool:
         self.staging.wait(event)
         sensors = got["out"].numpy().reshape(len(trials), worlds.checkpoints.shape[1], -1)
         lost = (got["overflow"].numpy()[:, 0] & mjx_device.CAPACITY_OVERFLOW) != 0
-        for trial, trace, overflowed in zip(trials, sensors, lost, strict=True):
+        for (trial, settled), trace, overflowed in zip(trials, sensors, lost, strict=True):
             if overflowed and self.stats.overflow_retries < self.capacity_retries:
                 if worlds.contacts == self.stats.contacts_per_world:  # once per overflow
                     self.stats.overflow_retries += 1
@@ -304,4 +355,6 @@ class WorldPool:
             if overflowed:
                 trace = np.full_like(trace, np.nan)
                 self.stats.overflowed_trials += 1
+            elif settled >= 0:
+                trace[settled + 1 :] = np.nan  # stepped past its stop: not the trial's sensors
             trial.run.finish(trial.row, trace)

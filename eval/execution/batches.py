@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
-from eval.backends import Backend, Batch, SharedModel, make_backend
+from eval.backends import Backend, Batch, SharedModel, Stops, make_backend
 from eval.config import (
     MOST_OBJECTS_PER_STRUCTURE,
     OBJECTS_PER_STRUCTURE,
@@ -23,7 +23,7 @@ from eval.trial.objects import PreparedObject
 from eval.trial.prepare import Pending
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
-from eval.trial.verdict import classify, read_checkpoints
+from eval.trial.verdict import SETTLING, HeldTest, classify, read_checkpoints
 from mjcf import scene
 from mjcf.padded import PaddedScenes, pad_in_groups
 
@@ -142,12 +142,14 @@ class Simulation:
         """The backend's batch of ``group``'s trials (on their padded scene if there is one:
         they share it)."""
         models = [trial_model(self.prepared[p.trial.object], p.trial) for p in group]
+        built = self.prepared[group[0].trial.object].built  # its sensors are every trial's
         return Batch(
             models=models,
             initial_states=np.array([p.state for p in group]),
             controls=[p.controls for p in group],
             checkpoints=np.array([p.checkpoints for p in group]),
             shared=self._shared(group, models) if self.padded else None,
+            stops=Stops(SETTLING, HeldTest.of(built.model, built.cell.table_top, self.protocol)),
         )
 
     def record(self, group: list[Pending], traces: np.ndarray, bar: tqdm | None = None) -> list:

@@ -2,7 +2,9 @@
 checkpoints, and the outcome class they give, whatever the backend.
 
 The checks follow the paper: an empty gripper after the move is a failed attempt, an object
-fallen during the 3 s hold is unstable, one fallen during the shake is dropped.
+fallen during the 3 s hold is unstable, one fallen during the shake is dropped. The first check
+that fails settles the outcome, as it ends a trial in the lab: what the sensors say after it is
+never read, so a backend may end such a trial there (``HeldTest``, ``SETTLING``).
 """
 
 from __future__ import annotations
@@ -26,6 +28,11 @@ OUTCOMES = (
     "sim_error",
 )
 DIVERGED = 100.0  # m: a body this far from the cell has left it numerically, not physically
+# Each check: the checkpoint where the object must be held, and the outcome if it is not.
+CHECKS = (("moved", "failed_attempt"), ("held", "unstable"), ("shaken", "dropped"))
+# The checkpoints (indices into CHECKPOINTS) where a failed check settles the outcome before
+# the trial's end: a trial whose object is not held there may be ended there.
+SETTLING = tuple(CHECKPOINTS.index(name) for name, _ in CHECKS[:-1])
 
 
 @dataclass(frozen=True)
@@ -56,24 +63,57 @@ def read_checkpoints(
     ]
 
 
+def held(
+    object_pos: np.ndarray, tcp_pos: np.ndarray, table_top: float, config: ProtocolConfig
+) -> np.ndarray:
+    """Whether the object is off the table and moving with the gripper, for positions (..., 3)
+    (false where a position is NaN)."""
+    lifted = object_pos[..., 2] > table_top + config.held_height
+    near = np.linalg.norm(object_pos - tcp_pos, axis=-1) < config.held_distance
+    return lifted & near
+
+
 def is_held(point: Checkpoint, table_top: float, config: ProtocolConfig) -> bool:
     """The object is off the table and moving with the gripper."""
-    lifted = point.object_pos[2] > table_top + config.held_height
-    near = np.linalg.norm(point.object_pos - point.tcp_pos) < config.held_distance
-    return bool(lifted and near)
+    return bool(held(point.object_pos, point.tcp_pos, table_top, config))
+
+
+@dataclass(frozen=True)
+class HeldTest:
+    """``held`` read from rows of a model's sensor data, (..., nsensordata) -> (...,) bool: at
+    a ``SETTLING`` checkpoint, a trial for which it is false has its outcome."""
+
+    object_pos: slice
+    tcp_pos: slice
+    table_top: float
+    config: ProtocolConfig
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, table_top: float, config: ProtocolConfig) -> HeldTest:
+        """The test for the sensors of ``model`` (a scene of ``mjcf.scene``)."""
+        object_pos, tcp_pos = model.sensor("object_pos"), model.sensor("tcp_pos")
+        return cls(
+            slice(object_pos.adr[0], object_pos.adr[0] + 3),
+            slice(tcp_pos.adr[0], tcp_pos.adr[0] + 3),
+            table_top,
+            config,
+        )
+
+    def __call__(self, sensors: np.ndarray) -> np.ndarray:
+        return held(sensors[..., self.object_pos], sensors[..., self.tcp_pos], self.table_top,
+                    self.config)  # fmt: skip
 
 
 def classify(trace: list[Checkpoint], table_top: float, config: ProtocolConfig) -> str:
-    """Outcome class of a simulated trial from its checkpoints (in CHECKPOINTS order)."""
-    values = np.concatenate([np.r_[p.object_pos, p.tcp_pos, p.touch] for p in trace])
-    positions = np.concatenate([np.r_[p.object_pos, p.tcp_pos] for p in trace])
-    if not np.all(np.isfinite(values)) or np.any(np.abs(positions) > DIVERGED):
-        return "sim_error"
-    checks = dict(zip(CHECKPOINTS, trace, strict=True))
-    if not is_held(checks["moved"], table_top, config):
-        return "failed_attempt"
-    if not is_held(checks["held"], table_top, config):
-        return "unstable"
-    if not is_held(checks["shaken"], table_top, config):
-        return "dropped"
+    """Outcome class of a simulated trial from its checkpoints (in CHECKPOINTS order): the first
+    check that fails, or a simulation gone wrong up to it; the checkpoints after it are not
+    read."""
+    for name, failure in CHECKS:
+        upto = trace[: CHECKPOINTS.index(name) + 1]
+        values = np.concatenate([np.r_[p.object_pos, p.tcp_pos, p.touch] for p in upto])
+        positions = np.concatenate([np.r_[p.object_pos, p.tcp_pos] for p in upto])
+        if not np.all(np.isfinite(values)) or np.any(np.abs(positions) > DIVERGED):
+            return "sim_error"
+        if not is_held(upto[-1], table_top, config):
+            return failure
     return "success"

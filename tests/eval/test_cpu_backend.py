@@ -49,3 +49,24 @@ def test_a_batch_is_taken_only_once_the_last_ones_pieces_are_handed_out(twelve_t
     assert sorted(results) == [0, 1]
     np.testing.assert_array_equal(results[0], backend.run(twelve_trials))
     np.testing.assert_array_equal(results[1], results[0])
+
+
+def test_a_trial_settled_at_a_check_stops_there_the_others_run_on_as_one_rollout(twelve_trials):
+    from dataclasses import replace
+
+    from eval.backends import Stops
+    from eval.trial.verdict import SETTLING
+
+    backend = CpuBackend(workers=2)
+    whole = backend.run(replace(twelve_trials, stops=None))
+    # told that every trial goes on at every stop, the pieces give the whole rollout's sensors
+    # to the bit (the solver's warm start carried from piece to piece)
+    never = Stops(SETTLING, lambda sensors: np.ones(sensors.shape[:-1], bool))
+    np.testing.assert_array_equal(backend.run(replace(twelve_trials, stops=never)), whole)
+    stopped, goes_on = backend.run(twelve_trials), twelve_trials.stops.goes_on
+    assert twelve_trials.stops.at == SETTLING
+    for trial, full in zip(stopped, whole, strict=True):
+        last = next((i for i in SETTLING if not goes_on(full[i])), len(full) - 1)
+        np.testing.assert_array_equal(trial[: last + 1], full[: last + 1])
+        assert np.isnan(trial[last + 1 :]).all()
+    assert np.isnan(stopped[:, -1]).any()  # the tube's denoun trials fail: some stopped early

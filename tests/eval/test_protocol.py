@@ -23,7 +23,7 @@ from eval.trial.protocol import (
     plan_waypoints,
 )
 from eval.trial.render import DepthCamera
-from eval.trial.verdict import classify, read_checkpoints
+from eval.trial.verdict import Checkpoint, classify, read_checkpoints
 from mjcf import library, poses, scene
 
 PROTOCOL = ProtocolConfig()
@@ -135,6 +135,26 @@ def test_nan_state_is_a_sim_error(lying_tube):
     state = initial_state(model, lying_tube.data)
     state[1 + model.nq + model.joint(scene.OBJECT_JOINT).dofadr[0]] = np.nan  # object velocity
     assert _verdict(lying_tube, _plan(lying_tube, lying_tube.grasp), state) == "sim_error"
+
+
+def test_the_first_failed_check_settles_the_outcome_whatever_follows():
+    def point(z: float, touch: float = 1.0) -> Checkpoint:  # the TCP 2 cm above the object
+        above = np.array([0.5, 0.0, z + 0.02])
+        return Checkpoint(np.array([0.5, 0.0, z]), above, np.full(2, touch))
+
+    up, down, lost = point(0.3), point(0.02), point(np.nan, np.nan)
+    gone = point(1e6)  # far out of the cell: numerically, not physically
+    start = [point(0.02), point(0.02)]  # start and closed: on the table
+    assert classify([*start, up, up, up], 0.0, PROTOCOL) == "success"
+    # after a failed check, a stopped trial's NaN or a later divergence is not read
+    assert classify([*start, down, lost, lost], 0.0, PROTOCOL) == "failed_attempt"
+    assert classify([*start, down, gone, up], 0.0, PROTOCOL) == "failed_attempt"
+    assert classify([*start, up, down, lost], 0.0, PROTOCOL) == "unstable"
+    assert classify([*start, up, up, down], 0.0, PROTOCOL) == "dropped"
+    # up to the check that decides, a NaN or a divergence is a sim_error
+    assert classify([start[0], lost, up, up, up], 0.0, PROTOCOL) == "sim_error"
+    assert classify([*start, up, gone, down], 0.0, PROTOCOL) == "sim_error"
+    assert classify([*start, up, up, lost], 0.0, PROTOCOL) == "sim_error"
 
 
 def test_out_of_reach_grasp_is_unreachable(lying_tube):

@@ -114,6 +114,50 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     assert timeline[1][0] <= backend.stats.fed_seconds <= timeline[2][0]
 
 
+def test_a_trial_settled_at_a_stop_is_read_out_a_block_later_and_the_other_runs_on(trials, alone):
+    # The second batch's trials in two worlds, a stop at checkpoint 1 (step 50, in the first
+    # block): the trial whose bar lies at y > 0 does not go on. Its stop's sensors are looked
+    # at once the second block is queued, and it is read out after that block; the other runs
+    # on alone, in the pool narrowed to one world.
+    from eval.backends import Stops
+
+    (_, second), (_, second_alone) = trials, alone
+    y = second.models[0].sensor("object_pos").adr[0] + 1
+    assert second_alone[0, 1, y] > 0 > second_alone[1, 1, y]
+    stopping = dataclasses.replace(second, stops=Stops((1,), lambda sensors: sensors[..., y] < 0))
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
+    ours = backend.run(stopping)
+    np.testing.assert_allclose(ours[0, :2], second_alone[0, :2], atol=1e-6)
+    assert np.isnan(ours[0, 2:]).all()
+    np.testing.assert_allclose(ours[1], second_alone[1], atol=1e-6)
+    assert backend.stats.pool_widths == [2, 1]
+    assert backend.stats.world_steps == 2 * 2 * BLOCK + 2 * BLOCK
+    assert backend.stats.trial_steps == 256 + 2 * BLOCK  # the settled one's two blocks
+
+
+def test_a_stop_looked_at_after_its_trial_moved_world_finds_it_where_it_went(trials, alone):
+    # A one-block trial in world 0 and a 256-step one in world 1, both passing their stop in
+    # the first block: the short one has ended by the time its stop is looked at, and the other
+    # has moved to world 0 of the pool narrowed to one world. It settles there all the same.
+    from eval.backends import Stops
+
+    (first, second), (first_alone, second_alone) = trials, alone
+    pair = dataclasses.replace(
+        second,
+        models=[first.models[0], second.models[1]],
+        controls=[first.controls[0], second.controls[1]],
+        initial_states=np.stack([first.initial_states[0], second.initial_states[1]]),
+        checkpoints=np.stack([first.checkpoints[0], second.checkpoints[1]]),
+        stops=Stops((1,), lambda sensors: np.zeros(sensors.shape[:-1], bool)),
+    )
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
+    ours = backend.run(pair)
+    assert backend.stats.pool_widths == [2, 1]
+    np.testing.assert_allclose(ours[0], first_alone[0], atol=1e-6)
+    np.testing.assert_allclose(ours[1, :2], second_alone[1, :2], atol=1e-6)
+    assert np.isnan(ours[1, 2:]).all()
+
+
 def _watch_captures(monkeypatch) -> list[bool]:
     """Whether the collector was on at each capture of a new set of worlds' step, filled
     in as they come; a collection outside a pause before a capture fails the test."""
