@@ -317,7 +317,9 @@ class WorldPool:
             stops, host = trial.run.batch.stops, self._host[w]
             checkpoint = stops.at[stop]
             if not stops.goes_on(trace[checkpoint]):
-                self.stats.trial_steps -= max(0, int(host["left"]))
+                # the trial's steps are those to its stop: the world's steps past it are waste
+                needed = trial.run.batch.checkpoints[trial.row][checkpoint] + 1
+                self.stats.trial_steps -= int(host["length"] - needed)
                 host["left"], host["settled"] = 0, checkpoint
             elif stop + 1 < len(stops.at):
                 host["stop"] = stop + 1

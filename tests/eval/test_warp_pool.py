@@ -132,7 +132,7 @@ def test_a_trial_settled_at_a_stop_is_read_out_a_block_later_and_the_other_runs_
     np.testing.assert_allclose(ours[1], second_alone[1], atol=1e-6)
     assert backend.stats.pool_widths == [2, 1]
     assert backend.stats.world_steps == 2 * 2 * BLOCK + 2 * BLOCK
-    assert backend.stats.trial_steps == 256 + 2 * BLOCK  # the settled one's two blocks
+    assert backend.stats.trial_steps == 256 + 51  # the settled one's steps to its stop
 
 
 def test_a_stop_looked_at_after_its_trial_moved_world_finds_it_where_it_went(trials, alone):
