@@ -37,6 +37,12 @@
 #   scripts/offline_gpu.sh kernels [LOGS] there, before bench, with .gpu4/ copied over: those
 #                                      kernels installed, so the warm-up skips its kernel build
 #                                      (165 s on an H200; H100 and H200 are both sm_90)
+#   scripts/offline_gpu.sh baseline COMMIT here: that commit's tree (`git archive`) into .gpu6/
+#                                      (git-ignored, ~2.5 MB), to time against on one machine
+#   scripts/offline_gpu.sh baseline-run [LOGS] there, after bench, in a call of its own with
+#                                      .gpu6/ copied over: bench's 10,020-row run with that
+#                                      tree's code (baseline10k.*), so two codes are timed on one
+#                                      host (hosts of one kind differ by up to 2.5x in planning)
 #   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: this machine's
 #                                      object cache (the hulls and poses of the pybullet wheel's
 #                                      1,000 objects, so the run finds it warm), then `graspeval
@@ -117,6 +123,7 @@ begin() {  # for host and bench: the logs folder, the time limit, the workers, t
   limit=${RUN_TIMEOUT:-240}
   workers=$(($(nproc) - 1))  # a core left to the main process, which drives the backend
   mkdir -p "$logs"
+  logs=$(cd "$logs" && pwd)  # baseline-run runs from another folder
   export PYTHONPATH=$site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
 }
 
@@ -231,6 +238,25 @@ bench() {
   log "done in $((SECONDS - start)) s"
 }
 
+baseline() {  # COMMIT: its tree into .gpu6/ for baseline-run
+  [[ -n ${1:-} ]] || { echo "usage: scripts/offline_gpu.sh baseline COMMIT" >&2; exit 2; }
+  rm -rf .gpu6
+  mkdir -p .gpu6
+  grep -qx "/.gpu6/" .git/info/exclude 2>/dev/null || echo "/.gpu6/" >>.git/info/exclude
+  git archive "$1" | tar -x -C .gpu6
+  echo "$(git rev-parse --short "$1")" >.gpu6/.commit
+  du -sh .gpu6
+}
+
+baseline_run() {  # with .gpu6/ copied over, after bench: bench's 10,020-row run of that code
+  begin "$@"
+  install_warp
+  rm -rf /tmp/baseline-tree
+  cp -r .gpu6 /tmp/baseline-tree
+  log "baseline: $(cat /tmp/baseline-tree/.commit)"
+  (cd /tmp/baseline-tree && PYTHONPATH=$site:/tmp/baseline-tree run baseline10k --reps 334)
+}
+
 save_kernels() {
   begin "$@"
   tar -C "$WARP_CACHE_PATH" -cf - . | xz -T0 -6 | split -b 15000000 -d - "$logs/warp-kernels.tar.xz."
@@ -272,8 +298,11 @@ case ${1:-} in
   bench) bench "${2:-}" ;;
   save-kernels) save_kernels "${2:-}" ;;
   kernels) kernels "${2:-}" ;;
+  baseline) baseline "${2:-}" ;;
+  baseline-run) baseline_run "${2:-}" ;;
   dataset) dataset "${2:-}" ;;
   *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | warp [LOGS] |" \
-       "bench [LOGS] | save-kernels [LOGS] | dataset [LOGS]" >&2
+       "bench [LOGS] | save-kernels [LOGS] | baseline COMMIT | baseline-run [LOGS] |" \
+       "dataset [LOGS]" >&2
      exit 2 ;;
 esac
