@@ -73,7 +73,7 @@ class KinectV2Noise:
     def axial_sigma(self, z: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """Axial standard deviation (m) at distance ``z`` (m) and incidence ``theta`` (rad)."""
         a, b, c, d = self.axial_mm
-        theta = np.minimum(theta, np.radians(89.0))
+        theta = np.minimum(theta, math.radians(89.0))
         # z^1.5 as z sqrt(z): a tenth of a general power's time (6 ms a view), and a noisy
         # view's depth the same to the last bit (80 views of the five built-ins compared)
         grazing = d * (z * np.sqrt(z)) * theta**2 / (np.pi / 2 - theta) ** 2
@@ -94,24 +94,29 @@ class KinectV2Noise:
             intrinsics: the image's pinhole intrinsics (for the rays and normals).
             reflectivity: (H, W) or scalar near-infrared reflectivity in [0, 1].
         """
-        clean = np.asarray(depth, dtype=np.float64)
+        # In float32, the rendered depth's own precision (0.1 um at 1.7 m, against the model's
+        # millimetres): half the time of float64 a view, the noise's shares all the same.
+        clean = np.asarray(depth, dtype=np.float32)
         cosine = incidence_cosines(clean, intrinsics)
         theta = np.arccos(cosine)
         noisy = _displaced(clean, rng, self.lateral_px)
-        noisy = noisy + rng.standard_normal(noisy.shape) * self.axial_sigma(noisy, theta)
+        axial = rng.standard_normal(noisy.shape, dtype=np.float32) * self.axial_sigma(noisy, theta)
+        noisy = noisy + axial
         # The edge and loss draws are made only where they can change a pixel (under 2 % of
         # a view of the built-ins), not one per pixel: each pixel's outcome keeps its odds.
         edges, far = _edges(clean, self.edge_jump)
         edge = np.flatnonzero(edges)
-        draw = rng.random(edge.size)
+        draw = rng.random(edge.size, dtype=np.float32)
         flying = edge[draw < self.flying_fraction]
-        mix = rng.random(flying.size)
+        mix = rng.random(flying.size, dtype=np.float32)
         noisy.flat[flying] = mix * noisy.flat[flying] + (1 - mix) * far.flat[flying]
         flies_or_drops = self.flying_fraction + self.edge_dropout
         dropped = edge[(draw >= self.flying_fraction) & (draw < flies_or_drops)]
-        start, end = np.radians(self.grazing_start_deg), np.radians(self.grazing_end_deg)
+        start, end = math.radians(self.grazing_start_deg), math.radians(self.grazing_end_deg)
         grazing = np.clip((theta - start) / max(end - start, 1e-9), 0.0, 1.0)
-        amplitude = np.asarray(reflectivity) * cosine / np.maximum(clean, 1e-6) ** 2
+        amplitude = (
+            np.asarray(reflectivity, dtype=np.float32) * cosine / np.maximum(clean, 1e-6) ** 2
+        )
         weak = np.clip(1.0 - amplitude / self.min_amplitude, 0.0, 1.0)
         chance = np.maximum(grazing, weak).ravel()
         exposed = np.flatnonzero(chance > 0)
@@ -178,7 +183,7 @@ def incidence_angles(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
 
 def incidence_cosines(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     """(H, W) cosine, in [0, 1], of the angle between each pixel's ray and the surface normal
-    from the depth image (0 where no normal is found).
+    from the depth image (0 where no normal is found), in the depth's float precision.
 
     The normal is the cross product of the back-projected image's differences along the rows and
     the columns, each taken towards the neighbour nearer in depth: a pixel on the rim of a step
@@ -191,8 +196,8 @@ def incidence_cosines(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     # product with the ray is 1: the cosine is 1 / (|that| |r|). One pass a term instead of
     # the points' three coordinates differenced and crossed (two fifths of the time).
     height, width = depth.shape
-    ray_x = (np.arange(width) - intrinsics.cx) / intrinsics.fx
-    ray_y = (np.arange(height)[:, None] - intrinsics.cy) / intrinsics.fy
+    ray_x = (np.arange(width, dtype=depth.dtype) - intrinsics.cx) / intrinsics.fx
+    ray_y = (np.arange(height, dtype=depth.dtype)[:, None] - intrinsics.cy) / intrinsics.fy
     gx = intrinsics.fx * _slope_to_nearer(depth, 1)
     gy = intrinsics.fy * _slope_to_nearer(depth, 0)
     with np.errstate(invalid="ignore"):  # a zero depth's infinite slopes
