@@ -74,8 +74,7 @@ class KinectV2Noise:
         """Axial standard deviation (m) at distance ``z`` (m) and incidence ``theta`` (rad)."""
         a, b, c, d = self.axial_mm
         theta = np.minimum(theta, math.radians(89.0))
-        # z^1.5 as z sqrt(z): a tenth of a general power's time (6 ms a view), and a noisy
-        # view's depth the same to the last bit (80 views of the five built-ins compared)
+        # z^1.5 as z sqrt(z): a tenth of a general power's time (6 ms a view in float64)
         grazing = d * (z * np.sqrt(z)) * theta**2 / (np.pi / 2 - theta) ** 2
         return (a + b * z + c * z**2 + grazing) * 1e-3
 
@@ -126,7 +125,7 @@ class KinectV2Noise:
         noisy.flat[dropped] = np.nan
         noisy.flat[lost] = np.nan
         noisy[~np.isfinite(clean)] = np.nan
-        return noisy.astype(np.float32)
+        return noisy
 
 
 @dataclass(frozen=True)
