@@ -125,9 +125,15 @@ begin() {  # for host and bench: the logs folder, the time limit, the workers, t
   mkdir -p "$logs"
   logs=$(cd "$logs" && pwd)  # baseline-run runs from another folder
   export PYTHONPATH=$site:$root MUJOCO_GL=egl PYTHONUNBUFFERED=1
+  compiled "$root"
 }
 
 log() { echo "[$(date +%T)] $*" | tee -a "$logs/log.txt"; }
+
+compiled() {  # TREE: our packages byte-compiled on every core, as the site's are (see host): a
+  # fresh machine's first run otherwise compiles them in each of its 15 workers
+  (cd "$1" && python3 -m compileall -q -j0 eval graspgen mjcf scripts >/dev/null) || true
+}
 
 timed() {  # NAME COMMAND...: runs it within the limit, its output in LOGS/NAME.txt, JSON in log.txt
   local name=$1 began=$SECONDS
@@ -253,6 +259,7 @@ baseline_run() {  # with .gpu6/ copied over, after bench: bench's 10,020-row run
   install_warp
   rm -rf /tmp/baseline-tree
   cp -r .gpu6 /tmp/baseline-tree
+  compiled /tmp/baseline-tree
   log "baseline: $(cat /tmp/baseline-tree/.commit)"
   (cd /tmp/baseline-tree && PYTHONPATH=$site:/tmp/baseline-tree run baseline10k --reps 334)
 }
