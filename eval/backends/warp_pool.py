@@ -241,10 +241,8 @@ class WorldPool:
             self._write(part, targets)
             for trial, w in zip(part, targets, strict=True):
                 self._trial[w] = trial
-                batch, row = trial.run.batch, trial.row
-                length, stops = len(batch.controls[row]), batch.stops
-                first = NO_STOP if stops is None else batch.checkpoints[row][stops.at[0]]
-                self._host[w] = (length, length, first, 0, -1)
+                length = len(trial.run.batch.controls[trial.row])
+                self._host[w] = (length, length, _stop_step(trial, 0), 0, -1)
                 self.stats.trial_steps += length
             self._valid[targets] = True
         stepped = self._valid[: worlds.width]
@@ -318,12 +316,10 @@ class WorldPool:
             checkpoint = stops.at[stop]
             if not stops.goes_on(trace[checkpoint]):
                 # the trial's steps are those to its stop: the world's steps past it are waste
-                needed = trial.run.batch.checkpoints[trial.row][checkpoint] + 1
-                self.stats.trial_steps -= int(host["length"] - needed)
+                self.stats.trial_steps -= int(host["length"]) - (_stop_step(trial, stop) + 1)
                 host["left"], host["settled"] = 0, checkpoint
-            elif stop + 1 < len(stops.at):
-                host["stop"] = stop + 1
-                host["stop_step"] = trial.run.batch.checkpoints[trial.row][stops.at[stop + 1]]
+            else:
+                host["stop"], host["stop_step"] = stop + 1, _stop_step(trial, stop + 1)
 
     def _read_out(self) -> None:
         """Queues the read-out of the trials that have ended: their sensors and overflow bits
@@ -360,3 +356,12 @@ class WorldPool:
             elif settled >= 0:
                 trace[settled + 1 :] = np.nan  # stepped past its stop: not the trial's sensors
             trial.run.finish(trial.row, trace)
+
+
+def _stop_step(trial: PoolTrial, stop: int) -> int:
+    """The step index of the checkpoint of ``trial``'s stop number ``stop`` (``NO_STOP`` past
+    its last, or where its batch has none)."""
+    stops = trial.run.batch.stops
+    if stops is None or stop >= len(stops.at):
+        return NO_STOP
+    return int(trial.run.batch.checkpoints[trial.row][stops.at[stop]])
