@@ -43,6 +43,7 @@ class MjxUnavailableError(BackendUnavailableError):
 
 
 POOL_WORLDS = 16384  # the widest pool on a GPU
+WIDTH_STEPS = 64  # a pool's widths are multiples of its widest / WIDTH_STEPS
 POOL_FEED = 256  # trials a batch handed to a pool (it takes them as they are planned)
 TIMELINE_SECONDS = 1.0  # the pool's timeline in the manifest: an entry about this often
 
@@ -200,7 +201,7 @@ class MjxBackend:
             self._device(),
             self.stats,
             max_width=self.pool,
-            quantum=max(1, self.pool // 16),
+            quantum=max(1, self.pool // WIDTH_STEPS),
             capacity_retries=CAPACITY_RETRIES,
         )
 

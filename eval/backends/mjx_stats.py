@@ -18,7 +18,7 @@ class MjxStats:
     trial_steps: int = 0  # physics steps the trials asked for
     gpu_seconds: float = 0.0  # pool: seconds the GPU spent on blocks of steps (CUDA events)
     pool_widths: list[int] = field(default_factory=list)  # pool: the widths it stepped, in turn
-    pool_allocations: int = 0  # pool: sets of worlds allocated (a narrower width reuses one)
+    pool_sets: list[int] = field(default_factory=list)  # pool: the worlds of each set allocated
     rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
     rewiden_seconds: float = 0.0  # pool: host seconds spent changing the worlds stepped in a set
     # pool: [seconds into the physics, worlds, trials running, trials waiting] of all pools,

@@ -5,9 +5,10 @@ ends in) its checkpoint sensors are read out and the next waiting trial is loade
 the GPU steps trials rather than the padding of chunks that run as long as their longest trial.
 Everything between two blocks (read-out, loading, the next block) is queued on the pool's CUDA
 stream without waiting for the GPU: the host waits only for the read-out of the block before
-last. The pool's width follows the work: it grows (to at most ``max_width`` worlds) while trials
-wait, and shrinks as the last trials drain to the first worlds of its set (``Worlds.use``), the
-trials beyond them moved into free worlds within them, so idle worlds stay a small share of the
+last. The worlds stepped follow the work to a quantum: as many as the trials running and
+waiting need, the first worlds of a set allocated with room to grow (``Worlds.use``; a set twice
+as large is allocated once the work outgrows it), fewer as the last trials drain, the trials
+beyond the width moved into free worlds within it, so idle worlds stay a small share of the
 steps. A trial whose outcome settles at a checkpoint (``Batch.stops``) ends there: the sensors
 of the worlds that passed such a checkpoint in a block are read out with it and looked at once
 the next block is queued; a trial that does not go on is read out after that block.
@@ -28,8 +29,7 @@ from eval.backends.mjx_stats import MjxStats
 from eval.backends.warp_stage import Staging
 from eval.backends.warp_worlds import Worlds, leading_columns, move_rows, on_stream, trial_rows
 
-GROWTH = 1.5  # a pool that grows takes at least this factor more worlds: few rebuilds
-SHRINK_BELOW = 0.75  # a pool whose work fits in this share of its worlds is narrowed
+CAPACITY_GROWTH = 2  # a new set of worlds has at least this factor more: few allocations
 LENGTH_QUANTUM = 1024  # trial lengths the worlds take are rounded up to this many steps
 NO_STOP = np.iinfo(np.int64).max  # the step of a world's next stop when it has none to come
 # What the host keeps of each world: its trial's steps, those still to run, the step index of
@@ -39,22 +39,24 @@ WORLD = np.dtype([("length", np.int64), ("left", np.int64), ("stop_step", np.int
                   ("stop", np.int64), ("settled", np.int64)])  # fmt: skip
 
 
-def next_width(width: int | None, demand: int, quantum: int, widest: int) -> int:
-    """The pool's width for ``demand`` trials (running and waiting) when it has ``width``
-    worlds (None: none yet): widened by ``GROWTH`` at least while the work outgrows it, narrowed
-    to fit once the work fills at most ``SHRINK_BELOW`` of it, else kept; a multiple of
-    ``quantum``, at most ``widest``."""
+def next_width(demand: int, quantum: int, widest: int) -> int:
+    """The worlds to step for ``demand`` trials (running and waiting): enough for all of them,
+    a multiple of ``quantum``, at least one quantum and at most ``widest``.
 
-    def fit(trials: int) -> int:
-        return min(widest, max(quantum, -(-trials // quantum) * quantum))
+    A width a quantum narrower is taken as soon as the work allows (each width is a capture
+    of the step, about a third of a second of the host's on an H100, most of it while the GPU
+    runs the block queued before), since in the drain a step's time grows with its worlds."""
+    return min(widest, max(quantum, -(-demand // quantum) * quantum))
 
-    if width is None:
-        return fit(demand)
-    if demand > width:
-        return fit(max(demand, round(width * GROWTH)))
-    if demand <= SHRINK_BELOW * width:
-        return fit(demand)
-    return width
+
+def set_capacity(width: int, capacity: int, widest: int) -> int:
+    """The worlds a new set allocates to step ``width`` of them when the set there is holds
+    ``capacity`` (0: none yet): that capacity if ``width`` fits (a set rebuilt for longer
+    trials or larger contact buffers), else ``CAPACITY_GROWTH`` times it, at least ``width``
+    and a 16th of ``widest``, at most ``widest``."""
+    if width <= capacity:
+        return capacity
+    return min(widest, max(width, CAPACITY_GROWTH * capacity, widest // 16))
 
 
 @dataclass(frozen=True)
@@ -159,8 +161,7 @@ class WorldPool:
         worlds = self.worlds
         length = max((len(t.run.batch.controls[t.row]) for t in self.waiting), default=0)
         contacts = self.stats.contacts_per_world
-        current = None if worlds is None else worlds.width
-        width = next_width(current, demand, self.quantum, self.max_width)
+        width = next_width(demand, self.quantum, self.max_width)
         if worlds is not None:
             length = max(length, worlds.length)
             if (width, contacts, length) == (worlds.width, worlds.contacts, worlds.length):
@@ -171,7 +172,8 @@ class WorldPool:
             self._rewiden(width)
             self.stats.rewiden_seconds += time.perf_counter() - began
         else:
-            self._rebuild(width, length, contacts)
+            capacity = set_capacity(width, 0 if worlds is None else worlds.capacity, self.max_width)
+            self._rebuild(width, capacity, length, contacts)
             self.stats.rebuild_seconds += time.perf_counter() - began
         self.stats.pool_widths.append(width)
 
@@ -196,20 +198,21 @@ class WorldPool:
         if dropped is not None:
             self.staging.keep(dropped)  # the blocks queued may still replay it
 
-    def _rebuild(self, width: int, length: int, contacts: int) -> None:
-        """Moves the running trials into ``width`` new worlds."""
+    def _rebuild(self, width: int, capacity: int, length: int, contacts: int) -> None:
+        """Moves the running trials into a new set of ``capacity`` worlds, ``width`` stepped."""
         old, running = self.worlds, [w for w, t in enumerate(self._trial) if t is not None]
         new = Worlds(
             self.model,
             self.device_model,
             self.fields,
-            width,
+            capacity,
             length,
             self.checkpoints,
             contacts,
             constraint_rows(self.model, contacts),
             self.stream,
             field_rows=self.max_width,
+            stepped=width,
         )
         trials, host = [None] * width, np.zeros(width, dtype=WORLD)
         if old is not None:
@@ -223,8 +226,8 @@ class WorldPool:
                 trials[i], host[i] = self._trial[w], self._host[w]
             self.staging.keep(old)  # freed once the moves have run
         self.worlds, self._trial, self._host = new, trials, host
-        self._valid = np.array([t is not None for t in trials])
-        self.stats.pool_allocations += 1
+        self._valid = np.arange(capacity) < len(running)
+        self.stats.pool_sets.append(capacity)
         self.stats.contacts_per_world = contacts
         self.stats.constraints_per_world = constraint_rows(self.model, contacts)
 

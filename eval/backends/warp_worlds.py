@@ -166,7 +166,7 @@ class Worlds:
         model: the host model (its structure and default values).
         device_model: ``model`` on the device (``mjw.put_model``), shared by every ``Worlds``.
         fields: names of the model fields that differ between trials (``SharedModel.values``).
-        width: the number of worlds (``capacity``), all stepped at first.
+        width: the number of worlds (``capacity``).
         length: the longest trial the worlds take.
         checkpoints: checkpoints per trial.
         contacts: contact buffer per world.
@@ -176,6 +176,7 @@ class Worlds:
             Warp compiles its broadphase anew for every row count of these fields (the counts
             are constants in its code: a first step at a new width took 0.4 to 3.4 s on this
             VM's CPU), so a pool that changes width keeps one count.
+        stepped: the worlds stepped at first (``use``; default all ``width``).
     """
 
     def __init__(
@@ -190,6 +191,7 @@ class Worlds:
         constraint_rows: int,
         stream,
         field_rows: int | None = None,
+        stepped: int | None = None,
     ) -> None:
         import warp as wp
         from mujoco.mjx.third_party import mujoco_warp as mjw
@@ -219,7 +221,7 @@ class Worlds:
         self.out = wp.zeros((width, checkpoints, model.nsensordata), dtype=float)
         self.rows = self._rows()
         self._captured: collections.OrderedDict[int, Callable[[], None]] = collections.OrderedDict()
-        self.use(width)
+        self.use(stepped or width)
 
     def use(self, width: int) -> Callable[[], None] | None:
         """Steps the first ``width`` worlds (at most ``capacity``) from now on, the rest left as

@@ -314,7 +314,7 @@ def test_a_pool_keeps_one_row_count_for_its_per_world_fields_at_every_width(tumb
     results = {}
     backend = mjx_backend.MjxBackend(impl="warp", **{**WAYS["pool"], "pool": 4})
     backend.run_queue(jobs, results.__setitem__)
-    assert backend.stats.pool_widths == [2, 4, 2] and backend.stats.pool_allocations == 2
+    assert backend.stats.pool_widths == [2, 4, 2] and backend.stats.pool_sets == [2, 4]
     assert rows == [{4}, {4}]
     for k, reference in enumerate(alone):
         np.testing.assert_allclose(results["full"][k][:, pos], reference[:, pos], atol=1e-5)

@@ -77,7 +77,7 @@ def test_worlds_refilled_and_narrowed_step_their_trials_as_a_chunk_would(trials,
     np.testing.assert_allclose(ours[2:], first_alone[:1], atol=1e-6)
     # Two worlds for four blocks; then the third trial alone, in a pool narrowed to one world
     # (the first of the two: no new worlds).
-    assert backend.stats.pool_widths == [2, 1] and backend.stats.pool_allocations == 1
+    assert backend.stats.pool_widths == [2, 1] and backend.stats.pool_sets == [2]
     assert backend.stats.world_steps == 4 * 2 * BLOCK + BLOCK
     assert backend.stats.trial_steps == 256 + 256 + BLOCK
 
@@ -89,7 +89,7 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     # narrows to one world, trial 1 moved from world 1 to 0. 3: the second batch comes, the pool
     # widens to three worlds (trial 1 moved again). After two more blocks trial 1 ends and the
     # pool narrows to two worlds, the second batch's trial in world 2 moved to world 0. Only
-    # widening past the worlds there are allocates new ones (2, then 3 worlds).
+    # widening past the worlds there are allocates new ones (2, then 4 worlds: twice as many).
     (first, second), (first_alone, second_alone) = trials, alone
     jobs = _Trickle([("first", first), ("second", second), None], at=[1, 4, 4])
     results = {}
@@ -99,7 +99,7 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     backend.run_queue(jobs, results.__setitem__)
     np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
     np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
-    assert backend.stats.pool_widths == [2, 1, 3, 2] and backend.stats.pool_allocations == 2
+    assert backend.stats.pool_widths == [2, 1, 3, 2] and backend.stats.pool_sets == [2, 4]
     blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
     # Garbage is collected before each capture of new worlds, with collection off during it,
@@ -211,19 +211,20 @@ def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
     np.testing.assert_allclose(results["again"], results["second"], atol=1e-6)
 
 
-def test_the_width_widens_by_half_at_least_narrows_to_fit_and_else_stays():
-    from eval.backends.warp_pool import next_width
+def test_the_width_fits_the_work_to_a_quantum_and_sets_grow_twofold():
+    from eval.backends.warp_pool import next_width, set_capacity
 
-    quantum, widest = 1024, 16384
-    assert next_width(None, 256, quantum, widest) == 1024  # the first batch: one quantum
-    assert next_width(1024, 1100, quantum, widest) == 2048  # 1.5 x 1024 = 1536, rounded up
-    assert next_width(2048, 9000, quantum, widest) == 9216  # the demand itself, rounded up
-    assert next_width(9216, 40000, quantum, widest) == 16384  # never past the widest
-    assert next_width(16384, 40000, quantum, widest) == 16384
-    assert next_width(2048, 1600, quantum, widest) == 2048  # fills more than 3/4: kept
-    assert next_width(2048, 1500, quantum, widest) == 2048  # fits in 3/4, but needs all 2048
-    assert next_width(4096, 1500, quantum, widest) == 2048  # the drain: narrowed to fit
-    assert next_width(1024, 10, quantum, widest) == 1024  # never below one quantum
+    quantum, widest = 256, 16384
+    assert next_width(1, quantum, widest) == 256  # never below one quantum
+    assert next_width(256, quantum, widest) == 256
+    assert next_width(257, quantum, widest) == 512  # rounded up: every trial gets a world
+    assert next_width(6019, quantum, widest) == 6144
+    assert next_width(40000, quantum, widest) == 16384  # never past the widest
+    assert set_capacity(256, 0, widest) == 1024  # the first set: a 16th of the widest
+    assert set_capacity(1280, 1024, widest) == 2048  # outgrown: twice the set before
+    assert set_capacity(5120, 2048, widest) == 5120  # at least the width asked for
+    assert set_capacity(9216, 8192, widest) == 16384  # twice, but never past the widest
+    assert set_capacity(3072, 4096, widest) == 4096  # fits: a rebuild for length or contacts
 
 
 def test_new_worlds_hold_the_models_value_of_each_per_world_field_in_every_row():
