@@ -112,8 +112,9 @@ def constraint_rows(model: mujoco.MjModel, contacts: int) -> int:
 def collection_paused() -> Iterator[None]:
     """No garbage collection while Warp may be capturing a CUDA graph: an object freed then (an
     old compiled step, say) frees device memory mid-capture, which breaks it (seen on an H100:
-    CUDA_ERROR_STREAM_CAPTURE_UNSUPPORTED). What is already garbage goes first."""
-    gc.collect()
+    CUDA_ERROR_STREAM_CAPTURE_UNSUPPORTED). Garbage waits for the collector after the capture:
+    a full collection first took 0.4 s of this VM's host (``scripts/bench_width_change.py``),
+    where the capture took 2 ms, and a pool captures a step at every width it takes."""
     enabled = gc.isenabled()
     gc.disable()
     try:

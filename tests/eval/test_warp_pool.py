@@ -102,8 +102,8 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     assert backend.stats.pool_widths == [2, 1, 3, 2] and backend.stats.pool_sets == [2, 4]
     blocks = [2, 1, 3, 3, 2, 2]  # worlds stepped in each block
     assert backend.stats.world_steps == sum(blocks) * BLOCK == backend.stats.trial_steps
-    # Garbage is collected before each capture of new worlds, with collection off during it,
-    # and not at every block: a full collection costs more than a block of steps.
+    # The collector is off during each capture of a width's step, and no full collection
+    # comes before it: one costs more than a block of steps, and a pool takes many widths.
     assert collecting_while_capturing == [False] * len(backend.stats.pool_widths)
     assert gc.isenabled()
     # The timeline: worlds, trials running and waiting after each round (trials that ended in
@@ -159,25 +159,24 @@ def test_a_stop_looked_at_after_its_trial_moved_world_finds_it_where_it_went(tri
 
 
 def _watch_captures(monkeypatch) -> list[bool]:
-    """Whether the collector was on at each capture of a new set of worlds' step, filled
-    in as they come; a collection outside a pause before a capture fails the test."""
+    """Whether the collector was on at each capture of a width's step, filled in as they
+    come; a full collection at any time fails the test."""
     from eval.backends import mjx_device, warp_worlds
 
-    seen, collections = [], []
+    seen: list[bool] = []
     capture = warp_worlds.Worlds._step_function
     collect = mjx_device.gc.collect
 
     def watched(self, data):
-        assert len(collections) == len(seen) + 1  # one collection just before
         seen.append(gc.isenabled())
         return capture(self, data)
 
-    def counted(*args):
-        collections.append(1)
-        return collect(*args)
+    def young_only(generation: int = 2):
+        assert generation < 2, "a full collection"
+        return collect(generation)
 
     monkeypatch.setattr(warp_worlds.Worlds, "_step_function", watched)
-    monkeypatch.setattr(mjx_device.gc, "collect", counted)
+    monkeypatch.setattr(mjx_device.gc, "collect", young_only)
     return seen
 
 
