@@ -7,6 +7,7 @@ a second): ``graspeval --help`` and a command's ``--help`` start without them.
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import os
 import signal
@@ -20,7 +21,7 @@ from eval.errors import EvalError
 from graspgen.errors import GraspError
 from mjcf.errors import ObjectError
 
-__all__ = ["EXIT_USER_ERROR", "UserError", "build_parser", "main"]
+__all__ = ["EXIT_USER_ERROR", "UserError", "build_parser", "console", "main"]
 
 _GROUPS = (plan, objects, runs, reports)  # each adds its subcommands, in --help's order
 
@@ -110,5 +111,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+def console() -> None:
+    """The ``graspeval`` command: ``main``, then the process ends as Python's exit would end it
+    (threads joined, exit handlers run, output flushed) but without the interpreter's teardown,
+    which with MuJoCo Warp and JAX loaded took 2 to 2.5 s on this VM and 3.5 s on an H100 host
+    after every file of a run was written."""
+    code = main()
+    main_thread = threading.main_thread()
+    if any(t is not main_thread and not t.daemon for t in threading.enumerate()):
+        sys.exit(code)  # Python's exit waits for them
+    atexit._run_exitfuncs()  # what Python's exit runs before the teardown
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a reader gone, a stream closed
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -1,7 +1,5 @@
 """``python -m eval.cli``: the ``graspeval`` command."""
 
-import sys
+from eval.cli import console
 
-from eval.cli import main
-
-sys.exit(main())
+console()
