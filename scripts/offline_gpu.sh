@@ -189,9 +189,10 @@ parity() {  # IMPL REPS: the same `run --reps REPS` through mjx (IMPL) and cpu o
 }
 
 run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept; afresh
-  # (--overwrite): one stopped by RUN_TIMEOUT would otherwise resume, and its time mean nothing
-  timed "$1" python3 -m eval.cli run --backend mjx --workers "$workers" --out "/tmp/$1" \
-    --overwrite "${@:2}"
+  # (--overwrite): one stopped by RUN_TIMEOUT would otherwise resume, and its time mean nothing;
+  # through bench_outside.py, whose JSON (in log.txt) says where the wall outside the run went
+  timed "$1" python3 "$root/scripts/bench_outside.py" run --backend mjx --workers "$workers" \
+    --out "/tmp/$1" --overwrite "${@:2}"
   local file
   for file in manifest.json trials.parquet; do  # the rows: to compare with a cpu run, row by row
     cp "/tmp/$1/$file" "$logs/$1.$file" 2>/dev/null || true
