@@ -13,12 +13,22 @@ from eval.cli import EXIT_USER_ERROR
 SCRIPT = textwrap.dedent(
     """
     import atexit, sys, threading, time
+    import eval.cli as cli
     atexit.register(print, "exit handler ran")
+    returned, command = threading.Event(), cli.main
+    def main():
+        code = command()
+        returned.set()
+        return code
+    cli.main = main
+    def late():  # still running when the command has returned
+        returned.wait()
+        time.sleep(0.2)
+        print("thread done")
     if sys.argv[1] == "thread":
-        threading.Thread(target=lambda: (time.sleep(0.3), print("thread done"))).start()
+        threading.Thread(target=late).start()
     sys.argv = ["graspeval", *sys.argv[2:]]
-    from eval.cli import console
-    console()
+    cli.console()
     """
 )
 
