@@ -19,6 +19,11 @@ import numpy as np
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
 BLOCK_STEPS = 256  # physics steps per jitted call (or control upload); trials padded to it
+# A pool's block: its worlds' ends and stops are seen at the end of a block, so a world whose
+# trial ended or settled steps on to it (a settled one a block more). At 256 steps that was
+# nearly all of the 1.12-1.14 world steps a trial step of the H100 runs; the host's work
+# between two blocks is milliseconds against a block's 0.14 s or more.
+POOL_BLOCK_STEPS = 128
 
 # MuJoCo Warp's capacity bits (OverflowType): a world that sets one lost contacts or constraints.
 # Contact overflow is set in every world (their contacts share one buffer), constraint rows per

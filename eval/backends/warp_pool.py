@@ -43,9 +43,9 @@ def next_width(demand: int, quantum: int, widest: int) -> int:
     """The worlds to step for ``demand`` trials (running and waiting): enough for all of them,
     a multiple of ``quantum``, at least one quantum and at most ``widest``.
 
-    A width a quantum narrower is taken as soon as the work allows (each width is a capture
-    of the step, about a third of a second of the host's on an H100, most of it while the GPU
-    runs the block queued before), since in the drain a step's time grows with its worlds."""
+    A width a quantum narrower is taken as soon as the work allows (each width a capture of
+    the step, 20-25 ms of an H100 host's time), since in the drain a step's time grows with
+    its worlds."""
     return min(widest, max(quantum, -(-demand // quantum) * quantum))
 
 
@@ -284,7 +284,7 @@ class WorldPool:
 
     def _step_block(self) -> None:
         """Queues a block of steps of every world, timed on the GPU."""
-        worlds, steps = self.worlds, mjx_device.BLOCK_STEPS
+        worlds, steps = self.worlds, mjx_device.POOL_BLOCK_STEPS
         with self.staging.timed():
             for _ in range(steps):
                 worlds.replay()

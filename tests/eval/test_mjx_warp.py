@@ -34,6 +34,7 @@ SHORT_BLOCK = 64
 def short_blocks():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(mjx_device, "BLOCK_STEPS", SHORT_BLOCK)
+        patch.setattr(mjx_device, "POOL_BLOCK_STEPS", SHORT_BLOCK)
         yield
 
 

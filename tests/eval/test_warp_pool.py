@@ -114,12 +114,17 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     assert timeline[1][0] <= backend.stats.fed_seconds <= timeline[2][0]
 
 
-def test_a_trial_settled_at_a_stop_is_read_out_a_block_later_and_the_other_runs_on(trials, alone):
-    # The second batch's trials in two worlds, a stop at checkpoint 1 (step 50, in the first
-    # block): the trial whose bar lies at y > 0 does not go on. Its stop's sensors are looked
-    # at once the second block is queued, and it is read out after that block; the other runs
-    # on alone, in the pool narrowed to one world.
-    from eval.backends import Stops
+@pytest.mark.parametrize("pool_block", [BLOCK, BLOCK // 2])
+def test_a_trial_settled_at_a_stop_is_read_out_a_block_later_and_the_other_runs_on(
+    trials, alone, monkeypatch, pool_block
+):
+    # The second batch's trials in two worlds, a stop at checkpoint 1 (step 50: in the first
+    # block of 64 steps, the second of 32): the trial whose bar lies at y > 0 does not go on.
+    # Its stop's sensors are looked at once the next block is queued, and it is read out after
+    # that block; the other runs on alone, in the pool narrowed to one world.
+    from eval.backends import Stops, mjx_device
+
+    monkeypatch.setattr(mjx_device, "POOL_BLOCK_STEPS", pool_block)
 
     (_, second), (_, second_alone) = trials, alone
     y = second.models[0].sensor("object_pos").adr[0] + 1
@@ -131,7 +136,8 @@ def test_a_trial_settled_at_a_stop_is_read_out_a_block_later_and_the_other_runs_
     assert np.isnan(ours[0, 2:]).all()
     np.testing.assert_allclose(ours[1], second_alone[1], atol=1e-6)
     assert backend.stats.pool_widths == [2, 1]
-    assert backend.stats.world_steps == 2 * 2 * BLOCK + 2 * BLOCK
+    together = (second.checkpoints[0, 1] // pool_block + 2) * pool_block  # to the next block's end
+    assert backend.stats.world_steps == 2 * together + (256 - together)
     assert backend.stats.trial_steps == 256 + 51  # the settled one's steps to its stop
 
 
