@@ -1,11 +1,14 @@
 """CoACD convex decomposition of a prepared mesh, capped for cheap collision and cached on disk
-by a hash of the mesh and the parameters, so the second build of an object is instant."""
+by a hash of the mesh and the parameters, so the second build of an object is instant. The
+built-in objects' decompositions ship with the package (``SHIPPED``, keyed the same way), so a
+fresh machine's first run does not wait for CoACD on them either (10.6 s on this VM)."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -14,6 +17,10 @@ from mjcf import COACD_TIMEOUT, LONGEST_TIMEOUT
 from mjcf.cache import cache_dir, write_cached
 from mjcf.child import in_child
 from mjcf.errors import ObjectError
+
+# The built-ins' parts as CoACD gave them (``scripts/ship_hulls.py`` writes them): a mesh, a
+# parameter or a CoACD version of their own has another key and is decomposed as any other.
+SHIPPED = Path(__file__).parent / "shipped" / "hulls"
 
 
 @dataclass(frozen=True)
@@ -56,9 +63,10 @@ def decompose(mesh: trimesh.Trimesh, params: DecompositionParams) -> tuple[list[
 
     key = _cache_key(mesh, params, coacd_version=getattr(coacd, "__version__", "unknown"))
     path = cache_dir() / f"{key}.npz"
-    if path.is_file():
-        with np.load(path) as stored:
-            return [stored[f"hull_{i}"] for i in range(len(stored.files))], True
+    for stored_at in (path, SHIPPED / path.name):
+        if stored_at.is_file():
+            with np.load(stored_at) as stored:
+                return [stored[f"hull_{i}"] for i in range(len(stored.files))], True
     parts = _coacd_with_timeout(np.asarray(mesh.vertices), np.asarray(mesh.faces), params)
     hulls = [_capped_hull(np.asarray(v), params.max_hull_vertices) for v, _ in parts]
     hulls = [h for h in hulls if h is not None][: params.max_hulls]

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from mjcf import decompose as decomposition
 from mjcf import library, objects, poses, scene
 from mjcf.decompose import DecompositionParams
 from tests.conftest import shared_manifest
@@ -91,8 +92,14 @@ def test_tube_lies_or_stands():
     assert [round(p.height, 3) for p in found] == [0.025, 0.1]  # radius, half length
 
 
-def test_second_build_comes_from_the_cache(tmp_path, monkeypatch):
+@pytest.fixture
+def nothing_shipped(tmp_path, monkeypatch):
+    """An empty cache and no shipped decompositions: every object goes through CoACD."""
     monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
+    monkeypatch.setattr(decomposition, "SHIPPED", tmp_path / "shipped")
+
+
+def test_second_build_comes_from_the_cache(nothing_shipped):
     first = library.resolve("duct_tape")
     second = library.resolve("duct_tape")
     assert not first.cached and second.cached
@@ -102,8 +109,7 @@ def test_second_build_comes_from_the_cache(tmp_path, monkeypatch):
     assert not other.cached and len(other.hulls) <= 3
 
 
-def test_a_decomposition_past_its_timeout_leaves_the_object_out(tmp_path, monkeypatch):
-    monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
+def test_a_decomposition_past_its_timeout_leaves_the_object_out(tmp_path, nothing_shipped):
     hasty = DecompositionParams(timeout=0.05)  # CoACD takes seconds on this roll
     with pytest.raises(objects.ObjectError, match=r"CoACD took more than 0.05 s"):
         library.resolve("duct_tape", params=hasty)
@@ -111,6 +117,37 @@ def test_a_decomposition_past_its_timeout_leaves_the_object_out(tmp_path, monkey
     patient = library.resolve("duct_tape", params=DecompositionParams(timeout=300))
     assert library.resolve("duct_tape", params=hasty).cached  # the timeout is not in the key
     assert len(patient.hulls) >= 1
+
+
+def test_the_builtins_decompositions_ship_and_no_other_object_is_taken_for_one(
+    tmp_path, monkeypatch
+):
+    # A fresh machine: an empty cache, and CoACD refusing to run. Each built-in's parts come
+    # from its shipped file (a missing one: run scripts/ship_hulls.py); the tube scaled is
+    # another mesh, so it is decomposed, not handed a built-in's parts.
+    monkeypatch.setenv("GRASPEVAL_CACHE", str(tmp_path))
+    calls = []
+
+    def refused(*args):
+        calls.append(args)
+        raise objects.ObjectError("CoACD refused by the test")
+
+    monkeypatch.setattr(decomposition, "_coacd_with_timeout", refused)
+    for name in library.BUILTINS:
+        asset = library.resolve(name)
+        assert asset.cached, f"{name}: no shipped decomposition (scripts/ship_hulls.py)"
+        assert 1 <= len(asset.hulls) <= DecompositionParams().max_hulls
+        assert all(4 <= len(h) <= DecompositionParams().max_hull_vertices for h in asset.hulls)
+        # The parts are this object's: together they span its box, each side within a tenth of
+        # its extent (CoACD's parts stand out of the screwdriver's by 7 %; the built-ins differ
+        # in size by far more).
+        parts, extent = np.vstack(asset.hulls), np.ptp(asset.vertices, axis=0)
+        assert np.all(np.abs(parts.min(axis=0) - asset.vertices.min(axis=0)) <= 0.1 * extent)
+        assert np.all(np.abs(parts.max(axis=0) - asset.vertices.max(axis=0)) <= 0.1 * extent)
+    assert not calls and not list(tmp_path.rglob("*.npz"))  # nothing decomposed or written
+    with pytest.raises(objects.ObjectError, match="refused by the test"):
+        library.resolve("tube", scale=1.1)
+    assert len(calls) == 1
 
 
 def test_resting_poses_come_back_from_the_cache_unchanged(tmp_path, monkeypatch):
