@@ -21,8 +21,9 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 BLOCK_STEPS = 256  # physics steps per jitted call (or control upload); trials padded to it
 # A pool's block: its worlds' ends and stops are seen at the end of a block, so a world whose
 # trial ended or settled steps on to it (a settled one a block more). At 256 steps that was
-# nearly all of the 1.12-1.14 world steps a trial step of the H100 runs; the host's work
-# between two blocks is milliseconds against a block's 0.14 s or more.
+# nearly all of the 1.12-1.14 world steps a trial step of the H100 runs. The host's work
+# between two blocks (a width's capture 20-25 ms there, an upload of trials' controls) stays
+# well under a block of 128 steps, 0.14 s at the narrowest pool.
 POOL_BLOCK_STEPS = 128
 
 # MuJoCo Warp's capacity bits (OverflowType): a world that sets one lost contacts or constraints.
