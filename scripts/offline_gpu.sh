@@ -43,6 +43,10 @@
 #                                      .gpu6/ copied over: bench's 10,020-row run with that
 #                                      tree's code (baseline10k.*), so two codes are timed on one
 #                                      host (hosts of one kind differ by up to 2.5x in planning)
+#   scripts/offline_gpu.sh ab [LOGS]   there, after bench, with .gpu6/ copied over: ROUNDS (2)
+#                                      rounds of that run with this tree's code, then .gpu6/'s,
+#                                      interleaved (one host drifted 40 % within minutes), the
+#                                      runs' files in LOGS/ab.tar
 #   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: this machine's
 #                                      object cache (the hulls and poses of the pybullet wheel's
 #                                      1,000 objects, so the run finds it warm), then `graspeval
@@ -255,14 +259,33 @@ baseline() {  # COMMIT: its tree into .gpu6/ for baseline-run
   du -sh .gpu6
 }
 
-baseline_run() {  # with .gpu6/ copied over, after bench: bench's 10,020-row run of that code
-  begin "$@"
-  install_warp
+baseline_tree() {  # .gpu6/'s tree into /tmp/baseline-tree, compiled
   rm -rf /tmp/baseline-tree
   cp -r .gpu6 /tmp/baseline-tree
   compiled /tmp/baseline-tree
   log "baseline: $(cat /tmp/baseline-tree/.commit)"
+}
+
+baseline_run() {  # with .gpu6/ copied over, after bench: bench's 10,020-row run of that code
+  begin "$@"
+  install_warp
+  baseline_tree
   (cd /tmp/baseline-tree && PYTHONPATH=$site:/tmp/baseline-tree run baseline10k --reps 334)
+}
+
+ab() {  # with .gpu6/ copied over, after bench: ROUNDS (2) rounds of bench's 10,020-row run,
+  # this tree's code then .gpu6/'s, interleaved on the warm machine; their files in one ab.tar
+  # (a call brings back 8 files)
+  begin "$@"
+  install_warp
+  baseline_tree
+  local round
+  for round in $(seq "${ROUNDS:-2}"); do
+    run "ab_new_$round" --reps 334
+    (cd /tmp/baseline-tree && PYTHONPATH=$site:/tmp/baseline-tree run "ab_old_$round" --reps 334)
+  done
+  (cd "$logs" && tar -cf ab.tar ab_* && rm -f ab_*)
+  log "ab done in $((SECONDS - start)) s"
 }
 
 save_kernels() {
@@ -308,9 +331,10 @@ case ${1:-} in
   kernels) kernels "${2:-}" ;;
   baseline) baseline "${2:-}" ;;
   baseline-run) baseline_run "${2:-}" ;;
+  ab) ab "${2:-}" ;;
   dataset) dataset "${2:-}" ;;
   *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | warp [LOGS] |" \
        "bench [LOGS] | save-kernels [LOGS] | baseline COMMIT | baseline-run [LOGS] |" \
-       "dataset [LOGS]" >&2
+       "ab [LOGS] | dataset [LOGS]" >&2
      exit 2 ;;
 esac
