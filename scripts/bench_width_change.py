@@ -80,7 +80,6 @@ def probe(folder: Path, capacity: int, width: int, contacts: int, steps: int) ->
         operations = {
             "capture a new width (use)": lambda: worlds.use(next(widths)),
             "a width captured before (use)": lambda: worlds.use(worlds.width),
-            "the same, no collection first": lambda: _uncollected(worlds, next(widths)),
             "gc.collect()": gc.collect,
             "gc.collect(1)": lambda: gc.collect(1),
             "indices of 512 worlds": lambda: staging.indices(np.arange(512)),
@@ -107,27 +106,6 @@ def probe(folder: Path, capacity: int, width: int, contacts: int, steps: int) ->
             print(json.dumps({name: timings}), flush=True)
     report["machine"] = machine()
     return report
-
-
-def _uncollected(worlds, width: int) -> None:
-    """``worlds.use(width)`` with the collector paused but no collection before the capture."""
-    import contextlib
-
-    from eval.backends import warp_worlds
-
-    @contextlib.contextmanager
-    def paused():
-        gc.disable()
-        try:
-            yield
-        finally:
-            gc.enable()
-
-    kept, warp_worlds.collection_paused = warp_worlds.collection_paused, paused
-    try:
-        worlds.use(width)
-    finally:
-        warp_worlds.collection_paused = kept
 
 
 def main() -> None:
