@@ -31,6 +31,7 @@ from eval.config import RunConfig
 from eval.execution.local import process_count, run_in_processes
 from eval.execution.points import prepare_points
 from eval.results.manifest import machine
+from eval.trial.offscreen import renderer
 from eval.trial.protocol import ProtocolConfig
 
 
@@ -89,7 +90,7 @@ def main() -> None:
                 "rows_per_s": round(len(rows) / wall, 1),
                 "core_s": {k: round(timer.seconds[k], 2) for k in ("render", "plan", "ik")},
                 "main_process_cpu_s": round(time.process_time() - cpu_start, 2),
-                "machine": machine(),
+                "machine": machine() | {"gl_renderer": renderer()},
             },
             indent=1,
         )

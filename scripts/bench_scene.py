@@ -21,6 +21,7 @@ import numpy as np
 
 from eval.results.manifest import machine
 from eval.trial.noise import KinectV2Noise
+from eval.trial.offscreen import renderer
 from eval.trial.render import DepthCamera, scene_camera
 from graspgen.cloud import depth_to_points
 from mjcf import library, poses, scene
@@ -84,6 +85,7 @@ def main() -> None:
     report["machine"] = machine() | {
         "mujoco": mujoco.__version__,
         "gl": os.environ.get("MUJOCO_GL"),
+        "gl_renderer": renderer(),
     }
     print(json.dumps(report, indent=2))
 

@@ -165,6 +165,8 @@ host() {
     log "wheels installed in $((SECONDS - start)) s:" \
       "$(nvidia-smi --query-gpu=name --format=csv,noheader)"
   fi
+  log "views drawn by: $(python3 -c 'from eval.trial.offscreen import renderer; print(renderer())' \
+    2>&1 | tail -1)"
   if [[ ${HOST_BENCH:-1} != 0 ]]; then
     timed bench_host python3 scripts/bench_host.py --reps 334 --workers "$workers"
     timed bench_cpu python3 scripts/bench_backends.py --run "$parts/tube" --impls none \

@@ -127,6 +127,27 @@ class OffscreenCamera:
         return colour[..., 0] + (colour[..., 1] << 8) + (colour[..., 2] << 16)
 
 
+def renderer() -> str:
+    """The OpenGL renderer this machine's off-screen views are drawn with (``MUJOCO_GL``'s):
+    e.g. "llvmpipe (LLVM 15.0.6, 256 bits)", Mesa's rasteriser on the CPU, or a GPU's name, for
+    the benchmarks (rendering on the CPU shares the cores with the workers' other work).
+
+    Raises:
+        RenderError: no context can be opened.
+    """
+    try:
+        context = mujoco.GLContext(1, 1)
+        context.make_current()
+    except Exception as exc:  # each GL platform fails its own way (FatalError, OpenGL errors)
+        raise cannot_render(exc) from exc
+    try:
+        from OpenGL import GL  # PyOpenGL, set to MUJOCO_GL's platform by mujoco's import
+
+        return GL.glGetString(GL.GL_RENDERER).decode()
+    finally:
+        context.free()
+
+
 def cannot_render(exc: Exception) -> RenderError:
     """The one-line error of an OpenGL context that could not be opened."""
     reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
