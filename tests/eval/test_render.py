@@ -110,6 +110,17 @@ def test_object_mask_matches_the_points_above_the_table(box_scene):
     assert np.all(on_table[:, 2] < 0.002)
 
 
+def test_the_renderer_named_is_the_one_the_camera_draws_with(box_scene):
+    from OpenGL import GL
+
+    from eval.trial.offscreen import renderer
+
+    _, _, camera = box_scene
+    camera._gl._gl.make_current()  # the depth camera's own context
+    drawing = GL.glGetString(GL.GL_RENDERER).decode()
+    assert drawing and renderer() == drawing
+
+
 def test_a_machine_without_off_screen_gl_is_one_line_naming_mujoco_gl(
     box_scene, monkeypatch, tmp_path, capsys
 ):
