@@ -11,7 +11,6 @@ the next trials.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 import os
 import time
@@ -21,18 +20,12 @@ from tqdm import tqdm
 from eval.config import RunConfig
 from eval.execution.batches import SHARD_TRIALS, shards
 from eval.execution.feeding import Batcher
-from eval.execution.points import Point, objects_key
+from eval.execution.host_worker import prepare_task, start_worker
+from eval.execution.points import Point
 from eval.execution.solo import SoloWorker
-from eval.execution.whereabouts import WatchedTimer, Whereabouts, watched_pool
+from eval.execution.whereabouts import watched_pool
 from eval.execution.worker_deaths import Isolation
-from eval.trial.objects import ObjectParts, prepare_objects
-from eval.trial.prepare import Pending, open_camera, prepare_trials
-from eval.trial.protocol import ProtocolConfig
-from eval.trial.render import DepthCamera
-from eval.trial.sampling import TrialSpec
 from graspgen.planners import BUILTINS
-
-_worker: dict = {}
 
 
 def process_count(config: RunConfig, trials: int) -> int:
@@ -48,51 +41,6 @@ def plans_in_workers(configs: list[RunConfig], processes: int) -> bool:
     shard) unless ``--workers 1`` asked for this process."""
     plugins = any(m not in BUILTINS for c in configs for m in c.methods)
     return processes > 1 or (plugins and configs[0].workers != 1)
-
-
-def _start_worker(
-    configs: list[RunConfig], protocol: ProtocolConfig, whereabouts: Whereabouts
-) -> None:
-    whereabouts.claim()
-    _worker.update(configs=configs, protocol=protocol, objects={}, whereabouts=whereabouts)
-
-
-def _prepare_task(
-    task: int,
-    point: int,
-    name: str,
-    parts: ObjectParts,
-    trials: list[TrialSpec],
-    methods: tuple[str, ...] | None = None,
-) -> tuple[list[dict], list[Pending], dict]:
-    """Shard ``task``: ``trials`` of object ``name`` of point ``point`` (its ``methods`` only,
-    when given), its whereabouts kept as it goes."""
-    config, protocol, objects = _worker["configs"][point], _worker["protocol"], _worker["objects"]
-    whereabouts = _worker["whereabouts"]
-    whereabouts.task(task)
-    timer = WatchedTimer(whereabouts=whereabouts, plan_timeout=config.plan_timeout)
-    key = objects_key(config), name  # points that share their objects build them once
-    if key not in objects:
-        one = dataclasses.replace(config, objects=(name,))
-        objects[key] = prepare_objects(one, timer, show_progress=False, parts={name: parts})[name]
-    if methods is not None:
-        config = dataclasses.replace(config, methods=methods)
-    done, pending = prepare_trials(
-        objects[key], trials, config, protocol, timer, _camera(key), whereabouts.trial
-    )
-    return done, pending, dict(timer.seconds)
-
-
-def _camera(key: tuple) -> DepthCamera:
-    """The worker's camera on the scene of object ``key``, kept open for the next task (tasks
-    come object by object; opening an OpenGL context costs ~70 ms). One at a time: with several
-    open, rendering took 40 % longer on a CPU (Mesa)."""
-    current = _worker.get("camera")
-    if current is None or current[0] != key:
-        if current is not None:
-            current[1].close()
-        _worker["camera"] = key, open_camera(_worker["objects"][key])
-    return _worker["camera"][1]
 
 
 def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
@@ -117,7 +65,7 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
     initargs = [p.config for p in points], points[0].simulation.protocol
     start = time.perf_counter()
     try:
-        isolation = Isolation(points, SoloWorker(_start_worker, initargs, _prepare_task))
+        isolation = Isolation(points, SoloWorker(start_worker, initargs, prepare_task))
         try:
             while tasks:
                 left, where = _prepare_in_pool(tasks, processes, initargs, batches)
@@ -142,7 +90,7 @@ def _prepare_in_pool(
     left, where = dict(tasks), {}
     # the workers start and build their scenes before the first trial is counted
     batches.bar.set_postfix_str(f"{processes} workers starting")
-    pool = watched_pool(_prepare_task, tasks, processes, _start_worker, initargs, where)
+    pool = watched_pool(prepare_task, tasks, processes, start_worker, initargs, where)
     with contextlib.closing(pool) as done:
         for task, result in done:
             number, name, _, trials = left.pop(task)

@@ -15,7 +15,13 @@ from eval.execution.batches import Simulation, padded_scenes
 from eval.execution.journal import RowJournal
 from eval.execution.object_workers import build_in_workers
 from eval.timer import Timer
-from eval.trial.objects import PreparedObject, prepare_objects, warn_fewer_poses, warn_skipped
+from eval.trial.objects import (
+    PreparedObject,
+    objects_key,
+    prepare_objects,
+    warn_fewer_poses,
+    warn_skipped,
+)
 from eval.trial.prepare import trial_specs
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
@@ -85,12 +91,6 @@ class Point:
 def ordered(rows: list[dict], config: RunConfig) -> list[dict]:
     """``rows`` by trial, then in the order of ``config.methods``."""
     return sorted(rows, key=lambda r: (r["trial"], config.methods.index(r["method"])))
-
-
-def objects_key(config: RunConfig) -> tuple:
-    """The fields the objects and their scenes are built from: points equal in them share their
-    objects and, where the backend pads objects, their padded structures."""
-    return config.objects, config.scale, config.mass, config.friction, config.gripper, config.poses
 
 
 def prepare_points(

@@ -40,6 +40,12 @@ class ObjectParts:
         )
 
 
+def objects_key(config: RunConfig) -> tuple:
+    """The fields the objects and their scenes are built from: points equal in them share their
+    objects and, where the backend pads objects, their padded structures."""
+    return config.objects, config.scale, config.mass, config.friction, config.gripper, config.poses
+
+
 def object_parts(name: str, config: RunConfig) -> ObjectParts:
     """Builds (or loads from the caches) object ``name`` of ``config``, its poses and features.
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from eval.config import RunConfig
-from eval.execution import feeding, local, whereabouts
+from eval.execution import feeding, host_worker, local, whereabouts
 from eval.execution.dispatch import run_points
 from eval.execution.whereabouts import Whereabouts
 from eval.timer import Timer
@@ -39,13 +39,13 @@ def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkey
         raise AssertionError("the worker rebuilt the parts it was sent")
 
     monkeypatch.setattr(objects, "object_parts", rebuild)
-    monkeypatch.setattr(local, "_worker", {})
-    local._start_worker([config], ProtocolConfig(), Whereabouts(1))
+    monkeypatch.setattr(host_worker, "_worker", {})
+    host_worker.start_worker([config], ProtocolConfig(), Whereabouts(1))
     try:
-        done, pending, seconds = local._prepare_task(0, 0, "tube", item.parts, trials)
+        done, pending, seconds = host_worker.prepare_task(0, 0, "tube", item.parts, trials)
     finally:  # the worker's camera, once it has opened it
-        if "camera" in local._worker:
-            local._worker["camera"][1].close()
+        if "camera" in host_worker._worker:
+            host_worker._worker["camera"][1].close()
     assert len(done) == len(here_done) and len(pending) == len(here)
     np.testing.assert_array_equal(pending[0].state, here[0].state)
     np.testing.assert_array_equal(pending[0].controls, here[0].controls)
@@ -70,7 +70,7 @@ def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(m
         return [], [], {}
 
     monkeypatch.setattr(whereabouts, "ProcessPoolExecutor", _OneThreadPool)
-    monkeypatch.setattr(local, "_prepare_task", prepare)
+    monkeypatch.setattr(local, "prepare_task", prepare)
     config = RunConfig(objects=("tube",), poses=3, reps=8, methods=("denoun",), workers=2)
     shards = math.ceil(config.poses * config.reps / local.SHARD_TRIALS)
     with pytest.raises(RuntimeError, match="the planner crashed"):
@@ -101,7 +101,7 @@ def test_a_stopped_run_simulates_no_more_than_the_batch_under_way(monkeypatch):
         return 0.0
 
     monkeypatch.setattr(whereabouts, "ProcessPoolExecutor", _OneThreadPool)
-    monkeypatch.setattr(local, "_prepare_task", prepare)
+    monkeypatch.setattr(local, "prepare_task", prepare)
     monkeypatch.setattr(Simulation, "batch", lambda self, group: group)
     monkeypatch.setattr(CpuBackend, "run_queue", simulate)
     with pytest.raises(KeyboardInterrupt):
