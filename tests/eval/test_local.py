@@ -136,3 +136,19 @@ def test_ctrl_c_while_the_run_waits_for_its_simulation_drops_the_batches_queued(
     # four jobs left would take, then count
     time.sleep(2.5)
     assert simulated == [0]  # the job under way, then none
+
+
+def test_a_worker_imports_what_a_shard_needs_not_the_main_process_results():
+    # What a spawned worker imports for its task and its start: pandas and scipy.stats (the
+    # journal's and the results') are the main process's, 0.6 s of each worker's start here.
+    import subprocess
+    import sys
+
+    check = (
+        "import sys, eval.execution.host_worker, eval.execution.whereabouts; "
+        "print(sorted(m for m in ('pandas', 'scipy.stats', 'eval.results') if m in sys.modules))"
+    )
+    command = [sys.executable, "-c", check]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
