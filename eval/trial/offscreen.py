@@ -33,10 +33,9 @@ class OffscreenCamera:
 
     def __init__(self, model: mujoco.MjModel, camera: str, height: int, width: int) -> None:
         self.model, self.height, self.width = model, height, width
-        self._gl = self._context = None
+        self._gl = self._context = None  # what close() and __del__ read if the next fails
+        self._gl = current_context(width, height)
         try:
-            self._gl = mujoco.GLContext(width, height)
-            self._gl.make_current()
             self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         except Exception as exc:  # each GL platform fails its own way (FatalError, OpenGL errors)
             self.close()
@@ -135,17 +134,30 @@ def renderer() -> str:
     Raises:
         RenderError: no context can be opened.
     """
-    try:
-        context = mujoco.GLContext(1, 1)
-        context.make_current()
-    except Exception as exc:  # each GL platform fails its own way (FatalError, OpenGL errors)
-        raise cannot_render(exc) from exc
+    context = current_context(1, 1)
     try:
         from OpenGL import GL  # PyOpenGL, set to MUJOCO_GL's platform by mujoco's import
 
         return GL.glGetString(GL.GL_RENDERER).decode()
     finally:
         context.free()
+
+
+def current_context(width: int, height: int) -> mujoco.GLContext:
+    """An off-screen OpenGL context of ``MUJOCO_GL``'s platform, made current.
+
+    Raises:
+        RenderError: it cannot be opened (a library missing, no display for glfw).
+    """
+    context = None
+    try:
+        context = mujoco.GLContext(width, height)
+        context.make_current()
+    except Exception as exc:  # each GL platform fails its own way (FatalError, OpenGL errors)
+        if context is not None:
+            context.free()
+        raise cannot_render(exc) from exc
+    return context
 
 
 def cannot_render(exc: Exception) -> RenderError:
