@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from eval.trial import pixel_loops
 from graspgen.cloud import Intrinsics
 
 
@@ -95,33 +96,44 @@ class KinectV2Noise:
         """
         # In float32, the rendered depth's own precision (0.1 um at 1.7 m, against the model's
         # millimetres): half the time of float64 a view, the noise's shares all the same.
-        clean = np.asarray(depth, dtype=np.float32)
+        clean = np.ascontiguousarray(depth, dtype=np.float32)
+        height, width = clean.shape
         cosine = incidence_cosines(clean, intrinsics)
-        theta = np.arccos(cosine)
-        noisy = _displaced(clean, rng, self.lateral_px)
-        axial = rng.standard_normal(noisy.shape, dtype=np.float32) * self.axial_sigma(noisy, theta)
-        noisy = noisy + axial
+        theta = np.arccos(cosine)  # NumPy's, as before the loops: their arithmetic has no arccos
+        if self.lateral_px > 0:
+            offsets = _rounded_normal_table(self.lateral_px).astype(np.intp)
+            draws = rng.integers(0, offsets.size, (2, height, width), dtype=np.uint16)
+        else:
+            offsets, draws = np.zeros(1, np.intp), np.zeros((2, height, width), np.uint16)
+        normals = rng.standard_normal((height, width), dtype=np.float32)
+        reflectivity = np.broadcast_to(np.asarray(reflectivity, dtype=np.float32), clean.shape)
+        start, end = math.radians(self.grazing_start_deg), math.radians(self.grazing_end_deg)
+        model = np.array(
+            [*self.axial_mm, math.radians(89.0), np.pi / 2, 1e-3, self.edge_jump, start,
+             max(end - start, 1e-9), self.min_amplitude, self.quantisation, 1e-6],
+            dtype=np.float32,
+        )  # fmt: skip
+        noisy = np.empty_like(clean)
+        # (pixel, depth across, value) of each edge pixel; (pixel, chance) of each that may drop
+        edges, losses = np.empty((3, clean.size)), np.empty((2, clean.size))
+        listed_edges, listed_losses = pixel_loops.kinect_pixels(
+            clean, theta, cosine, draws, offsets, normals, reflectivity, model, noisy, edges, losses
+        )
         # The edge and loss draws are made only where they can change a pixel (under 2 % of
         # a view of the built-ins), not one per pixel: each pixel's outcome keeps its odds.
-        edges, far = _edges(clean, self.edge_jump)
-        edge = np.flatnonzero(edges)
+        edge = edges[0, :listed_edges].astype(np.intp)
         draw = rng.random(edge.size, dtype=np.float32)
-        flying = edge[draw < self.flying_fraction]
-        mix = rng.random(flying.size, dtype=np.float32)
-        noisy.flat[flying] = mix * noisy.flat[flying] + (1 - mix) * far.flat[flying]
+        flies = draw < self.flying_fraction
+        mix = rng.random(int(flies.sum()), dtype=np.float32)
+        value, far = (edges[k, :listed_edges][flies].astype(np.float32) for k in (2, 1))
+        flown = mix * value + (1 - mix) * far
+        if self.quantisation > 0:
+            flown = np.round(flown / self.quantisation) * self.quantisation
+        noisy.flat[edge[flies]] = flown
         flies_or_drops = self.flying_fraction + self.edge_dropout
         dropped = edge[(draw >= self.flying_fraction) & (draw < flies_or_drops)]
-        start, end = math.radians(self.grazing_start_deg), math.radians(self.grazing_end_deg)
-        grazing = np.clip((theta - start) / max(end - start, 1e-9), 0.0, 1.0)
-        amplitude = (
-            np.asarray(reflectivity, dtype=np.float32) * cosine / np.maximum(clean, 1e-6) ** 2
-        )
-        weak = np.clip(1.0 - amplitude / self.min_amplitude, 0.0, 1.0)
-        chance = np.maximum(grazing, weak).ravel()
-        exposed = np.flatnonzero(chance > 0)
-        lost = exposed[rng.random(exposed.size) < chance[exposed]]
-        if self.quantisation > 0:
-            noisy = np.round(noisy / self.quantisation) * self.quantisation
+        exposed = losses[0, :listed_losses].astype(np.intp)
+        lost = exposed[rng.random(exposed.size) < losses[1, :listed_losses]]
         noisy.flat[dropped] = np.nan
         noisy.flat[lost] = np.nan
         noisy[~np.isfinite(clean)] = np.nan
@@ -192,56 +204,18 @@ def incidence_cosines(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     # the neighbour along the columns is dz r + (z' / fx, 0, 0) (z' the neighbour's depth),
     # along the rows dz r + (0, z' / fy, 0). Their cross product, divided by z' z'' / fx fy,
     # is (-gx, -gy, 1 + gx rx + gy ry) with gx = fx dz / z', gy = fy dz / z'', and its dot
-    # product with the ray is 1: the cosine is 1 / (|that| |r|). One pass a term instead of
-    # the points' three coordinates differenced and crossed (two fifths of the time).
+    # product with the ray is 1: the cosine is 1 / (|that| |r|), a pixel at a time
+    # (``pixel_loops.incidence_cosines_into``).
+    depth = np.ascontiguousarray(depth)
     height, width = depth.shape
     ray_x = (np.arange(width, dtype=depth.dtype) - intrinsics.cx) / intrinsics.fx
-    ray_y = (np.arange(height, dtype=depth.dtype)[:, None] - intrinsics.cy) / intrinsics.fy
-    gx = intrinsics.fx * _slope_to_nearer(depth, 1)
-    gy = intrinsics.fy * _slope_to_nearer(depth, 0)
-    with np.errstate(invalid="ignore"):  # a zero depth's infinite slopes
-        tilt = 1.0 + gx * ray_x + gy * ray_y
-        cosine = 1.0 / np.sqrt((gx * gx + gy * gy + tilt * tilt) * (1.0 + ray_x**2 + ray_y**2))
-    return np.clip(np.nan_to_num(cosine), 0.0, 1.0)
-
-
-def _slope_to_nearer(depth: np.ndarray, axis: int) -> np.ndarray:
-    """dz / z' to the forward or backward neighbour along ``axis``, whichever is nearer in
-    depth (forward on a tie; z' the neighbour's depth; NaN where neither has a depth)."""
-    step = np.diff(depth, axis=axis)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        forward = step / depth[_along(axis, 1, None)]
-        backward = step / depth[_along(axis, 0, -1)]
-    slope = np.empty_like(depth)
-    # the image's first and last rows (columns) have one neighbour each
-    slope[_along(axis, 0, 1)] = forward[_along(axis, 0, 1)]
-    slope[_along(axis, -1, None)] = backward[_along(axis, -1, None)]
-    size = np.abs(step)
-    # a neighbour without depth (NaN) is never the nearer one while the other has a depth
-    ahead, behind = size[_along(axis, 1, None)], size[_along(axis, 0, -1)]
-    inner = slope[_along(axis, 1, -1)]
-    inner[...] = backward[_along(axis, 0, -1)]
-    np.copyto(inner, forward[_along(axis, 1, None)], where=(ahead <= behind) | np.isnan(behind))
-    return slope
-
-
-def _along(axis: int, start: int | None, stop: int | None) -> tuple[slice, slice]:
-    """The index of rows (``axis`` 0) or columns (1) ``start`` to ``stop`` of an image."""
-    part = slice(start, stop)
-    return (part, slice(None)) if axis == 0 else (slice(None), part)
-
-
-def _displaced(depth: np.ndarray, rng: np.random.Generator, sigma_px: float) -> np.ndarray:
-    """Each pixel reads the depth at a neighbour offset by rounded N(0, sigma_px) pixels."""
-    if sigma_px <= 0:
-        return depth.copy()
-    height, width = depth.shape
-    offsets = _rounded_normal_table(sigma_px)
-    draws = rng.integers(0, offsets.size, (2, height, width), dtype=np.uint16)
-    rows = np.arange(height)[:, None] + offsets[draws[0]]
-    cols = np.arange(width) + offsets[draws[1]]
-    flat = np.clip(rows, 0, height - 1) * width + np.clip(cols, 0, width - 1)
-    return depth.take(flat)
+    ray_y = (np.arange(height, dtype=depth.dtype) - intrinsics.cy) / intrinsics.fy
+    cosine = np.empty_like(depth)
+    pixel_loops.incidence_cosines_into(
+        depth, ray_x, ray_y, depth.dtype.type(intrinsics.fx), depth.dtype.type(intrinsics.fy),
+        cosine,
+    )  # fmt: skip
+    return cosine
 
 
 @functools.cache

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from eval.trial import pixel_loops
 from eval.trial.noise import Noise
 from eval.trial.offscreen import OffscreenCamera, cannot_render
-from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics, depth_to_points
+from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics
 from mjcf.cell import CAMERA
 from mjcf.objects import ObjectAsset
 from mjcf.scene import OBJECT, Scene
@@ -121,8 +122,20 @@ class DepthCamera:
         """
         pose = self.pose(data) if pose_error is None else self.pose(data) @ pose_error
         depth = self.depth(data, noise, seed)
-        cloud = depth_to_points(depth, self.intrinsics, pose).astype(np.float32)
-        return View(depth, self.intrinsics, pose, cloud)
+        return View(depth, self.intrinsics, pose, back_project(depth, self.intrinsics, pose))
+
+
+def back_project(depth: np.ndarray, intrinsics: Intrinsics, pose: np.ndarray) -> np.ndarray:
+    """(N, 3) float32 world points of the pixels with a depth, in row-major order, through the
+    4x4 camera-to-world ``pose``: ``graspgen.cloud.depth_to_points`` in float64 rounded to
+    float32, in one pass (``pixel_loops.back_project_into``)."""
+    depth = np.ascontiguousarray(depth)
+    points = np.empty((depth.size, 3), dtype=np.float32)
+    count = pixel_loops.back_project_into(
+        depth, intrinsics.cx, intrinsics.cy, intrinsics.fx, intrinsics.fy,
+        np.asarray(pose, dtype=np.float64), points,
+    )  # fmt: skip
+    return points[:count]
 
 
 def scene_camera(built: Scene, asset: ObjectAsset) -> DepthCamera:

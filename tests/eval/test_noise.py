@@ -132,7 +132,7 @@ def test_a_camera_pose_error_shifts_the_cloud_by_it(box_view):
 def test_lateral_offsets_are_drawn_as_a_rounded_normal():
     from scipy.stats import norm
 
-    from eval.trial.noise import _displaced, _rounded_normal_table
+    from eval.trial.noise import _rounded_normal_table
 
     sigma = KinectV2Noise().lateral_px
     table = _rounded_normal_table(sigma)
@@ -141,10 +141,17 @@ def test_lateral_offsets_are_drawn_as_a_rounded_normal():
     shares = norm.cdf((offsets + 0.5) / sigma) - norm.cdf((offsets - 0.5) / sigma)
     np.testing.assert_allclose(counts / table.size, shares, atol=2.0**-16)
     assert shares.sum() > 1 - 2.0**-16  # the offsets left out are rarer than that together
-    # a depth image that names its own pixel: each pixel reads the one it was sent to
+    # a depth image that names its own pixel (exact in float32), the model's other parts off
+    # (no axial noise, steps, edges, drop-out): each pixel reads the one it was sent to
     height, width = 424, 512
-    named = np.arange(height * width, dtype=float).reshape(height, width)
-    read = _displaced(named, np.random.default_rng(7), sigma).astype(int)
+    named = np.arange(1, height * width + 1, dtype=float).reshape(height, width)
+    lateral_only = KinectV2Noise(
+        axial_mm=(0, 0, 0, 0), quantisation=0.0, edge_jump=1e9, min_amplitude=1e-30,
+        grazing_start_deg=90.0, grazing_end_deg=91.0,
+    )  # fmt: skip
+    noisy = lateral_only.apply(named, np.random.default_rng(7), KINECT_V2_DEPTH)
+    assert np.isfinite(noisy).all()
+    read = noisy.astype(int) - 1
     inner = (slice(8, -8), slice(8, -8))  # no border clipping the offsets
     rows = (read // width - np.arange(height)[:, None])[inner].ravel()
     cols = (read % width - np.arange(width))[inner].ravel()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from eval.trial.noise import SimpleNoise
-from eval.trial.render import DepthCamera
+from eval.trial.noise import KinectV2Noise, SimpleNoise
+from eval.trial.render import DepthCamera, back_project
 from graspgen.cloud import KINECT_V2_DEPTH, crop, depth_to_points
 from mjcf import objects, poses, scene
 
@@ -54,6 +54,19 @@ def test_table_and_box_top_heights_within_2_mm(box_scene):
     top = box_points[box_points[:, 2] > 0.03]
     assert np.median(top[:, 2]) == pytest.approx(built.cell.table_top + 0.04, abs=0.002)
     assert len(box_points) == int(mask.sum()) > 150
+
+
+def test_the_views_points_are_graspgens_back_projection_rounded_to_float32(box_scene):
+    _, data, camera = _box_view(box_scene, (0.6, -0.1), 0.4)
+    depth = KinectV2Noise().apply(camera.depth(data), np.random.default_rng(5), KINECT_V2_DEPTH)
+    depth[:40, :60], depth[200, :] = 0.0, np.inf  # no depth: dropped as NaN is
+    assert np.isnan(depth).any()
+    pose = camera.pose(data)
+    pose[:3, 3] += (0.013, -0.007, 0.021)  # a translation in every axis
+    expected = depth_to_points(depth, KINECT_V2_DEPTH, pose).astype(np.float32)
+    points = back_project(depth, KINECT_V2_DEPTH, pose)
+    assert points.dtype == np.float32 and len(points) == len(expected) > 150_000
+    np.testing.assert_array_equal(points, expected)
 
 
 def test_box_centre_within_2_mm_over_sub_pixel_offsets(box_scene):
