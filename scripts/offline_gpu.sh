@@ -7,7 +7,7 @@
 #                                      under 62 MiB), with the trials bench_backends.py times and
 #                                      the pybullet wheel's objects, and the object cache into
 #                                      .gpu3/
-#   scripts/offline_gpu.sh host [LOGS] there, first, with .gpu2/ copied over: installs its wheels
+#   scripts/offline_gpu.sh host [LOGS] there, next, with .gpu2/ copied over: installs its wheels
 #                                      and the pybullet wheel's objects into /tmp/site, keeps its
 #                                      part of warp and its trials in /tmp/gpu-parts, and times
 #                                      what needs no GPU: bench_host.py (rendering, planning and
@@ -34,9 +34,11 @@
 #                                      brings back 8 files): the Warp kernels bench built, into
 #                                      LOGS as warp-kernels.tar.xz.NN (15 MB parts); copy them
 #                                      into .gpu4/ here
-#   scripts/offline_gpu.sh kernels [LOGS] there, before bench, with .gpu4/ copied over: those
-#                                      kernels installed, so the warm-up skips its kernel build
-#                                      (165 s on an H200; H100 and H200 are both sm_90)
+#   scripts/offline_gpu.sh kernels [LOGS] there, first, with .gpu4/ copied over: numba (which
+#                                      stage put there: the view's compiled loops need it, and
+#                                      .gpu2/ has no room) and those kernels installed, so the
+#                                      warm-up skips its kernel build (165 s on an H200; H100
+#                                      and H200 are both sm_90)
 #   scripts/offline_gpu.sh baseline COMMIT here: that commit's tree (`git archive`) into .gpu6/
 #                                      (git-ignored, ~2.5 MB), to time against on one machine
 #   scripts/offline_gpu.sh baseline-run [LOGS] there, after bench, in a call of its own with
@@ -81,7 +83,7 @@ PY
 
 stage() {
   local tmp wheels
-  wheels=$(pins mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang mink \
+  wheels=$(pins mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang numba llvmlite mink \
     qpsolvers daqp trimesh rtree coacd optuna alembic sqlalchemy mako colorlog glfw pyopengl \
     websockets)
   tmp=$(mktemp -d)
@@ -96,9 +98,17 @@ stage() {
     warp/examples warp/tests)
   rm "$tmp"/wheels/warp_lang-*.whl
   tar -C "$tmp/warp" -cf - . | xz -T0 -9 >"$tmp/warp.tar.xz"
+  # numba's llvmlite (a 60 MB wheel, 178 MB unpacked) travels xz-compressed (39 MB) in .gpu4/,
+  # beside the Warp kernels, since .gpu2/ is full
+  mkdir -p "$tmp/llvmlite" .gpu4
+  (cd "$tmp/llvmlite" && unzip -q "$tmp"/wheels/llvmlite-*.whl)
+  rm -f .gpu4/llvmlite.tar.xz .gpu4/numba-*.whl
+  tar -C "$tmp/llvmlite" -cf - . | xz -T0 -9 >.gpu4/llvmlite.tar.xz
+  mv "$tmp"/wheels/numba-*.whl .gpu4/
+  rm "$tmp"/wheels/llvmlite-*.whl
   rm -rf .gpu1 .gpu2 .gpu3
   mkdir -p .gpu1 .gpu2/deb .gpu3
-  for d in .gpu1 .gpu2 .gpu3; do
+  for d in .gpu1 .gpu2 .gpu3 .gpu4; do
     grep -qx "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >>.git/info/exclude
   done
   split -b 62000000 -d "$tmp/warp.tar.xz" "$tmp/warp.tar.xz."
@@ -118,7 +128,7 @@ stage() {
   cache=${GRASPEVAL_CACHE:-$HOME/.cache/graspeval}
   tar -C "$cache" -cf .gpu3/cache.tar hulls poses
   rm -rf "$tmp"
-  du -sh .gpu1 .gpu2 .gpu3
+  du -sh .gpu1 .gpu2 .gpu3 .gpu4
 }
 
 begin() {  # for host and bench: the logs folder, the time limit, the workers, the environment
@@ -164,6 +174,10 @@ host() {
     touch "$site"/.wheels
     log "wheels installed in $((SECONDS - start)) s:" \
       "$(nvidia-smi --query-gpu=name --format=csv,noheader)"
+  fi
+  if ! python3 -c 'import numba' 2>/dev/null; then
+    log "numba is not installed: run 'scripts/offline_gpu.sh kernels' first, .gpu4/ copied over"
+    exit 1
   fi
   log "views drawn by: $(python3 -c 'from eval.trial.offscreen import renderer; print(renderer())' \
     2>&1 | tail -1)"
@@ -298,6 +312,14 @@ save_kernels() {
 
 kernels() {
   begin "$@"
+  if [[ ! -e "$site"/.numba ]]; then
+    mkdir -p "$site"
+    python3 -m pip install -q --no-index --no-deps --no-compile --target "$site" .gpu4/numba-*.whl
+    xz -d <.gpu4/llvmlite.tar.xz | tar -x -C "$site"
+    python3 -m compileall -q -j0 "$site/numba" "$site/llvmlite" >/dev/null || true
+    touch "$site"/.numba
+    log "numba installed in $((SECONDS - start)) s"
+  fi
   mkdir -p "$WARP_CACHE_PATH"
   cat .gpu4/warp-kernels.tar.xz.* | xz -d | tar -x -C "$WARP_CACHE_PATH"
   log "kernels installed in $((SECONDS - start)) s: $(du -sh "$WARP_CACHE_PATH" | cut -f1)"
