@@ -22,8 +22,7 @@ import numpy as np
 from eval.results.manifest import machine
 from eval.trial.noise import KinectV2Noise
 from eval.trial.offscreen import renderer
-from eval.trial.render import DepthCamera, scene_camera
-from graspgen.cloud import depth_to_points
+from eval.trial.render import DepthCamera, back_project, scene_camera
 from mjcf import library, poses, scene
 
 
@@ -44,7 +43,7 @@ def _view_parts(camera: DepthCamera, data: mujoco.MjData, renders: int) -> dict[
         "depth_render": lambda: camera.depth(data),
         "object_mask": lambda: camera.object_mask(data),
         "noise": lambda: noise.apply(depth, rng, camera.intrinsics, reflectivity),
-        "back_projection": lambda: depth_to_points(depth, camera.intrinsics, pose),
+        "back_projection": lambda: back_project(depth, camera.intrinsics, pose),
     }
     return {
         name: round(1e3 * float(np.median([_seconds(part)[0] for _ in range(renders)])), 2)
