@@ -5,8 +5,9 @@ Each is one pass over the image with no whole-image temporaries, where the NumPy
 made ten to twenty: on the GPU hosts' cores (16-core Xeons in VMs) those temporaries made a
 noisy view's NumPy four times this 2-core VM's, and the render stage most of a run's host work.
 The arithmetic is NumPy's, operation for operation in the same precision (float32 for the
-noise, float64 for the points, no fused multiply-adds), so the results are the same to the
-last bit; the random draws stay NumPy's, made before a loop reads them.
+noise, float64 for the points, no fused multiply-adds): the noise is the same to the last bit,
+the points to their float32 rounding (the rotation's sums in BLAS's order or in this one); the
+random draws stay NumPy's, made before a loop reads them.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ _compiled = numba.njit(cache=True, error_model="numpy")
 
 
 @_compiled
-def _slope_to_nearer(before, here, after, has_before, has_after):  # pragma: no cover - compiled
+def _slope_to_nearer(before, here, after, has_before, has_after):
     """dz / z' to the neighbour nearer in depth (forward on a tie, z' the neighbour's depth);
     a pixel on the image's border takes the one neighbour it has."""
     if not has_before:
@@ -38,7 +39,7 @@ def _slope_to_nearer(before, here, after, has_before, has_after):  # pragma: no 
 
 
 @_compiled
-def incidence_cosines_into(depth, ray_x, ray_y, fx, fy, out):  # pragma: no cover - compiled
+def incidence_cosines_into(depth, ray_x, ray_y, fx, fy, out):
     """Fills ``out`` (H, W) with each pixel's incidence cosine (``noise.incidence_cosines``)
     from ``depth`` (H, W), the rays' ``ray_x`` (W) and ``ray_y`` (H) and ``fx``, ``fy``, all
     in the depth's precision; 0 where no normal is found, at most 1."""
@@ -65,7 +66,7 @@ def incidence_cosines_into(depth, ray_x, ray_y, fx, fy, out):  # pragma: no cove
 @_compiled
 def kinect_pixels(
     clean, theta, cosine, draws, offsets, normals, reflectivity, model, out, edges, losses
-):  # pragma: no cover - compiled
+):
     """The Kinect noise of every pixel up to the draws whose number depends on the image.
 
     Fills ``out`` with each pixel's depth read at its lateral offset (``draws`` (2, H, W)
@@ -123,7 +124,7 @@ def kinect_pixels(
 
 
 @_compiled
-def back_project_into(depth, cx, cy, fx, fy, pose, out):  # pragma: no cover - compiled
+def back_project_into(depth, cx, cy, fx, fy, pose, out):
     """Fills ``out``'s first rows with the world points (float32) of ``depth``'s pixels that
     have a depth (finite, positive), in row-major order, through the 4x4 ``pose``, computed in
     float64 as ``graspgen.cloud.depth_to_points``; returns their number."""
