@@ -110,25 +110,35 @@ def run_points(
         config.check_planner_fields()
     refuse_oversized(configs)
     protocol = protocol or ProtocolConfig()
-    from eval.execution.local import plans_in_workers, process_count, run_in_processes
+    from eval.execution.local import (
+        plans_in_workers,
+        process_count,
+        run_in_processes,
+        start_workers,
+    )
 
-    backend = make_backend(configs[0])
-    points = prepare_points(configs, protocol, backend, finished, journals)
-    for point in points:
-        point.timer.resumed = len(point.rows)
-        if not point.left and point.finished is not None:  # every row resumed
-            point.finished(point.ordered())
-    resumed = sum(len(p.rows) for p in points)
-    if resumed:
-        tqdm.write(f"graspeval: resuming: {resumed:,} rows kept from before", file=sys.stderr)
-    processes = process_count(configs[0], sum(len(p.left) for p in points))
-    with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
-        bar.update(resumed)
-        if plans_in_workers(configs, processes):
-            run_in_processes(points, bar, processes)
-        else:
-            for point in points:
-                _run_here(point, bar)
+    spawned = start_workers(configs, protocol)
+    try:
+        backend = make_backend(configs[0])
+        points = prepare_points(configs, protocol, backend, finished, journals)
+        for point in points:
+            point.timer.resumed = len(point.rows)
+            if not point.left and point.finished is not None:  # every row resumed
+                point.finished(point.ordered())
+        resumed = sum(len(p.rows) for p in points)
+        if resumed:
+            tqdm.write(f"graspeval: resuming: {resumed:,} rows kept from before", file=sys.stderr)
+        processes = process_count(configs[0], sum(len(p.left) for p in points))
+        with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
+            bar.update(resumed)
+            if plans_in_workers(configs, processes):
+                run_in_processes(points, bar, processes, spawned)
+            else:
+                for point in points:
+                    _run_here(point, bar)
+    finally:
+        if spawned is not None:  # unused, or the run failed before its pool took them over
+            spawned.close()
     for point in points:
         padded = point.simulation.padded
         structures = {} if padded is None else {"objects_per_structure": list(padded.sizes)}

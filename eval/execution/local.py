@@ -23,8 +23,9 @@ from eval.execution.feeding import Batcher
 from eval.execution.host_worker import prepare_task, start_worker
 from eval.execution.points import Point
 from eval.execution.solo import SoloWorker
-from eval.execution.whereabouts import watched_pool
+from eval.execution.whereabouts import SpawnedWorkers, watched_pool
 from eval.execution.worker_deaths import Isolation
+from eval.trial.protocol import ProtocolConfig
 from graspgen.planners import BUILTINS
 
 
@@ -43,9 +44,25 @@ def plans_in_workers(configs: list[RunConfig], processes: int) -> bool:
     return processes > 1 or (plugins and configs[0].workers != 1)
 
 
-def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
-    """Every row of every point, into its ``Point``: host stages in ``processes`` workers,
-    physics on the points' one backend here.
+def start_workers(configs: list[RunConfig], protocol: ProtocolConfig) -> SpawnedWorkers | None:
+    """The workers of a run of ``configs`` (a sweep's points), spawned and started before its
+    backend and objects are set up, where the run will plan in workers (by as many trials as
+    it could have: every object's poses and repetitions), else ``None``: the mjx backend's
+    JAX, MuJoCo Warp and device take seconds to set up (3.8 s on this 2-core VM's CPU), and
+    the workers' own imports and scenes as long, one after the other before."""
+    trials = sum(len(c.objects) * c.poses * c.reps for c in configs)
+    processes = process_count(configs[0], trials)
+    if not plans_in_workers(configs, processes):
+        return None
+    return SpawnedWorkers(processes, start_worker, (configs, protocol))
+
+
+def run_in_processes(
+    points: list[Point], bar: tqdm, processes: int, spawned: SpawnedWorkers | None = None
+) -> None:
+    """Every row of every point, into its ``Point``: host stages in ``processes`` workers (the
+    first of them ``spawned``, when given: started by ``start_workers`` with these points'
+    configs), physics on the points' one backend here.
 
     Batches hold one object's trials of one point, or those of a point's objects on one padded
     scene. Each point's timer gets the workers' summed seconds per stage of its trials (process
@@ -68,7 +85,8 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
         isolation = Isolation(points, SoloWorker(start_worker, initargs, prepare_task))
         try:
             while tasks:
-                left, where = _prepare_in_pool(tasks, processes, initargs, batches)
+                left, where = _prepare_in_pool(tasks, processes, initargs, batches, spawned)
+                spawned = None  # a pool after a worker's death starts afresh
                 tasks = isolation.retry(left, where, batches.add) if left else {}
         finally:
             isolation.close()
@@ -82,15 +100,19 @@ def run_in_processes(points: list[Point], bar: tqdm, processes: int) -> None:
 
 
 def _prepare_in_pool(
-    tasks: dict[int, tuple], processes: int, initargs: tuple, batches: Batcher
+    tasks: dict[int, tuple],
+    processes: int,
+    initargs: tuple,
+    batches: Batcher,
+    spawned: SpawnedWorkers | None,
 ) -> tuple[dict[int, tuple], dict[int, tuple[int, str]]]:
-    """Runs ``tasks`` in a pool of ``processes`` workers, each one's result handed to
-    ``batches`` as it comes; returns the tasks left unfinished by a worker's death (none when
-    all finished) and where each worker was when it died."""
+    """Runs ``tasks`` in a pool of ``processes`` workers (or ``spawned``'s), each one's result
+    handed to ``batches`` as it comes; returns the tasks left unfinished by a worker's death
+    (none when all finished) and where each worker was when it died."""
     left, where = dict(tasks), {}
     # the workers start and build their scenes before the first trial is counted
     batches.bar.set_postfix_str(f"{processes} workers starting")
-    pool = watched_pool(prepare_task, tasks, processes, start_worker, initargs, where)
+    pool = watched_pool(prepare_task, tasks, processes, start_worker, initargs, where, spawned)
     with contextlib.closing(pool) as done:
         for task, result in done:
             number, name, _, trials = left.pop(task)

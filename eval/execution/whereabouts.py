@@ -133,6 +133,38 @@ def _end_with(parent: int) -> None:
     os._exit(1)
 
 
+class SpawnedWorkers:
+    """A pool's worker processes, spawned and started (``initializer(*initargs, whereabouts)``)
+    at once, before their tasks are known: a run's workers import and start while the main
+    process sets up its backend and objects. ``watched_pool`` takes them over; ``close`` ends
+    them where it never did."""
+
+    def __init__(self, processes: int, initializer: Callable, initargs: tuple) -> None:
+        self.whereabouts = Whereabouts(processes)
+        self.executor = ProcessPoolExecutor(
+            processes,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=start_worker,
+            initargs=(initializer, *initargs, self.whereabouts),
+        )
+        with one_thread_each():  # spawned as tasks are submitted: one each, none of them work
+            for _ in range(processes):
+                self.executor.submit(os.getpid)
+
+    def close(self, wait: bool = False) -> None:
+        """Ends the workers: those at a task (or still starting) terminated, unless ``wait``
+        for them to finish."""
+        # The executor's own record (private; Python 3.14 adds terminate_workers): without it,
+        # as in a pool of threads standing in for one, the tasks under way are left to finish.
+        workers = list((getattr(self.executor, "_processes", None) or {}).values())
+        self.executor.shutdown(wait=wait, cancel_futures=True)
+        if not wait:
+            for worker in workers:
+                worker.terminate()
+            for worker in workers:
+                worker.join()
+
+
 def watched_pool(
     function: Callable,
     tasks: dict[int, tuple],
@@ -140,25 +172,20 @@ def watched_pool(
     initializer: Callable,
     initargs: tuple,
     where: dict[int, tuple[int, str]],
+    spawned: SpawnedWorkers | None = None,
 ) -> Iterator[tuple[int, object]]:
     """``(task, function(task, *tasks[task]))`` as each task finishes, in a pool of at most
-    ``processes`` spawned workers, each started by ``initializer(*initargs, whereabouts)``,
-    until all have finished or a worker has died (which breaks the pool); ``where`` then holds
-    where each worker was (``Whereabouts.read``). Closed early (Ctrl-C, a failure), it starts
-    no more tasks and ends those under way: their results would go unread, and an object's
-    decomposition may take minutes."""
-    processes = min(processes, len(tasks))
-    whereabouts = Whereabouts(processes)
-    pool = ProcessPoolExecutor(
-        processes,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=start_worker,
-        initargs=(initializer, *initargs, whereabouts),
-    )
+    ``processes`` spawned workers, each started by ``initializer(*initargs, whereabouts)``
+    (or in the workers ``spawned`` has started so), until all have finished or a worker has
+    died (which breaks the pool); ``where`` then holds where each worker was
+    (``Whereabouts.read``). Closed early (Ctrl-C, a failure), it starts no more tasks and ends
+    those under way: their results would go unread, and an object's decomposition may take
+    minutes."""
+    spawned = spawned or SpawnedWorkers(min(processes, len(tasks)), initializer, initargs)
+    pool, whereabouts = spawned.executor, spawned.whereabouts
     finished = False
     try:
-        with one_thread_each():  # the workers start as tasks are submitted
-            futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}
+        futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}
         died = False
         for future in as_completed(futures):
             try:
@@ -171,12 +198,4 @@ def watched_pool(
             where.update(whereabouts.read())
         finished = True
     finally:
-        # The executor's own record (private; Python 3.14 adds terminate_workers): without it,
-        # as in a pool of threads standing in for one, the tasks under way are left to finish.
-        workers = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=finished, cancel_futures=True)
-        if not finished:
-            for worker in workers:
-                worker.terminate()
-            for worker in workers:
-                worker.join()
+        spawned.close(wait=finished)

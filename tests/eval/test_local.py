@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from eval.config import RunConfig
-from eval.execution import feeding, host_worker, local, whereabouts
+from eval.execution import dispatch, feeding, host_worker, local, whereabouts
 from eval.execution.dispatch import run_points
 from eval.execution.whereabouts import Whereabouts
 from eval.timer import Timer
@@ -57,6 +58,22 @@ class _OneThreadPool(ThreadPoolExecutor):
 
     def __init__(self, _processes, mp_context, initializer, initargs):
         super().__init__(1, initializer=initializer, initargs=initargs)
+
+
+def test_a_runs_workers_start_before_its_backend_is_made_and_end_when_it_fails(monkeypatch):
+    before = set(multiprocessing.active_children())  # another test's, still ending
+    workers = []
+
+    def make_backend(config):  # a GPU host's JAX and MuJoCo Warp imports take seconds here
+        workers.extend(set(multiprocessing.active_children()) - before)
+        raise RuntimeError("no backend here")
+
+    monkeypatch.setattr(dispatch, "make_backend", make_backend)
+    config = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
+    with pytest.raises(RuntimeError, match="no backend here"):
+        run_points([config])
+    assert len(workers) == 2  # two shards of 8 trials: both workers spawned
+    assert not any(worker.is_alive() for worker in workers)  # and ended with the run
 
 
 def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(monkeypatch):
