@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from eval.trial import pixel_loops
 from graspgen.cloud import Intrinsics
 
 
@@ -116,6 +115,8 @@ class KinectV2Noise:
         noisy = np.empty_like(clean)
         # (pixel, depth across, value) of each edge pixel; (pixel, chance) of each that may drop
         edges, losses = np.empty((3, clean.size)), np.empty((2, clean.size))
+        from eval.trial import pixel_loops  # numba: where views are made (see incidence_cosines)
+
         listed_edges, listed_losses = pixel_loops.kinect_pixels(
             clean, theta, cosine, draws, offsets, normals, reflectivity, model, noisy, edges, losses
         )
@@ -206,6 +207,10 @@ def incidence_cosines(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     # is (-gx, -gy, 1 + gx rx + gy ry) with gx = fx dz / z', gy = fy dz / z'', and its dot
     # product with the ray is 1: the cosine is 1 / (|that| |r|), a pixel at a time
     # (``pixel_loops.incidence_cosines_into``).
+    # numba imported where views are made, not in every process that imports this module (a
+    # run's main process, which plans nothing, spent 0.6 s of its start on it)
+    from eval.trial import pixel_loops
+
     depth = np.ascontiguousarray(depth)
     height, width = depth.shape
     ray_x = (np.arange(width, dtype=depth.dtype) - intrinsics.cx) / intrinsics.fx

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from eval.trial import pixel_loops
 from eval.trial.noise import Noise
 from eval.trial.offscreen import OffscreenCamera, cannot_render
 from graspgen.cloud import KINECT_V2_DEPTH, Intrinsics
@@ -129,6 +128,8 @@ def back_project(depth: np.ndarray, intrinsics: Intrinsics, pose: np.ndarray) ->
     """(N, 3) float32 world points of the pixels with a depth, in row-major order, through the
     4x4 camera-to-world ``pose``: ``graspgen.cloud.depth_to_points`` in float64 rounded to
     float32, in one pass (``pixel_loops.back_project_into``)."""
+    from eval.trial import pixel_loops  # numba: where views are made (noise.incidence_cosines)
+
     depth = np.ascontiguousarray(depth)
     points = np.empty((depth.size, 3), dtype=np.float32)
     count = pixel_loops.back_project_into(
