@@ -41,6 +41,12 @@ def physical_memory() -> int | None:
         return None
 
 
+def most_trials(configs: list[RunConfig]) -> int:
+    """The trials a run of ``configs`` (a sweep's points) can have: every object's poses and
+    repetitions (fewer where an object rests fewer ways, or rows are resumed)."""
+    return sum(len(c.objects) * c.poses * c.reps for c in configs)
+
+
 def refuse_oversized(configs: list[RunConfig]) -> None:
     """Refuses runs (a sweep's points, held together) whose rows cannot fit in this machine's
     memory, before any object is built: they would fail hours in, or swap.
@@ -48,7 +54,7 @@ def refuse_oversized(configs: list[RunConfig]) -> None:
     Raises:
         RunConfigError: naming the trials, the memory they need and the machine's.
     """
-    trials = sum(len(c.objects) * c.poses * c.reps for c in configs)
+    trials = most_trials(configs)
     rows = sum(len(c.objects) * c.poses * c.reps * len(c.methods) for c in configs)
     needed, memory = trials * TRIAL_BYTES + rows * ROW_BYTES, physical_memory()
     if memory is not None and needed > memory:
@@ -117,7 +123,7 @@ def run_points(
         start_workers,
     )
 
-    spawned = start_workers(configs, protocol)
+    spawned = start_workers(configs, protocol, most_trials(configs))
     try:
         backend = make_backend(configs[0])
         points = prepare_points(configs, protocol, backend, finished, journals)

@@ -44,13 +44,14 @@ def plans_in_workers(configs: list[RunConfig], processes: int) -> bool:
     return processes > 1 or (plugins and configs[0].workers != 1)
 
 
-def start_workers(configs: list[RunConfig], protocol: ProtocolConfig) -> SpawnedWorkers | None:
-    """The workers of a run of ``configs`` (a sweep's points), spawned and started before its
-    backend and objects are set up, where the run will plan in workers (by as many trials as
-    it could have: every object's poses and repetitions), else ``None``: the mjx backend's
-    JAX, MuJoCo Warp and device take seconds to set up (3.8 s on this 2-core VM's CPU), and
-    the workers' own imports and scenes as long, one after the other before."""
-    trials = sum(len(c.objects) * c.poses * c.reps for c in configs)
+def start_workers(
+    configs: list[RunConfig], protocol: ProtocolConfig, trials: int
+) -> SpawnedWorkers | None:
+    """The workers of a run of ``configs`` (a sweep's points) of at most ``trials`` trials,
+    spawned and started before its backend and objects are set up, where the run will plan in
+    workers, else ``None``: the mjx backend's JAX, MuJoCo Warp and device take seconds to set
+    up (3.8 s on this 2-core VM's CPU), and the workers' own imports and scenes as long, one
+    after the other before."""
     processes = process_count(configs[0], trials)
     if not plans_in_workers(configs, processes):
         return None
