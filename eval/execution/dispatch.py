@@ -143,8 +143,8 @@ def run_points(
                 for point in points:
                     _run_here(point, bar)
     finally:
-        if spawned is not None:  # unused, or the run failed before its pool took them over
-            spawned.close()
+        if spawned is not None:  # ends them if unused or the run failed before its pool took
+            spawned.close()  # them over; once that pool has ended them, it does nothing
     for point in points:
         padded = point.simulation.padded
         structures = {} if padded is None else {"objects_per_structure": list(padded.sizes)}
