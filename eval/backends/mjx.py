@@ -183,14 +183,15 @@ class MjxBackend:
         return time.perf_counter() - start - feed.idle
 
     def _sample(self, start: float, pools: list[WorldPool], last: bool = False) -> None:
-        """Adds the pools' worlds and trials to the timeline, ``TIMELINE_SECONDS`` after the
-        entry before (``last``: whenever)."""
+        """Adds the pools' worlds, trials and world steps so far to the timeline,
+        ``TIMELINE_SECONDS`` after the entry before (``last``: whenever)."""
         now = time.perf_counter() - start
         timeline = self.stats.timeline
         if not last and timeline and now - timeline[-1][0] < TIMELINE_SECONDS:
             return
         counts = [sum(p.width for p in pools), sum(p.running for p in pools)]
-        timeline.append([round(now, 3), *counts, sum(len(p.waiting) for p in pools)])
+        waiting = sum(len(p.waiting) for p in pools)
+        timeline.append([round(now, 3), *counts, waiting, self.stats.world_steps])
 
     def _pool(self, model: mujoco.MjModel, batch: Batch) -> WorldPool:
         """A pool of worlds for the model structure of ``batch``."""

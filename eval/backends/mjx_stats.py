@@ -21,8 +21,9 @@ class MjxStats:
     pool_sets: list[int] = field(default_factory=list)  # pool: the worlds of each set allocated
     rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
     rewiden_seconds: float = 0.0  # pool: host seconds spent changing the worlds stepped in a set
-    # pool: [seconds into the physics, worlds, trials running, trials waiting] of all pools,
-    # about every TIMELINE_SECONDS and at the end: where a run's wall went (feeding, draining)
+    # pool: [seconds into the physics, worlds, trials running, trials waiting, world steps so
+    # far] of all pools, about every TIMELINE_SECONDS and at the end: where a run's wall went
+    # (feeding, draining) and the steps a second between two entries
     timeline: list[list[float]] = field(default_factory=list)
     fed_seconds: float | None = None  # pool: seconds into the physics when the last batch came
     precision: str = "float32"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import itertools
 import queue
 
 import numpy as np
@@ -108,9 +109,12 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     assert gc.isenabled()
     # The timeline: worlds, trials running and waiting after each round (trials that ended in
     # its block no longer running), then once more at the end; the last batch came in round 3.
+    # Its last column: the world steps so far, the blocks' worlds summed.
     timeline = backend.stats.timeline
-    counts = [entry[1:] for entry in timeline]
+    counts = [entry[1:4] for entry in timeline]
     assert counts == [[2, 1, 0], [1, 1, 0], [3, 3, 0], [3, 2, 0], [2, 2, 0], [2, 0, 0], [2, 0, 0]]
+    steps_so_far = [entry[4] for entry in timeline]
+    assert steps_so_far == [BLOCK * s for s in itertools.accumulate(blocks)] + [sum(blocks) * BLOCK]
     assert timeline[1][0] <= backend.stats.fed_seconds <= timeline[2][0]
 
 
