@@ -114,6 +114,7 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
         timer.seconds,
         {
             "backend": timer.backend,
+            "milestones": timer.milestones.seconds,
             "planners": {m: graspgen.resolve(m).record() for m in config.methods},
             "planner_errors": planner_errors,
             "skipped_objects": timer.skipped,

@@ -10,12 +10,28 @@ from dataclasses import dataclass, field
 
 
 @dataclass
+class Milestones:
+    """Wall seconds from the start of a run's trials to the first time it reached each of its
+    milestones (workers spawned, backend made, first and last trials planned, physics done):
+    where the wall went that the stages' summed seconds do not tell."""
+
+    start: float = field(default_factory=time.perf_counter)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def reach(self, name: str) -> None:
+        """Notes ``name`` as reached now, unless it was reached before."""
+        self.seconds.setdefault(name, round(time.perf_counter() - self.start, 3))
+
+
+@dataclass
 class Timer:
     """Seconds spent per stage of the pipeline, what the backend reported, the objects the
-    run went on without (each with the reason it could not be built), and the rows it resumed
-    from an earlier, stopped run of its config (their seconds are not counted here)."""
+    run went on without (each with the reason it could not be built), the rows it resumed
+    from an earlier, stopped run of its config (their seconds are not counted here) and the
+    run's milestones (shared by the points run together)."""
 
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    milestones: Milestones = field(default_factory=Milestones)
     backend: dict = field(default_factory=dict)
     skipped: dict[str, str] = field(default_factory=dict)
     resumed: int = 0

@@ -22,7 +22,7 @@ from eval.execution.journal import RowJournal
 from eval.execution.points import Point, ordered, prepare_points
 from eval.progress import progress
 from eval.results.files import JOURNAL
-from eval.timer import Timer
+from eval.timer import Milestones, Timer
 from eval.trial.objects import prepare_objects, warn_fewer_poses
 from eval.trial.prepare import open_camera, prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
@@ -123,11 +123,16 @@ def run_points(
         start_workers,
     )
 
+    milestones = Milestones()
     spawned = start_workers(configs, protocol, most_trials(configs))
+    milestones.reach("workers spawned")
     try:
         backend = make_backend(configs[0])
+        milestones.reach("backend made")
         points = prepare_points(configs, protocol, backend, finished, journals)
+        milestones.reach("objects ready")
         for point in points:
+            point.timer.milestones = milestones
             point.timer.resumed = len(point.rows)
             if not point.left and point.finished is not None:  # every row resumed
                 point.finished(point.ordered())
@@ -142,6 +147,7 @@ def run_points(
             else:
                 for point in points:
                     _run_here(point, bar)
+            milestones.reach("physics done")
     finally:
         if spawned is not None:  # ends them if unused or the run failed before its pool took
             spawned.close()  # them over; once that pool has ended them, it does nothing

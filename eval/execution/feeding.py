@@ -119,6 +119,7 @@ class Batcher:
         stage they took."""
         done, pending, seconds = result
         point = self.points[number]
+        point.timer.milestones.reach("first trials planned")
         point.add(done)
         self._planned += len(done) + len(pending)
         self.bar.set_postfix_str(f"planned {self._planned}", refresh=False)

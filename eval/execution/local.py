@@ -93,6 +93,7 @@ def run_in_processes(
             isolation.close()
         for point in points:
             point.timer.seconds["host_wall"] += time.perf_counter() - start
+        points[0].timer.milestones.reach("all trials planned")
     except BaseException:  # stopped, or failed: nor simulate the batches still waiting
         batches.abandon()
         raise

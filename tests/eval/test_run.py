@@ -7,6 +7,7 @@ import os
 import queue
 import shutil
 import subprocess
+import time
 
 import numpy as np
 import pandas as pd
@@ -79,13 +80,28 @@ def one_process_rows(tmp_path_factory):
 def test_worker_processes_give_the_rows_of_one_process(one_process_rows, tmp_path):
     # Two tasks of eight and two trials, planned in two spawned workers while the main process
     # simulates; the rows must not depend on where or in which order they were made.
+    began = time.perf_counter()
     assert main([*TEN, "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
+    wall = time.perf_counter() - began
     one = one_process_rows
     two = pd.read_parquet(tmp_path / "two" / "trials.parquet")
     assert len(one) == 2 * 5 * 2
     pandas.testing.assert_frame_equal(one, two)
     manifest = json.loads((tmp_path / "two" / "manifest.json").read_text())
     assert manifest["seconds"]["host_wall"] > 0 and manifest["backend"]["name"] == "cpu"
+    # The run's milestones, in the order the pipeline reaches them, all within its wall.
+    milestones = manifest["milestones"]
+    assert list(milestones) == [
+        "workers spawned",
+        "backend made",
+        "objects ready",
+        "first trials planned",
+        "all trials planned",
+        "physics done",
+    ]
+    assert min(milestones.values()) >= 0
+    assert sorted(milestones.values()) == list(milestones.values())
+    assert milestones["physics done"] < wall
 
 
 class _QueueTakingBackend(CpuBackend):
