@@ -94,6 +94,9 @@ class ArmIK:
             broadphase=False,  # a plane's bounding radius is 0 ("infinite"): check every pair
         )
         self._home = np.array(HOME)
+        self._diagonal = np.diag_indices(len(JOINT_NAMES))
+        self._reach = JOINT_SPEED * self.config.step  # the farthest a joint turns in one step
+        self._no_rows = np.zeros((0, len(JOINT_NAMES)))
 
     def solve(self, position: np.ndarray, rotation: np.ndarray, q_start: np.ndarray) -> IKResult:
         """Joint angles putting the palm site at ``position`` with ``rotation`` (columns x, y, z).
@@ -198,18 +201,19 @@ class ArmIK:
         q = configuration.data.qpos[self._arm_qpos]
         posture_weight = cfg.posture_cost**2
         hessian = jacobian.T @ jacobian
-        hessian.flat[:: len(arm) + 1] += posture_weight + _DAMPING + lm_term
+        hessian[self._diagonal] += posture_weight + _DAMPING + lm_term
         gradient = posture_weight * (q - self._home) - weighted_error @ jacobian
-        reach = JOINT_SPEED * cfg.step
-        upper = np.minimum(_LIMIT_GAIN * (self._upper - q), reach)
-        lower = np.maximum(-_LIMIT_GAIN * (q - self._lower), -reach)
+        upper = np.minimum(_LIMIT_GAIN * (self._upper - q), self._reach)
+        lower = np.maximum(-_LIMIT_GAIN * (q - self._lower), -self._reach)
         table = self._table_limit.compute_qp_inequalities(configuration, cfg.step)
         near = np.isfinite(table.h)
-        rows = table.G[near][:, arm]
-        bound_upper = np.concatenate([upper, table.h[near]])
-        bound_lower = np.concatenate([lower, np.full(len(rows), -1e30)])
-        sense = np.zeros(len(bound_upper), dtype=np.intc)
-        step, _, exitflag, _ = daqp.solve(hessian, gradient, rows, bound_upper, bound_lower, sense)
+        rows = self._no_rows
+        if near.any():  # most steps keep the palm too far from the table for a bound
+            rows = table.G[near][:, arm]
+            upper = np.concatenate([upper, table.h[near]])
+            lower = np.concatenate([lower, np.full(len(rows), -1e30)])
+        sense = np.zeros(len(upper), dtype=np.intc)
+        step, _, exitflag, _ = daqp.solve(hessian, gradient, rows, upper, lower, sense)
         return step if exitflag > 0 else None
 
     def _move_arm(self, step: np.ndarray) -> None:
