@@ -28,8 +28,9 @@ import numpy as np
 from tqdm import tqdm
 
 from eval.config import RunConfig
-from eval.execution.local import process_count, run_in_processes
+from eval.execution.local import run_in_processes
 from eval.execution.points import prepare_points
+from eval.execution.spawning import process_count
 from eval.results.manifest import machine
 from eval.trial.offscreen import renderer
 from eval.trial.protocol import ProtocolConfig

@@ -29,17 +29,29 @@ def _resumable(command: str, out: Path, kept: Path, *patterns: str) -> Iterator[
 def _run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    config = run_config(args)  # a bad flag is told before the 2 s of imports below
-    from eval.api import evaluate
-    from eval.results import markdown
-    from eval.results.files import JOURNAL, RUN_FILES, RUN_STATE, clear_run, refuse_finished_run
+    from eval.execution.spawning import workers_ahead
 
+    config = run_config(args)  # a bad flag is told before the 2 s of imports below
     out = out_folder(config, "")
-    refuse_finished_run(out, args.overwrite)  # before any work, not after it
-    if args.overwrite:  # the old run's rows, which this one would resume from
-        clear_run(out, RUN_STATE)
-    with _resumable("run", out, out / JOURNAL, "*.parquet"):
-        result = evaluate(dataclasses.replace(config, out=str(out)))
+    config = dataclasses.replace(config, out=str(out))
+    # spawned first: the workers import what they need while this process imports the rest
+    with workers_ahead([config]):
+        from eval.results.files import (
+            JOURNAL,
+            RUN_FILES,
+            RUN_STATE,
+            clear_run,
+            refuse_finished_run,
+        )
+
+        refuse_finished_run(out, args.overwrite)  # before any work, not after it
+        if args.overwrite:  # the old run's rows, which this one would resume from
+            clear_run(out, RUN_STATE)
+        from eval.api import evaluate
+        from eval.results import markdown
+
+        with _resumable("run", out, out / JOURNAL, "*.parquet"):
+            result = evaluate(config)
     result.write(out, args.overwrite)  # the old run stays until the new one is done
     print(markdown(result.summary).split("\n## Per ")[0])
     print(f"\nwrote {out}/: {', '.join(RUN_FILES)}")

@@ -18,6 +18,7 @@ from eval.config import (
     STRUCTURE_TRIALS,
     RunConfig,
 )
+from eval.execution.spawning import SHARD_TRIALS
 from eval.timer import Timer
 from eval.trial.objects import PreparedObject
 from eval.trial.prepare import Pending
@@ -26,10 +27,6 @@ from eval.trial.sampling import TrialSpec
 from eval.trial.verdict import SETTLING, HeldTest, classify, read_checkpoints
 from mjcf import scene
 from mjcf.padded import PaddedScenes, pad_in_groups
-
-# Trials per shard of host work (a worker task, a Ray task): small enough to spread over the
-# workers, large enough to amortise a camera.
-SHARD_TRIALS = 8
 
 
 def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str, list[TrialSpec]]]:

@@ -20,6 +20,7 @@ from eval.errors import RunConfigError
 from eval.execution.batches import shards
 from eval.execution.journal import RowJournal
 from eval.execution.points import Point, ordered, prepare_points
+from eval.execution.spawning import most_trials, plans_in_workers, process_count, start_workers
 from eval.progress import progress
 from eval.results.files import JOURNAL
 from eval.timer import Milestones, Timer
@@ -39,12 +40,6 @@ def physical_memory() -> int | None:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, ValueError, OSError):  # Windows has no sysconf
         return None
-
-
-def most_trials(configs: list[RunConfig]) -> int:
-    """The trials a run of ``configs`` (a sweep's points) can have: every object's poses and
-    repetitions (fewer where an object rests fewer ways, or rows are resumed)."""
-    return sum(len(c.objects) * c.poses * c.reps for c in configs)
 
 
 def refuse_oversized(configs: list[RunConfig]) -> None:
@@ -116,15 +111,10 @@ def run_points(
         config.check_planner_fields()
     refuse_oversized(configs)
     protocol = protocol or ProtocolConfig()
-    from eval.execution.local import (
-        plans_in_workers,
-        process_count,
-        run_in_processes,
-        start_workers,
-    )
+    from eval.execution.local import run_in_processes
 
     milestones = Milestones()
-    spawned = start_workers(configs, protocol, most_trials(configs))
+    spawned = start_workers(configs, protocol)
     milestones.reach("workers spawned")
     try:
         backend = make_backend(configs[0])

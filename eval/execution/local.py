@@ -11,51 +11,17 @@ the next trials.
 from __future__ import annotations
 
 import contextlib
-import math
-import os
 import time
 
 from tqdm import tqdm
 
-from eval.config import RunConfig
-from eval.execution.batches import SHARD_TRIALS, shards
+from eval.execution.batches import shards
 from eval.execution.feeding import Batcher
 from eval.execution.host_worker import prepare_task, start_worker
 from eval.execution.points import Point
 from eval.execution.solo import SoloWorker
 from eval.execution.whereabouts import SpawnedWorkers, watched_pool
 from eval.execution.worker_deaths import Isolation
-from eval.trial.protocol import ProtocolConfig
-from graspgen.planners import BUILTINS
-
-
-def process_count(config: RunConfig, trials: int) -> int:
-    """Worker processes for ``trials``: ``config.workers`` (0: every core), at most one a task."""
-    wanted = config.workers or os.cpu_count() or 1
-    return max(1, min(wanted, math.ceil(trials / SHARD_TRIALS)))
-
-
-def plans_in_workers(configs: list[RunConfig], processes: int) -> bool:
-    """Whether trials are prepared in worker processes rather than here: with more than one,
-    and with one where a plug-in planner is run (a plug-in's crash, a segfault in its C
-    extension, must not take the run with it: a first small run of a new planner is one
-    shard) unless ``--workers 1`` asked for this process."""
-    plugins = any(m not in BUILTINS for c in configs for m in c.methods)
-    return processes > 1 or (plugins and configs[0].workers != 1)
-
-
-def start_workers(
-    configs: list[RunConfig], protocol: ProtocolConfig, trials: int
-) -> SpawnedWorkers | None:
-    """The workers of a run of ``configs`` (a sweep's points) of at most ``trials`` trials,
-    spawned and started before its backend and objects are set up, where the run will plan in
-    workers, else ``None``: the mjx backend's JAX, MuJoCo Warp and device take seconds to set
-    up (3.8 s on this 2-core VM's CPU), and the workers' own imports and scenes as long, one
-    after the other before."""
-    processes = process_count(configs[0], trials)
-    if not plans_in_workers(configs, processes):
-        return None
-    return SpawnedWorkers(processes, start_worker, (configs, protocol))
 
 
 def run_in_processes(

@@ -15,10 +15,10 @@ GRASP = ["grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "widt
 @pytest.fixture
 def small_shards(monkeypatch):
     """Shards of two trials, so that four make two workers' work."""
-    from eval.execution import batches, local
+    from eval.execution import batches, spawning
 
     monkeypatch.setattr(batches, "SHARD_TRIALS", 2)
-    monkeypatch.setattr(local, "SHARD_TRIALS", 2)
+    monkeypatch.setattr(spawning, "SHARD_TRIALS", 2)
 
 
 def by_trial(rows: pd.DataFrame, method: str) -> pd.DataFrame:

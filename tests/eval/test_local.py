@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
+import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -11,7 +13,7 @@ import numpy as np
 import pytest
 
 from eval.config import RunConfig
-from eval.execution import dispatch, feeding, host_worker, local, whereabouts
+from eval.execution import dispatch, feeding, host_worker, local, spawning, whereabouts
 from eval.execution.dispatch import run_points
 from eval.execution.whereabouts import Whereabouts
 from eval.timer import Timer
@@ -60,6 +62,17 @@ class _OneThreadPool(ThreadPoolExecutor):
         super().__init__(1, initializer=initializer, initargs=initargs)
 
 
+def _ended(worker: multiprocessing.Process) -> bool:
+    """Whether a worker process has exited: its pid gone (the pool's own thread may reap it
+    first, and then ``is_alive`` can still say yes for a while)."""
+    worker.join(timeout=10)
+    try:
+        os.kill(worker.pid, 0)
+    except ProcessLookupError:
+        return True
+    return worker.exitcode is not None
+
+
 def test_a_runs_workers_start_before_its_backend_is_made_and_end_when_it_fails(monkeypatch):
     before = set(multiprocessing.active_children())  # another test's, still ending
     workers = []
@@ -73,7 +86,46 @@ def test_a_runs_workers_start_before_its_backend_is_made_and_end_when_it_fails(m
     with pytest.raises(RuntimeError, match="no backend here"):
         run_points([config])
     assert len(workers) == 2  # two shards of 8 trials: both workers spawned
-    assert not any(worker.is_alive() for worker in workers)  # and ended with the run
+    assert all(_ended(worker) for worker in workers)  # and ended with the run
+
+
+def test_workers_spawned_ahead_of_a_run_are_the_ones_it_plans_in(monkeypatch):
+    # What ``graspeval run`` does: the workers spawned before its imports; the run, given an
+    # equal config, takes them rather than spawning its own.
+    before = set(multiprocessing.active_children())
+    seen = []
+
+    def make_backend(config):
+        seen.extend(set(multiprocessing.active_children()) - before)
+        raise RuntimeError("no backend here")
+
+    monkeypatch.setattr(dispatch, "make_backend", make_backend)
+    config = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
+    with spawning.workers_ahead([config]):
+        ahead = set(multiprocessing.active_children()) - before
+        with pytest.raises(RuntimeError, match="no backend here"):
+            run_points([dataclasses.replace(config)])
+    assert len(ahead) == 2 and set(seen) == ahead  # no other worker spawned
+    assert all(_ended(worker) for worker in ahead)
+
+
+def test_workers_spawned_ahead_for_another_run_are_left_and_end_with_their_block(monkeypatch):
+    before = set(multiprocessing.active_children())
+    seen = []
+
+    def make_backend(config):
+        seen.extend(set(multiprocessing.active_children()) - before)
+        raise RuntimeError("no backend here")
+
+    monkeypatch.setattr(dispatch, "make_backend", make_backend)
+    config = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
+    with spawning.workers_ahead([config]):
+        ahead = set(multiprocessing.active_children()) - before
+        with pytest.raises(RuntimeError, match="no backend here"):
+            run_points([dataclasses.replace(config, seed=1)])
+        assert all(worker.is_alive() for worker in ahead)  # not the run's: left alone
+    assert len(seen) == 4 and ahead < set(seen)  # the run spawned its own two
+    assert all(_ended(worker) for worker in ahead)
 
 
 def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(monkeypatch):
@@ -89,7 +141,7 @@ def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(m
     monkeypatch.setattr(whereabouts, "ProcessPoolExecutor", _OneThreadPool)
     monkeypatch.setattr(local, "prepare_task", prepare)
     config = RunConfig(objects=("tube",), poses=3, reps=8, methods=("denoun",), workers=2)
-    shards = math.ceil(config.poses * config.reps / local.SHARD_TRIALS)
+    shards = math.ceil(config.poses * config.reps / spawning.SHARD_TRIALS)
     with pytest.raises(RuntimeError, match="the planner crashed"):
         run_points([config])
     assert shards > 2 and len(started) <= 2  # the first, and at most the one after it

@@ -131,7 +131,7 @@ def test_a_small_run_of_a_plug_in_plans_in_a_worker_so_its_crash_is_the_trials_a
 
 def test_trials_are_prepared_here_only_where_no_plug_in_could_crash_the_run():
     from eval.config import RunConfig
-    from eval.execution.local import plans_in_workers
+    from eval.execution.spawning import plans_in_workers
 
     builtins, plugin = RunConfig(methods=("denoun", "suzuki")), RunConfig(methods=(SEGFAULTS,))
     assert not plans_in_workers([builtins], 1)
