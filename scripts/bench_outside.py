@@ -1,7 +1,8 @@
 """Where a ``graspeval`` process's wall goes outside ``evaluate``: the command run in a child
-process that stamps the end of its imports, ``evaluate``'s start and end, the end of writing the
-results and its last exit handler, and the child's end as this process sees it (the
-interpreter's teardown, if any, is the last step). Prints JSON (seconds from the child's start).
+process that stamps the end of its import of ``eval.api`` (as the command makes it), ``evaluate``'s
+start and end, the end of writing the results and its last exit handler, and the child's end as
+this process sees it (the interpreter's teardown, if any, is the last step). Prints JSON
+(seconds from the child's start).
 The code run is the first ``eval`` on ``PYTHONPATH``, else this repository's.
 
     python scripts/bench_outside.py run --backend mjx --reps 334 --workers 15 --out /tmp/x
@@ -22,27 +23,42 @@ sys.path.insert(0, str(ROOT))
 from eval.results.manifest import machine  # noqa: E402 - the repository on the path first
 
 CHILD = """
-import atexit, sys, time
+import atexit, importlib.abc, importlib.util, sys, time
 began = float(sys.argv[1])
 def stamp(what):
     print(f"@stamp {what} {time.time() - began:.3f}", file=sys.stderr, flush=True)
 stamp("started")
 atexit.register(stamp, "last exit handler")  # the first registered runs last
-import eval.api as api
-evaluate, write = api.evaluate, api.RunResult.write
-def stamped_evaluate(*args, **kwargs):
-    stamp("evaluate starts")
-    try:
-        return evaluate(*args, **kwargs)
-    finally:
-        stamp("evaluate ends")
-def stamped_write(self, *args, **kwargs):
-    try:
-        return write(self, *args, **kwargs)
-    finally:
-        stamp("written")
-api.evaluate, api.RunResult.write = stamped_evaluate, stamped_write
-stamp("imported")
+def stamped(api):
+    evaluate, write = api.evaluate, api.RunResult.write
+    def stamped_evaluate(*args, **kwargs):
+        stamp("evaluate starts")
+        try:
+            return evaluate(*args, **kwargs)
+        finally:
+            stamp("evaluate ends")
+    def stamped_write(self, *args, **kwargs):
+        try:
+            return write(self, *args, **kwargs)
+        finally:
+            stamp("written")
+    api.evaluate, api.RunResult.write = stamped_evaluate, stamped_write
+    stamp("imported")
+class WhenImported(importlib.abc.MetaPathFinder):
+    # eval.api stamped as the command imports it, not before: the command may start work
+    # (spawn its workers) before that import
+    def find_spec(self, name, path, target=None):
+        if name != "eval.api":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        run = spec.loader.exec_module
+        def exec_module(module):
+            run(module)
+            stamped(module)
+        spec.loader.exec_module = exec_module
+        return spec
+sys.meta_path.insert(0, WhenImported())
 sys.argv = ["graspeval", *sys.argv[2:]]
 try:
     from eval.cli import console
