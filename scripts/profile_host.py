@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import itertools
 import json
+import operator
 import os
 import pstats
 import sys
@@ -47,10 +49,12 @@ def main() -> None:
     mine = [t for t in point.trials if t.rep * config.poses + t.pose_slot < per_object]
     profile = cProfile.Profile()
     profile.enable()
-    for name, shard in shards(tuple(point.simulation.prepared), mine):
+    cut = shards(tuple(point.simulation.prepared), mine)
+    for name, its_shards in itertools.groupby(cut, key=operator.itemgetter(0)):
         item = point.simulation.prepared[name]
-        with open_camera(item) as camera:
-            prepare_trials(item, shard, config, protocol, point.timer, camera)
+        with open_camera(item) as camera:  # a worker keeps its camera for the object's shards
+            for _, shard in its_shards:
+                prepare_trials(item, shard, config, protocol, point.timer, camera)
     profile.disable()
     if args.stats:
         profile.dump_stats(args.stats)
