@@ -174,6 +174,7 @@ class MjxBackend:
                 pools[id(source)][1].add(opened, range(opened.running))
             if not feed.more and self.stats.fed_seconds is None:
                 self.stats.fed_seconds = round(time.perf_counter() - start, 3)
+                self.stats.fed_world_steps = self.stats.world_steps
             for _, pool in pools.values():
                 if pool.busy:
                     pool.advance()

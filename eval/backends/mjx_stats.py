@@ -26,6 +26,7 @@ class MjxStats:
     # (feeding, draining) and the steps a second between two entries
     timeline: list[list[float]] = field(default_factory=list)
     fed_seconds: float | None = None  # pool: seconds into the physics when the last batch came
+    fed_world_steps: int | None = None  # pool: the world steps stepped by then
     precision: str = "float32"
     deterministic: bool = True
     contacts_per_world: int = 0
@@ -39,9 +40,24 @@ class MjxStats:
         record = asdict(self)
         if self.trial_steps:
             record["world_steps_per_trial_step"] = round(self.world_steps / self.trial_steps, 4)
+        if self.timeline and self.fed_seconds is not None:
+            record |= self._pool_summary()
         if self.impl == "warp":
             record["note"] = (
                 "MuJoCo Warp on a GPU sums contact forces with atomics: reruns may differ in the "
                 "last bits, so outcomes near a threshold can flip between runs"
             )
         return record
+
+    def _pool_summary(self) -> dict:
+        """The pool's whole run in a few figures: its seconds (from its start to its last
+        trial's end), world steps a second over them, the GPU's busy share, and its drain (the
+        seconds and world steps after the last batch came)."""
+        seconds = self.timeline[-1][0]
+        return {
+            "pool_seconds": seconds,
+            "world_steps_per_second": round(self.world_steps / seconds) if seconds else None,
+            "gpu_busy": round(self.gpu_seconds / seconds, 3) if seconds else None,
+            "drain_seconds": round(seconds - self.fed_seconds, 3),
+            "drain_world_steps": self.world_steps - (self.fed_world_steps or 0),
+        }

@@ -116,6 +116,10 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     steps_so_far = [entry[4] for entry in timeline]
     assert steps_so_far == [BLOCK * s for s in itertools.accumulate(blocks)] + [sum(blocks) * BLOCK]
     assert timeline[1][0] <= backend.stats.fed_seconds <= timeline[2][0]
+    # The drain: the world steps from the last batch's round (3) on, out to the pool's end.
+    record = backend.stats.record()
+    assert record["drain_world_steps"] == sum(blocks[2:]) * BLOCK
+    assert record["pool_seconds"] == timeline[-1][0]
 
 
 @pytest.mark.parametrize("pool_block", [BLOCK, BLOCK // 2])
