@@ -73,56 +73,52 @@ def _ended(worker: multiprocessing.Process) -> bool:
     return worker.exitcode is not None
 
 
-def test_a_runs_workers_start_before_its_backend_is_made_and_end_when_it_fails(monkeypatch):
+# Two shards of 8 trials: two workers.
+TWO_SHARDS = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
+
+
+@pytest.fixture
+def no_backend(monkeypatch):
+    """Runs whose backend cannot be made: the worker processes spawned since the test began
+    (``new``) and those alive when the run asked for its backend (``seen``)."""
     before = set(multiprocessing.active_children())  # another test's, still ending
-    workers = []
-
-    def make_backend(config):  # a GPU host's JAX and MuJoCo Warp imports take seconds here
-        workers.extend(set(multiprocessing.active_children()) - before)
-        raise RuntimeError("no backend here")
-
-    monkeypatch.setattr(dispatch, "make_backend", make_backend)
-    config = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
-    with pytest.raises(RuntimeError, match="no backend here"):
-        run_points([config])
-    assert len(workers) == 2  # two shards of 8 trials: both workers spawned
-    assert all(_ended(worker) for worker in workers)  # and ended with the run
-
-
-def test_workers_spawned_ahead_of_a_run_are_the_ones_it_plans_in(monkeypatch):
-    # What ``graspeval run`` does: the workers spawned before its imports; the run, given an
-    # equal config, takes them rather than spawning its own.
-    before = set(multiprocessing.active_children())
     seen = []
 
-    def make_backend(config):
+    def make_backend(config):  # a GPU host's JAX and MuJoCo Warp imports take seconds here
         seen.extend(set(multiprocessing.active_children()) - before)
         raise RuntimeError("no backend here")
 
     monkeypatch.setattr(dispatch, "make_backend", make_backend)
-    config = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
-    with spawning.workers_ahead([config]):
-        ahead = set(multiprocessing.active_children()) - before
+    new = lambda: set(multiprocessing.active_children()) - before  # noqa: E731
+    return new, seen
+
+
+def test_a_runs_workers_start_before_its_backend_is_made_and_end_when_it_fails(no_backend):
+    _, workers = no_backend
+    with pytest.raises(RuntimeError, match="no backend here"):
+        run_points([TWO_SHARDS])
+    assert len(workers) == 2  # both workers spawned
+    assert all(_ended(worker) for worker in workers)  # and ended with the run
+
+
+def test_workers_spawned_ahead_of_a_run_are_the_ones_it_plans_in(no_backend):
+    # What ``graspeval run`` does: the workers spawned before its imports; the run, given an
+    # equal config, takes them rather than spawning its own.
+    new, seen = no_backend
+    with spawning.workers_ahead([TWO_SHARDS]):
+        ahead = new()
         with pytest.raises(RuntimeError, match="no backend here"):
-            run_points([dataclasses.replace(config)])
+            run_points([dataclasses.replace(TWO_SHARDS)])
     assert len(ahead) == 2 and set(seen) == ahead  # no other worker spawned
     assert all(_ended(worker) for worker in ahead)
 
 
-def test_workers_spawned_ahead_for_another_run_are_left_and_end_with_their_block(monkeypatch):
-    before = set(multiprocessing.active_children())
-    seen = []
-
-    def make_backend(config):
-        seen.extend(set(multiprocessing.active_children()) - before)
-        raise RuntimeError("no backend here")
-
-    monkeypatch.setattr(dispatch, "make_backend", make_backend)
-    config = RunConfig(objects=("tube",), poses=1, reps=16, methods=("denoun",), workers=2)
-    with spawning.workers_ahead([config]):
-        ahead = set(multiprocessing.active_children()) - before
+def test_workers_spawned_ahead_for_another_run_are_left_and_end_with_their_block(no_backend):
+    new, seen = no_backend
+    with spawning.workers_ahead([TWO_SHARDS]):
+        ahead = new()
         with pytest.raises(RuntimeError, match="no backend here"):
-            run_points([dataclasses.replace(config, seed=1)])
+            run_points([dataclasses.replace(TWO_SHARDS, seed=1)])
         assert all(worker.is_alive() for worker in ahead)  # not the run's: left alone
     assert len(seen) == 4 and ahead < set(seen)  # the run spawned its own two
     assert all(_ended(worker) for worker in ahead)
