@@ -95,12 +95,13 @@ def apply_draws(model: mujoco.MjModel, trial: TrialSpec) -> None:
 @dataclass
 class Simulation:
     """What simulating planned trials needs: the objects, the protocol, the backend (one for
-    the run: MJX keeps its compilations), the padded scenes if it pads objects, and the timer.
+    the run: MJX keeps its compilations; none while it is being made), the padded scenes if it
+    pads objects, and the timer.
     """
 
     prepared: dict[str, PreparedObject]
     protocol: ProtocolConfig
-    backend: Backend
+    backend: Backend | None
     padded: PaddedScenes | None
     timer: Timer
 

@@ -19,7 +19,7 @@ from eval.config import RunConfig
 from eval.errors import RunConfigError
 from eval.execution.batches import shards
 from eval.execution.journal import RowJournal
-from eval.execution.points import Point, ordered, prepare_points
+from eval.execution.points import Point, attach_backend, ordered, prepare_points
 from eval.execution.spawning import most_trials, plans_in_workers, process_count, start_workers
 from eval.progress import progress
 from eval.results.files import JOURNAL
@@ -117,9 +117,7 @@ def run_points(
     spawned = start_workers(configs, protocol)
     milestones.reach("workers spawned")
     try:
-        backend = make_backend(configs[0])
-        milestones.reach("backend made")
-        points = prepare_points(configs, protocol, backend, finished, journals)
+        points = prepare_points(configs, protocol, None, finished, journals)
         milestones.reach("objects ready")
         for point in points:
             point.timer.milestones = milestones
@@ -129,12 +127,18 @@ def run_points(
         resumed = sum(len(p.rows) for p in points)
         if resumed:
             tqdm.write(f"graspeval: resuming: {resumed:,} rows kept from before", file=sys.stderr)
+
+        def on_backend() -> None:  # with workers: made once they have their tasks, as they plan
+            attach_backend(points, make_backend(configs[0]))
+            milestones.reach("backend made")
+
         processes = process_count(configs[0], sum(len(p.left) for p in points))
         with progress(total=sum(p.expected for p in points), desc="trials", unit="trial") as bar:
             bar.update(resumed)
             if plans_in_workers(configs, processes):
-                run_in_processes(points, bar, processes, spawned)
+                run_in_processes(points, bar, processes, spawned, on_backend)
             else:
+                on_backend()
                 for point in points:
                     _run_here(point, bar)
             milestones.reach("physics done")
@@ -144,7 +148,7 @@ def run_points(
     for point in points:
         padded = point.simulation.padded
         structures = {} if padded is None else {"objects_per_structure": list(padded.sizes)}
-        point.timer.backend = backend.record() | structures
+        point.timer.backend = point.simulation.backend.record() | structures
     return points
 
 

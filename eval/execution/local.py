@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable
 
 from tqdm import tqdm
 
@@ -20,16 +21,22 @@ from eval.execution.feeding import Batcher
 from eval.execution.host_worker import prepare_task, start_worker
 from eval.execution.points import Point
 from eval.execution.solo import SoloWorker
-from eval.execution.whereabouts import SpawnedWorkers, watched_pool
+from eval.execution.whereabouts import SpawnedWorkers, WatchedPool
 from eval.execution.worker_deaths import Isolation
 
 
 def run_in_processes(
-    points: list[Point], bar: tqdm, processes: int, spawned: SpawnedWorkers | None = None
+    points: list[Point],
+    bar: tqdm,
+    processes: int,
+    spawned: SpawnedWorkers | None = None,
+    backend: Callable[[], None] | None = None,
 ) -> None:
     """Every row of every point, into its ``Point``: host stages in ``processes`` workers (the
     first of them ``spawned``, when given: started by ``start_workers`` with these points'
-    configs), physics on the points' one backend here.
+    configs), physics on the points' one backend here. ``backend()``, when given, puts the
+    points on their backend once the workers have their tasks: they plan while it is made
+    (the mjx backend's JAX, MuJoCo Warp and device: 3.6-4.5 s on a GPU host).
 
     Batches hold one object's trials of one point, or those of a point's objects on one padded
     scene. Each point's timer gets the workers' summed seconds per stage of its trials (process
@@ -37,7 +44,6 @@ def run_in_processes(
     (``host_wall``) and the physics wall time. A worker process that dies takes its pool with it:
     the trials it was in are prepared again alone (``worker_deaths``) and the rest in a new pool.
     """
-    batches = Batcher(points, bar)
     tasks = dict(
         enumerate(
             (number, name, point.simulation.prepared[name].parts, shard)
@@ -45,44 +51,64 @@ def run_in_processes(
             for name, shard in shards(tuple(point.simulation.prepared), point.left)
         )
     )
-    batches.expect((number, name, len(shard)) for number, name, _, shard in tasks.values())
     initargs = [p.config for p in points], points[0].simulation.protocol
     start = time.perf_counter()
+    where: dict[int, tuple[int, str]] = {}
+    pool = _pool(tasks, processes, initargs, where, spawned, bar) if tasks else None
+    try:
+        if backend is not None:
+            backend()
+        batches = Batcher(points, bar)
+    except BaseException:
+        if pool is not None:
+            pool.close()
+        raise
+    batches.expect((number, name, len(shard)) for number, name, _, shard in tasks.values())
     try:
         isolation = Isolation(points, SoloWorker(start_worker, initargs, prepare_task))
         try:
-            while tasks:
-                left, where = _prepare_in_pool(tasks, processes, initargs, batches, spawned)
-                spawned = None  # a pool after a worker's death starts afresh
+            while pool is not None:
+                left = _prepare_in_pool(pool, tasks, batches)
                 tasks = isolation.retry(left, where, batches.add) if left else {}
+                where = {}  # a pool after a worker's death starts afresh
+                pool = _pool(tasks, processes, initargs, where, None, bar) if tasks else None
         finally:
             isolation.close()
         for point in points:
             point.timer.seconds["host_wall"] += time.perf_counter() - start
         points[0].timer.milestones.reach("all trials planned")
     except BaseException:  # stopped, or failed: nor simulate the batches still waiting
+        if pool is not None:
+            pool.close()
         batches.abandon()
         raise
     finally:
         batches.close()
 
 
-def _prepare_in_pool(
+def _pool(
     tasks: dict[int, tuple],
     processes: int,
     initargs: tuple,
-    batches: Batcher,
+    where: dict[int, tuple[int, str]],
     spawned: SpawnedWorkers | None,
-) -> tuple[dict[int, tuple], dict[int, tuple[int, str]]]:
-    """Runs ``tasks`` in a pool of ``processes`` workers (or ``spawned``'s), each one's result
-    handed to ``batches`` as it comes; returns the tasks left unfinished by a worker's death
-    (none when all finished) and where each worker was when it died."""
-    left, where = dict(tasks), {}
+    bar: tqdm,
+) -> WatchedPool:
+    """``tasks`` handed to a pool of ``processes`` workers (or ``spawned``'s), ``where`` to
+    hold where each was if one dies."""
     # the workers start and build their scenes before the first trial is counted
-    batches.bar.set_postfix_str(f"{processes} workers starting")
-    pool = watched_pool(prepare_task, tasks, processes, start_worker, initargs, where, spawned)
+    bar.set_postfix_str(f"{processes} workers starting")
+    return WatchedPool(prepare_task, tasks, processes, start_worker, initargs, where, spawned)
+
+
+def _prepare_in_pool(
+    pool: WatchedPool, tasks: dict[int, tuple], batches: Batcher
+) -> dict[int, tuple]:
+    """The results of ``pool``'s ``tasks``, each handed to ``batches`` as it comes; returns the
+    tasks left unfinished by a worker's death (none when all finished)."""
+    left = dict(tasks)
     with contextlib.closing(pool) as done:
         for task, result in done:
             number, name, _, trials = left.pop(task)
             batches.add(number, name, result, len(trials))
-    return left, where
+    return left

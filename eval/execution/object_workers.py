@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from eval.config import RunConfig
 from eval.execution.solo import Death, SoloWorker
-from eval.execution.whereabouts import Whereabouts, watched_pool
+from eval.execution.whereabouts import WatchedPool, Whereabouts
 from eval.execution.worker_deaths import start_death
 from eval.progress import progress
 from eval.trial.objects import ObjectParts, object_parts, skip_reason
@@ -59,9 +59,7 @@ def in_workers(
             where: dict[int, tuple[int, str]] = {}
             finished: set[int] = set()
             tasks = {index: (item,) for index, item in enumerate(left)}
-            pool = watched_pool(
-                functools.partial(_marked, work), tasks, processes, _keep, (), where
-            )
+            pool = WatchedPool(functools.partial(_marked, work), tasks, processes, _keep, (), where)
             with contextlib.closing(pool) as done:
                 for index, result in done:
                     finished.add(index)

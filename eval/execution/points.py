@@ -96,14 +96,15 @@ def ordered(rows: list[dict], config: RunConfig) -> list[dict]:
 def prepare_points(
     configs: list[RunConfig],
     protocol: ProtocolConfig,
-    backend: Backend,
+    backend: Backend | None = None,
     finished: Callable[[int, list[dict]], None] | None = None,
     journals: list[RowJournal | None] | None = None,
 ) -> list[Point]:
-    """The points of ``configs`` on ``backend``, objects built once per ``objects_key``;
+    """The points of ``configs``, objects built once per ``objects_key``, on ``backend``, or on
+    none yet (``attach_backend`` gives them theirs: a run's workers plan while it is made);
     ``finished(number, rows)`` is called as each point completes; ``journals`` (one a config,
     or None) keep their rows and resume them."""
-    built: dict[tuple, tuple[dict[str, PreparedObject], PaddedScenes | None, dict]] = {}
+    built: dict[tuple, tuple[dict[str, PreparedObject], dict]] = {}
     points = []
     for number, config in enumerate(configs):
         timer = Timer()
@@ -113,11 +114,24 @@ def prepare_points(
             prepared = prepare_objects(config, timer, skipped=skipped, parts=parts)
             warn_skipped(skipped)
             warn_fewer_poses(config, prepared)
-            built[key] = prepared, padded_scenes(prepared, config, backend), skipped
-        prepared, padded, skipped = built[key]
+            built[key] = prepared, skipped
+        prepared, skipped = built[key]
         timer.skipped = dict(skipped)
-        simulation = Simulation(prepared, protocol, backend, padded, timer)
+        simulation = Simulation(prepared, protocol, None, None, timer)
         done = None if finished is None else (lambda rows, n=number: finished(n, rows))
         journal = journals[number] if journals else None
         points.append(Point(config, simulation, trial_specs(config, prepared), done, journal))
+    if backend is not None:
+        attach_backend(points, backend)
     return points
+
+
+def attach_backend(points: list[Point], backend: Backend) -> None:
+    """Puts ``points`` on ``backend``, with the padded scenes of their objects where it pads
+    them (once for points that share their objects: they share a pool of worlds)."""
+    padded: dict[tuple, PaddedScenes | None] = {}
+    for point in points:
+        key = objects_key(point.config)
+        if key not in padded:
+            padded[key] = padded_scenes(point.simulation.prepared, point.config, backend)
+        point.simulation.backend, point.simulation.padded = backend, padded[key]

@@ -136,7 +136,7 @@ def _end_with(parent: int) -> None:
 class SpawnedWorkers:
     """A pool's worker processes, spawned and started (``initializer(*initargs, whereabouts)``)
     at once, before their tasks are known: a run's workers import and start while the main
-    process sets up its backend and objects. ``watched_pool`` takes them over; ``close`` ends
+    process sets up its backend and objects. ``WatchedPool`` takes them over; ``close`` ends
     them where it never did."""
 
     def __init__(self, processes: int, initializer: Callable, initargs: tuple) -> None:
@@ -165,37 +165,58 @@ class SpawnedWorkers:
                 worker.join()
 
 
-def watched_pool(
-    function: Callable,
-    tasks: dict[int, tuple],
-    processes: int,
-    initializer: Callable,
-    initargs: tuple,
-    where: dict[int, tuple[int, str]],
-    spawned: SpawnedWorkers | None = None,
-) -> Iterator[tuple[int, object]]:
+class WatchedPool:
     """``(task, function(task, *tasks[task]))`` as each task finishes, in a pool of at most
     ``processes`` spawned workers, each started by ``initializer(*initargs, whereabouts)``
     (or in the workers ``spawned`` has started so), until all have finished or a worker has
     died (which breaks the pool); ``where`` then holds where each worker was
-    (``Whereabouts.read``). Closed early (Ctrl-C, a failure), it starts no more tasks and ends
-    those under way: their results would go unread, and an object's decomposition may take
-    minutes."""
-    spawned = spawned or SpawnedWorkers(min(processes, len(tasks)), initializer, initargs)
-    pool, whereabouts = spawned.executor, spawned.whereabouts
-    finished = False
-    try:
-        futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}
+    (``Whereabouts.read``). The tasks are handed to the workers at once, before the first
+    result is asked for: a run makes its backend meanwhile. Closed early (Ctrl-C, a failure),
+    it starts no more tasks and ends those under way: their results would go unread, and an
+    object's decomposition may take minutes."""
+
+    def __init__(
+        self,
+        function: Callable,
+        tasks: dict[int, tuple],
+        processes: int,
+        initializer: Callable,
+        initargs: tuple,
+        where: dict[int, tuple[int, str]],
+        spawned: SpawnedWorkers | None = None,
+    ) -> None:
+        self._spawned = spawned or SpawnedWorkers(min(processes, len(tasks)), initializer, initargs)
+        self._finished = False
+        try:
+            pool = self._spawned.executor
+            futures = {pool.submit(function, task, *tasks[task]): task for task in tasks}
+        except BaseException:
+            self.close()
+            raise
+        self._results = self._as_finished(futures, where)
+
+    def __iter__(self) -> WatchedPool:
+        return self
+
+    def __next__(self) -> tuple[int, object]:
+        return next(self._results)
+
+    def close(self) -> None:
+        """Ends the workers: they finish once every task has, else are ended at once."""
+        self._spawned.close(wait=self._finished)
+
+    def _as_finished(self, futures: dict, where: dict) -> Iterator[tuple[int, object]]:
         died = False
-        for future in as_completed(futures):
-            try:
-                result = future.result()
-            except BrokenProcessPool:  # a worker died: the others' results still come
-                died = True
-                continue
-            yield futures[future], result
-        if died:
-            where.update(whereabouts.read())
-        finished = True
-    finally:
-        spawned.close(wait=finished)
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except BrokenProcessPool:  # a worker died: the others' results still come
+                    died = True
+                    continue
+                yield futures[future], result
+            if died:
+                where.update(self._spawned.whereabouts.read())
+            self._finished = True
+        finally:
+            self.close()

@@ -93,8 +93,8 @@ def test_worker_processes_give_the_rows_of_one_process(one_process_rows, tmp_pat
     milestones = manifest["milestones"]
     assert list(milestones) == [
         "workers spawned",
-        "backend made",
         "objects ready",
+        "backend made",
         "first trials planned",
         "all trials planned",
         "physics done",
@@ -102,6 +102,31 @@ def test_worker_processes_give_the_rows_of_one_process(one_process_rows, tmp_pat
     assert min(milestones.values()) >= 0
     assert sorted(milestones.values()) == list(milestones.values())
     assert milestones["physics done"] < wall
+
+
+def test_the_workers_plan_while_the_backend_is_made(one_process_rows, tmp_path, monkeypatch):
+    # The backend is made only once a worker is at one of its trials (its whereabouts say so):
+    # a run that gave out its tasks after making its backend would wait here for ever.
+    spawned = []
+    start_workers, make_backend = dispatch.start_workers, dispatch.make_backend
+
+    def start_and_keep(*args):
+        spawned.append(start_workers(*args))
+        return spawned[-1]
+
+    def made_once_a_trial_is_under_way(config):
+        deadline = time.monotonic() + 120
+        while not any(i >= 0 for i, _ in spawned[0].whereabouts.read().values()):
+            if time.monotonic() > deadline:
+                raise RuntimeError("no worker was at a trial while the backend was made")
+            time.sleep(0.01)
+        return make_backend(config)
+
+    monkeypatch.setattr(dispatch, "start_workers", start_and_keep)
+    monkeypatch.setattr(dispatch, "make_backend", made_once_a_trial_is_under_way)
+    assert main([*TEN, "--out", str(tmp_path), "--workers", "2"]) == 0
+    rows = pd.read_parquet(tmp_path / "trials.parquet")
+    pandas.testing.assert_frame_equal(one_process_rows, rows)  # and the rows are the same
 
 
 class _QueueTakingBackend(CpuBackend):

@@ -223,11 +223,11 @@ def test_a_pool_worker_ends_soon_after_its_parent_is_killed(tmp_path):
     script = tmp_path / "parent.py"
     script.write_text(
         "import os, signal, threading, time\n"
-        "from eval.execution.whereabouts import watched_pool\n"
+        "from eval.execution.whereabouts import WatchedPool\n"
         "from tests.eval import solo_tasks\n"
         "if __name__ == '__main__':\n"
         f"    tasks = {{0: ({str(pid_file)!r},)}}\n"
-        "    pool = watched_pool(solo_tasks.tell_and_sleep, tasks, 1, solo_tasks.keep, (), {})\n"
+        "    pool = WatchedPool(solo_tasks.tell_and_sleep, tasks, 1, solo_tasks.keep, (), {})\n"
         "    threading.Thread(target=next, args=(pool,), daemon=True).start()  # it waits\n"
         f"    while not os.path.exists({str(pid_file)!r}):\n"
         "        time.sleep(0.1)\n"
@@ -254,7 +254,7 @@ def test_a_pool_worker_finishes_its_task_through_a_terminal_ctrl_c(tmp_path):
     import threading
     import time
 
-    from eval.execution.whereabouts import watched_pool
+    from eval.execution.whereabouts import WatchedPool
 
     pid_file = tmp_path / "worker.pid"
 
@@ -264,19 +264,19 @@ def test_a_pool_worker_finishes_its_task_through_a_terminal_ctrl_c(tmp_path):
         os.kill(int(pid_file.read_text()), signal.SIGINT)
 
     threading.Thread(target=ctrl_c_once_at_work, daemon=True).start()
-    pool = watched_pool(solo_tasks.tell_and_nap, {0: (str(pid_file),)}, 1, solo_tasks.keep, (), {})
+    pool = WatchedPool(solo_tasks.tell_and_nap, {0: (str(pid_file),)}, 1, solo_tasks.keep, (), {})
     assert list(pool) == [(0, "rested")]  # the run's process decides what Ctrl-C stops
 
 
 def test_a_pool_closed_early_ends_the_tasks_under_way_rather_than_waiting(tmp_path):
     import time
 
-    from eval.execution.whereabouts import watched_pool
+    from eval.execution.whereabouts import WatchedPool
 
     quick, slow = tmp_path / "quick.pid", tmp_path / "slow.pid"
     tasks = {0: (str(quick),), 1: (str(slow),)}
     both = {0: solo_tasks.tell_and_nap, 1: solo_tasks.tell_then_finish_late}
-    pool = watched_pool(solo_tasks.call, {k: (both[k], *v) for k, v in tasks.items()}, 2,
+    pool = WatchedPool(solo_tasks.call, {k: (both[k], *v) for k, v in tasks.items()}, 2,
                         solo_tasks.keep, (), {})  # fmt: skip
     assert next(pool) == (0, "rested")
     while not slow.exists() or not slow.read_text():
@@ -332,14 +332,14 @@ def test_show_replays_a_planner_death_without_planning_it_again(monkeypatch, tmp
 
 
 def test_workers_start_with_one_blas_thread_each_unless_the_user_set_one(monkeypatch):
-    from eval.execution.whereabouts import watched_pool
+    from eval.execution.whereabouts import WatchedPool
     from eval.threads import worker_threads
 
     for name in solo_tasks.THREAD_SETTINGS:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("MKL_NUM_THREADS", "3")
     expected = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
-    pool = watched_pool(solo_tasks.threads, {0: (), 1: ()}, 2, solo_tasks.keep, (), {})
+    pool = WatchedPool(solo_tasks.threads, {0: (), 1: ()}, 2, solo_tasks.keep, (), {})
     assert [settings for _, settings in pool] == [expected, expected]
     solo = SoloWorker(solo_tasks.keep, (), solo_tasks.threads)
     try:
