@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import itertools
 import json
-import operator
 import os
 import pstats
 import sys
@@ -25,11 +23,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from eval.config import RunConfig
-from eval.execution.batches import shards
+from eval.execution.dispatch import plan_here
 from eval.execution.points import prepare_points
 from eval.results.manifest import machine
 from eval.trial.offscreen import renderer
-from eval.trial.prepare import open_camera, prepare_trials
 from eval.trial.protocol import ProtocolConfig
 from scripts.bench_host import InstantBackend
 
@@ -47,14 +44,11 @@ def main() -> None:
     # every object's share of the views, in the order a run's shards take them
     per_object = -(-args.trials // len(point.simulation.prepared))
     mine = [t for t in point.trials if t.rep * config.poses + t.pose_slot < per_object]
+    point.left = mine
     profile = cProfile.Profile()
     profile.enable()
-    cut = shards(tuple(point.simulation.prepared), mine)
-    for name, its_shards in itertools.groupby(cut, key=operator.itemgetter(0)):
-        item = point.simulation.prepared[name]
-        with open_camera(item) as camera:  # a worker keeps its camera for the object's shards
-            for _, shard in its_shards:
-                prepare_trials(item, shard, config, protocol, point.timer, camera)
+    for _ in plan_here(point):
+        pass
     profile.disable()
     if args.stats:
         profile.dump_stats(args.stats)

@@ -9,7 +9,7 @@ import operator
 import os
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from tqdm import tqdm
@@ -25,7 +25,7 @@ from eval.progress import progress
 from eval.results.files import JOURNAL
 from eval.timer import Milestones, Timer
 from eval.trial.objects import prepare_objects, warn_fewer_poses
-from eval.trial.prepare import open_camera, prepare_trials, trial_specs
+from eval.trial.prepare import Pending, open_camera, prepare_trials, trial_specs
 from eval.trial.protocol import ProtocolConfig
 
 # What a run holds in memory until its rows are written (measured on a 42-column run, Python
@@ -156,19 +156,24 @@ def _run_here(point: Point, bar) -> None:
     """A point's trials planned and simulated in this process, handed on a shard at a time (so
     a planner past its time limit on too many trials stops the run there, not an object later)."""
     pending = []
+    for done, ready in plan_here(point):
+        point.add(done)
+        bar.update(len(done))
+        pending += ready
+    point.add(point.simulation.run(pending, bar))
+
+
+def plan_here(point: Point) -> Iterator[tuple[list[dict], list[Pending]]]:
+    """Each shard of ``point.left`` planned in this process, as a worker plans it (a camera
+    kept open for an object's shards): its rows that ended before simulation, and its trials
+    to simulate."""
     simulation, config = point.simulation, point.config
     cut = shards(tuple(simulation.prepared), point.left)
     for name, its_shards in itertools.groupby(cut, key=operator.itemgetter(0)):
         item = simulation.prepared[name]
         with open_camera(item) as camera:
             for _, shard in its_shards:
-                done, ready = prepare_trials(
-                    item, shard, config, simulation.protocol, point.timer, camera
-                )
-                point.add(done)
-                bar.update(len(done))
-                pending += ready
-    point.add(simulation.run(pending, bar))
+                yield prepare_trials(item, shard, config, simulation.protocol, point.timer, camera)
 
 
 def warn_planner_errors(rows: list[dict]) -> dict[str, int]:
