@@ -49,6 +49,10 @@
 #                                      rounds of that run with this tree's code, then .gpu6/'s,
 #                                      interleaved (one host drifted 40 % within minutes), the
 #                                      runs' files in LOGS/ab.tar
+#   scripts/offline_gpu.sh flags [LOGS] there, after bench: ROUNDS (1) rounds of bench's
+#                                      10,020-row run with each flag set of RUN_FLAGS (as bench
+#                                      reads them), interleaved, this tree's code; the runs'
+#                                      files in LOGS/flags.tar
 #   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: this machine's
 #                                      object cache (the hulls and poses of the pybullet wheel's
 #                                      1,000 objects, so the run finds it warm), then `graspeval
@@ -83,7 +87,8 @@ PY
 
 stage() {
   local tmp wheels
-  wheels=$(pins mujoco mujoco-core mujoco-studio mujoco-studio-wasm mujoco-mjx warp-lang numba llvmlite mink \
+  # not mujoco-studio-wasm (2.4 MB, a browser's viewer): with it .gpu2/ and the tree passed 64 MiB
+  wheels=$(pins mujoco mujoco-core mujoco-studio mujoco-mjx warp-lang numba llvmlite mink \
     qpsolvers daqp trimesh rtree coacd optuna alembic sqlalchemy mako colorlog glfw pyopengl \
     websockets)
   tmp=$(mktemp -d)
@@ -304,6 +309,22 @@ ab() {  # with .gpu6/ copied over, after bench: ROUNDS (2) rounds of bench's 10,
   log "ab done in $((SECONDS - start)) s"
 }
 
+flags() {  # after bench: ROUNDS (1) rounds of each RUN_FLAGS set, interleaved; files in one tar
+  begin "$@"
+  install_warp
+  local round flags
+  IFS=';' read -ra sets <<<"${RUN_FLAGS:-defaults}"
+  for round in $(seq "${ROUNDS:-1}"); do
+    for flags in "${sets[@]}"; do
+      [[ $flags == defaults ]] && flags=""
+      # shellcheck disable=SC2086  # the flags split into words
+      run "flags_${round}${flags:+$(echo " $flags" | tr -d '-' | tr ' ' '_')}" --reps 334 $flags
+    done
+  done
+  (cd "$logs" && tar -cf flags.tar flags_* && rm -f flags_*)
+  log "flags done in $((SECONDS - start)) s"
+}
+
 save_kernels() {
   begin "$@"
   tar -C "$WARP_CACHE_PATH" -cf - . | xz -T0 -6 | split -b 15000000 -d - "$logs/warp-kernels.tar.xz."
@@ -356,9 +377,10 @@ case ${1:-} in
   baseline) baseline "${2:-}" ;;
   baseline-run) baseline_run "${2:-}" ;;
   ab) ab "${2:-}" ;;
+  flags) flags "${2:-}" ;;
   dataset) dataset "${2:-}" ;;
   *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | warp [LOGS] |" \
        "bench [LOGS] | save-kernels [LOGS] | baseline COMMIT | baseline-run [LOGS] |" \
-       "ab [LOGS] | dataset [LOGS]" >&2
+       "ab [LOGS] | flags [LOGS] | dataset [LOGS]" >&2
      exit 2 ;;
 esac
