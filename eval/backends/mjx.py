@@ -16,6 +16,7 @@ from __future__ import annotations
 import queue
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 
 import mujoco
@@ -155,9 +156,10 @@ class MjxBackend:
         for the pools to grow to their width, and the batches not taken stay queued, where a
         stopped run drops them (``eval.execution.local``)."""
         pools: dict[int, tuple[mujoco.MjModel, WorldPool]] = {}
-        feed, start = Feed(jobs), time.perf_counter()
+        feed, start, taking = Feed(jobs), time.perf_counter(), 0.0
         while feed.more or any(pool.busy for _, pool in pools.values()):
             wait = not any(pool.busy for _, pool in pools.values())
+            began = time.perf_counter()
             while sum(len(pool.waiting) for _, pool in pools.values()) < self.pool and (
                 job := feed.take(wait)
             ):
@@ -172,15 +174,23 @@ class MjxBackend:
                 if id(source) not in pools:
                     pools[id(source)] = source, self._pool(self._model(batch), batch)
                 pools[id(source)][1].add(opened, range(opened.running))
+            taking += time.perf_counter() - began
             if not feed.more and self.stats.fed_seconds is None:
                 self.stats.fed_seconds = round(time.perf_counter() - start, 3)
                 self.stats.fed_world_steps = self.stats.world_steps
+                parts = sum((pool.host_seconds for _, pool in pools.values()), Counter())
+                self.stats.note_feed_host(self.stats.fed_seconds, taking, parts)
             for _, pool in pools.values():
                 if pool.busy:
                     pool.advance()
             self._sample(start, [pool for _, pool in pools.values()])
         self._sample(start, [pool for _, pool in pools.values()], last=True)
-        self.stats.gpu_seconds += sum(pool.staging.gpu_seconds() for _, pool in pools.values())
+        blocks = sorted(
+            (queued - start, seconds)
+            for _, pool in pools.values()
+            for queued, seconds in zip(pool.block_times, pool.staging.gpu_seconds(), strict=True)
+        )
+        self.stats.add_gpu_seconds(blocks)
         return time.perf_counter() - start - feed.idle
 
     def _sample(self, start: float, pools: list[WorldPool], last: bool = False) -> None:

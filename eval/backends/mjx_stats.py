@@ -3,6 +3,8 @@ buffers and precision."""
 
 from __future__ import annotations
 
+import bisect
+import itertools
 from dataclasses import asdict, dataclass, field
 
 
@@ -22,11 +24,16 @@ class MjxStats:
     rebuild_seconds: float = 0.0  # pool: host seconds spent building sets of worlds
     rewiden_seconds: float = 0.0  # pool: host seconds spent changing the worlds stepped in a set
     # pool: [seconds into the physics, worlds, trials running, trials waiting, world steps so
-    # far] of all pools, about every TIMELINE_SECONDS and at the end: where a run's wall went
-    # (feeding, draining) and the steps a second between two entries
+    # far, GPU seconds of the blocks queued so far] of all pools, about every TIMELINE_SECONDS
+    # and at the end: where a run's wall went (feeding, draining), the steps a second and the
+    # GPU's busy share between two entries
     timeline: list[list[float]] = field(default_factory=list)
     fed_seconds: float | None = None  # pool: seconds into the physics when the last batch came
     fed_world_steps: int | None = None  # pool: the world steps stepped by then
+    # pool: the host's seconds by then, by what the pool's loop was doing (its rest: the loop's
+    # own bookkeeping); with the GPU's share of them, whether the feeding was the host's or the
+    # GPU's pace
+    feed_host_seconds: dict[str, float] = field(default_factory=dict)
     precision: str = "float32"
     deterministic: bool = True
     contacts_per_world: int = 0
@@ -34,6 +41,23 @@ class MjxStats:
     overflow_retries: int = 0
     overflowed_trials: int = 0
     graph_mode: str = ""
+
+    def note_feed_host(self, seconds: float, taking: float, parts: dict[str, float]) -> None:
+        """``feed_host_seconds``: of the ``seconds`` until the last batch came, ``taking`` spent
+        taking batches and ``parts`` in the pools' parts (``WorldPool.host_seconds``)."""
+        split = {"taking batches": taking, **parts}
+        split["the loop's rest"] = seconds - sum(split.values())
+        self.feed_host_seconds = {part: round(value, 3) for part, value in split.items()}
+
+    def add_gpu_seconds(self, blocks: list[tuple[float, float]]) -> None:
+        """Adds the GPU seconds of ``blocks`` ((seconds into the physics it was queued, its GPU
+        seconds), in order) to ``gpu_seconds`` and, summed up to each entry's time, to the
+        timeline."""
+        queued = [at for at, _ in blocks]
+        so_far = list(itertools.accumulate((seconds for _, seconds in blocks), initial=0.0))
+        for entry in self.timeline:
+            entry.append(round(so_far[bisect.bisect_right(queued, entry[0])], 3))
+        self.gpu_seconds += so_far[-1]
 
     def record(self) -> dict:
         """The manifest's ``backend`` entry."""

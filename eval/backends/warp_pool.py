@@ -17,6 +17,7 @@ the next block is queued; a trial that does not go on is read out after that blo
 from __future__ import annotations
 
 import collections
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -112,6 +113,10 @@ class WorldPool:
         self._reading: collections.deque = collections.deque()  # read-outs on their way
         self._stopping: collections.deque = collections.deque()  # stops' sensors on their way
         self.checkpoints = 0
+        # host seconds of ``advance`` by part (a wait for the GPU counted apart) and when each
+        # block was queued (``time.perf_counter``), for the manifest
+        self.host_seconds: collections.Counter[str] = collections.Counter()
+        self.block_times: list[float] = []
 
     def add(self, run, rows) -> None:
         """Queues rows ``rows`` of ``run`` (a batch of the pool's model structure)."""
@@ -129,16 +134,33 @@ class WorldPool:
         read-out of the block before."""
         before = len(self._stopping)  # queued with earlier blocks: their sensors have come
         with on_stream(self.device, self.stream):
-            self._resize()
-            self._load()
+            with self._timing("resizing"):
+                self._resize()
+            with self._timing("loading trials"):
+                self._load()
             if self.running:
-                self._step_block()
-                self._read_stops()
-            for _ in range(before):  # the trials they settle are read out after this block
-                self._stop(self._stopping.popleft())
-            self._read_out()
-        while len(self._reading) > (1 if self.waiting or self.running else 0):
-            self._deliver(self._reading.popleft())
+                with self._timing("queueing blocks"):
+                    self._step_block()
+                    self._read_stops()
+            with self._timing("reading out"):
+                for _ in range(before):  # the trials they settle are read out after this block
+                    self._stop(self._stopping.popleft())
+                self._read_out()
+        with self._timing("reading out"):
+            while len(self._reading) > (1 if self.waiting or self.running else 0):
+                self._deliver(self._reading.popleft())
+
+    @contextlib.contextmanager
+    def _timing(self, part: str):
+        """Adds the host seconds inside to ``host_seconds[part]``, those spent waiting for the
+        GPU to ``host_seconds["waiting for the GPU"]``."""
+        began, waited = time.perf_counter(), self.staging.wait_seconds
+        try:
+            yield
+        finally:
+            waiting = self.staging.wait_seconds - waited
+            self.host_seconds[part] += time.perf_counter() - began - waiting
+            self.host_seconds["waiting for the GPU"] += waiting
 
     @property
     def running(self) -> int:
@@ -285,6 +307,7 @@ class WorldPool:
     def _step_block(self) -> None:
         """Queues a block of steps of every world, timed on the GPU."""
         worlds, steps = self.worlds, mjx_device.POOL_BLOCK_STEPS
+        self.block_times.append(time.perf_counter())
         with self.staging.timed():
             for _ in range(steps):
                 worlds.replay()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import time
 
 import numpy as np
 
@@ -29,7 +30,8 @@ class Staging:
         self._buffers: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self._kept: list[tuple[int, object]] = []
         self._marks = 0  # events recorded so far
-        self._blocks: list[tuple[object, object]] = []  # (start, end) timing events
+        self._blocks: list[tuple[object, object] | None] = []  # (start, end) timing events
+        self.wait_seconds = 0.0  # host seconds spent waiting for the GPU
 
     def upload(self, name: str, values: np.ndarray, dtype):
         """``values`` (n, columns) on the device as a (n, columns) array of ``dtype``."""
@@ -45,7 +47,7 @@ class Staging:
         else:
             slot = slots.popleft()
             if slot[2] is not None:
-                wp.synchronize_event(slot[2])  # its host memory was read by the copy
+                self._wait_for(slot[2])  # its host memory was read by the copy
         slot[0].numpy()[: n * columns] = values.reshape(-1)
         wp.copy(slot[1], slot[0], count=n * columns)
         slot[2] = self.stream.record_event() if self.stream is not None else None
@@ -87,13 +89,19 @@ class Staging:
         """Waits for the work queued before ``mark``; frees what it kept."""
         number, event = mark
         if event is not None:
-            self._wp.synchronize_event(event)
+            self._wait_for(event)
         self._kept = [(n, thing) for n, thing in self._kept if n >= number]
+
+    def _wait_for(self, event) -> None:
+        began = time.perf_counter()
+        self._wp.synchronize_event(event)
+        self.wait_seconds += time.perf_counter() - began
 
     @contextlib.contextmanager
     def timed(self):
         """Times the work queued inside on the GPU (``gpu_seconds``)."""
         if self.stream is None:
+            self._blocks.append(None)  # untimed: no events on a CPU
             yield
             return
         start = self._wp.Event(self.device, enable_timing=True)
@@ -103,7 +111,7 @@ class Staging:
         self.stream.record_event(end)
         self._blocks.append((start, end))
 
-    def gpu_seconds(self) -> float:
-        """Seconds the timed work ran on the GPU (waits for it)."""
-        seconds = sum(self._wp.get_event_elapsed_time(s, e) for s, e in self._blocks) / 1000
-        return float(seconds)
+    def gpu_seconds(self) -> list[float]:
+        """Seconds each block of timed work ran on the GPU, in order (waits for them)."""
+        elapsed = self._wp.get_event_elapsed_time
+        return [0.0 if pair is None else elapsed(*pair) / 1000 for pair in self._blocks]

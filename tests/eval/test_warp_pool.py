@@ -120,6 +120,13 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     record = backend.stats.record()
     assert record["drain_world_steps"] == sum(blocks[2:]) * BLOCK
     assert record["pool_seconds"] == timeline[-1][0]
+    # Its sixth column the GPU seconds so far: none timed on a CPU. The host's seconds until
+    # the last batch came, by part, add up to them.
+    assert [entry[5] for entry in timeline] == [0.0] * len(timeline)
+    feeding = backend.stats.feed_host_seconds
+    assert {"taking batches", "loading trials", "queueing blocks", "reading out"} <= set(feeding)
+    assert sum(feeding.values()) == pytest.approx(backend.stats.fed_seconds, abs=2e-3)
+    assert min(feeding.values()) >= -1e-3
 
 
 @pytest.mark.parametrize("pool_block", [BLOCK, BLOCK // 2])
@@ -222,6 +229,16 @@ def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
     np.testing.assert_allclose(results["first"], first_alone, atol=1e-6)
     np.testing.assert_allclose(results["second"], second_alone, atol=1e-6)
     np.testing.assert_allclose(results["again"], results["second"], atol=1e-6)
+
+
+def test_the_timeline_sums_the_gpu_seconds_of_the_blocks_queued_by_each_entry():
+    from eval.backends.mjx_stats import MjxStats
+
+    stats = MjxStats(timeline=[[1.0, 2, 2, 0, 10], [2.0, 2, 1, 0, 20], [3.5, 1, 0, 0, 25]])
+    # queued at 0.5 and 1.0 s (by the first entry, the second on its time), 1.7 s, 3.6 s
+    stats.add_gpu_seconds([(0.5, 0.2), (1.0, 0.3), (1.7, 0.4), (3.6, 0.5)])
+    assert [entry[5] for entry in stats.timeline] == [0.5, 0.9, 0.9]
+    assert stats.gpu_seconds == pytest.approx(1.4)
 
 
 def test_the_width_fits_the_work_to_a_quantum_and_sets_grow_twofold():
