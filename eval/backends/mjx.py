@@ -29,6 +29,7 @@ from eval.backends.mjx_device import (
     CAPACITY_RETRIES,
     default_impl,
     enable_compilation_cache,
+    quick_thread_switches,
     warp_installed,
     warp_model,
 )
@@ -154,7 +155,13 @@ class MjxBackend:
 
         A batch is taken only while fewer trials than the widest pool wait for worlds: enough
         for the pools to grow to their width, and the batches not taken stay queued, where a
-        stopped run drops them (``eval.execution.local``)."""
+        stopped run drops them (``eval.execution.local``). Python switches threads quickly
+        meanwhile (``quick_thread_switches``)."""
+        with quick_thread_switches():
+            return self._step_pools(jobs, done)
+
+    def _step_pools(self, jobs: queue.Queue, done: Callable[[object, np.ndarray], None]) -> float:
+        """``_run_pool``'s loop."""
         pools: dict[int, tuple[mujoco.MjModel, WorldPool]] = {}
         feed, start, taking = Feed(jobs), time.perf_counter(), 0.0
         while feed.more or any(pool.busy for _, pool in pools.values()):

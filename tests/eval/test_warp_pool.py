@@ -231,6 +231,29 @@ def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
     np.testing.assert_allclose(results["again"], results["second"], atol=1e-6)
 
 
+def test_the_pool_steps_with_quick_thread_switches_and_leaves_them_as_they_were(
+    trials, alone, monkeypatch
+):
+    import sys
+
+    from eval.backends.mjx_device import SWITCH_SECONDS
+    from eval.backends.warp_pool import WorldPool
+
+    seen: list[float] = []
+    advance = WorldPool.advance
+
+    def noting_interval(pool) -> None:
+        seen.append(sys.getswitchinterval())
+        advance(pool)
+
+    monkeypatch.setattr(WorldPool, "advance", noting_interval)
+    before = sys.getswitchinterval()
+    backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
+    np.testing.assert_allclose(backend.run(trials[1]), alone[1], atol=1e-6)
+    assert seen == pytest.approx([SWITCH_SECONDS] * len(seen)) and len(seen) == 4  # blocks
+    assert sys.getswitchinterval() == before > 10 * SWITCH_SECONDS
+
+
 def test_the_timeline_sums_the_gpu_seconds_of_the_blocks_queued_by_each_entry():
     from eval.backends.mjx_stats import MjxStats
 
