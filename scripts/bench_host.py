@@ -69,7 +69,9 @@ def main() -> None:
     args = parser.parse_args()
 
     objects = {} if args.objects is None else {"objects": (args.objects,)}
-    config = RunConfig(poses=args.poses, reps=args.reps, workers=args.workers, **objects)
+    config = RunConfig(
+        poses=args.poses, reps=args.reps, workers=args.workers, backend="mjx", **objects
+    )  # the workers make the trials as for the mjx backend (float32 controls)
     backend = InstantBackend(args.chunk)
     (point,) = prepare_points([config], ProtocolConfig(), backend)
     timer = point.timer

@@ -50,10 +50,11 @@ def marginal_outcomes(
     prepared = prepare_objects(config, timer)
     specs = [s for s in trial_specs(config, prepared) if trials is None or s.trial in trials]
     simulation = Simulation(prepared, protocol, CpuBackend(config.workers), None, timer)
+    on_cpu = dataclasses.replace(config, backend="cpu")  # its controls in the cpu's precision
     rows = []
     for name, item in prepared.items():
         mine = [s for s in specs if s.object == name]
-        _, pending = prepare_trials(item, mine, config, protocol, timer)
+        _, pending = prepare_trials(item, mine, on_cpu, protocol, timer)
         for trial in pending:
             rng = np.random.default_rng(trial.trial.seed)
             outcomes = [

@@ -65,8 +65,15 @@ class Pending:
     row: dict
     trial: TrialSpec
     state: np.ndarray
-    controls: np.ndarray
+    controls: np.ndarray  # (nstep, nu), in the backend's precision (``control_dtype``)
     checkpoints: np.ndarray
+
+
+def control_dtype(config: RunConfig) -> type:
+    """The precision a run's controls are made in: float32 for the mjx backend, whose every
+    path steps them so (cast here rather than in the main process: half the bytes to send and
+    to receive there, 0.7 ms a trial on this VM beside the simulation thread), else float64."""
+    return np.float32 if config.backend == "mjx" else np.float64
 
 
 def prepare_trials(
@@ -141,7 +148,8 @@ class TrialPreparer:
                     waypoints, model.opt.timestep, model.nu, self.gripper_index, gripping
                 )
             state = initial_state(model, data)
-            results.append(Pending(row, trial, state, plan.controls, plan.checkpoints))
+            controls = plan.controls.astype(control_dtype(self.config), copy=False)
+            results.append(Pending(row, trial, state, controls, plan.checkpoints))
         return results
 
     def _plan(

@@ -31,6 +31,21 @@ def test_only_full_batches_are_taken_and_the_rest_waits():
     assert feeding.take_full_batches(ready, 16) == [] and len(ready) == 5
 
 
+def test_controls_come_in_float32_for_the_mjx_backend_as_its_paths_would_cast_them():
+    config = RunConfig(objects=("tube",), poses=1, reps=1, methods=("denoun",))
+    item = prepare_objects(config, Timer())["tube"]
+    trials = trial_specs(config, {"tube": item})
+    _, cpu = prepare_trials(item, trials, config, ProtocolConfig(), Timer())
+    mjx_config = dataclasses.replace(config, backend="mjx")
+    _, mjx = prepare_trials(item, trials, mjx_config, ProtocolConfig(), Timer())
+    assert cpu and len(mjx) == len(cpu)
+    for ours, theirs in zip(mjx, cpu, strict=True):
+        assert theirs.controls.dtype == np.float64 and ours.controls.dtype == np.float32
+        np.testing.assert_array_equal(ours.controls, theirs.controls.astype(np.float32))
+        np.testing.assert_array_equal(ours.state, theirs.state)
+        np.testing.assert_array_equal(ours.checkpoints, theirs.checkpoints)
+
+
 def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkeypatch):
     config = RunConfig(objects=("tube",), poses=1, reps=1, methods=("denoun",))
     item = prepare_objects(config, Timer())["tube"]

@@ -9,6 +9,8 @@ planner returns it)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from eval.config import RunConfig
@@ -39,3 +41,8 @@ def test_the_row_the_backends_disagreed_on_flips_in_c_mujoco_itself():
     summary = summarise_marginal(frame)[recorded]
     assert summary["rows_changed_by_any_start"] == 1.0
     assert 0 < summary["starts_that_changed_the_outcome"] < 1
+    # The row of an mjx run is studied as the cpu backend runs it: its controls in float64,
+    # not the float32 the mjx backend's workers make (at this bifurcation they would move it)
+    mjx_run = dataclasses.replace(config, backend="mjx")
+    again = marginal_outcomes(mjx_run, repeats=80, trials={3})
+    assert list(again.perturbed) == list(frame.perturbed) and list(again.outcome) == [row.outcome]
