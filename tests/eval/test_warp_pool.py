@@ -201,26 +201,32 @@ def _watch_captures(monkeypatch) -> list[bool]:
     return seen
 
 
+def _noted_at_each_block(monkeypatch, note) -> list:
+    """``note()`` at each ``WorldPool.advance`` call, before it, filled in as they come."""
+    from eval.backends.warp_pool import WorldPool
+
+    seen: list = []
+    advance = WorldPool.advance
+
+    def noting(pool) -> None:
+        seen.append(note())
+        advance(pool)
+
+    monkeypatch.setattr(WorldPool, "advance", noting)
+    return seen
+
+
 def test_a_pool_takes_batches_only_while_fewer_trials_than_its_width_wait(
     trials, alone, monkeypatch
 ):
     # A pool of two worlds: the first batch (two trials) fills what may wait, so the first block
     # steps with the other batches still queued (a stopped run drops them there); all still run
     # as each would alone.
-    from eval.backends.warp_pool import WorldPool
-
     (first, second), (first_alone, second_alone) = trials, alone
     jobs: queue.Queue = queue.Queue()
     for job in (("first", first), ("second", second), ("again", second), None):
         jobs.put(job)
-    queued_at_block: list[int] = []
-    advance = WorldPool.advance
-
-    def noting_queue(pool) -> None:
-        queued_at_block.append(jobs.qsize())
-        advance(pool)
-
-    monkeypatch.setattr(WorldPool, "advance", noting_queue)
+    queued_at_block = _noted_at_each_block(monkeypatch, jobs.qsize)
     results = {}
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
     backend.run_queue(jobs, results.__setitem__)
@@ -237,16 +243,8 @@ def test_the_pool_steps_with_quick_thread_switches_and_leaves_them_as_they_were(
     import sys
 
     from eval.backends.mjx_device import SWITCH_SECONDS
-    from eval.backends.warp_pool import WorldPool
 
-    seen: list[float] = []
-    advance = WorldPool.advance
-
-    def noting_interval(pool) -> None:
-        seen.append(sys.getswitchinterval())
-        advance(pool)
-
-    monkeypatch.setattr(WorldPool, "advance", noting_interval)
+    seen = _noted_at_each_block(monkeypatch, sys.getswitchinterval)
     before = sys.getswitchinterval()
     backend = mjx_backend.MjxBackend(impl="warp", graph_mode="native", pool=2)
     np.testing.assert_allclose(backend.run(trials[1]), alone[1], atol=1e-6)
