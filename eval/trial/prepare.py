@@ -72,7 +72,8 @@ class Pending:
 def control_dtype(config: RunConfig) -> type:
     """The precision a run's controls are made in: float32 for the mjx backend, whose every
     path steps them so (cast here rather than in the main process: half the bytes to send and
-    to receive there, 0.7 ms a trial on this VM beside the simulation thread), else float64."""
+    to receive there, beside the simulation thread; ``bench_host.py`` here: the main process's
+    CPU 0.61 -> 0.42 ms a trial), else float64."""
     return np.float32 if config.backend == "mjx" else np.float64
 
 
