@@ -86,8 +86,8 @@ def probe(folder: Path, capacity: int, width: int, contacts: int, steps: int) ->
             "upload of 512 trials' controls": lambda: staging.upload(
                 "controls", controls, worlds.rows["controls"].dtype
             ),
-            "download of 512 worlds' sensors": lambda: staging.download(
-                worlds.rows["out"], staging.indices(np.arange(512))
+            "download of 512 worlds' sensors": lambda: staging.give_back(  # as the pool does
+                staging.download(worlds.rows["out"], staging.indices(np.arange(512)))
             ),
             "a new set of worlds": lambda: new_set(worlds.width),
         }

@@ -332,7 +332,8 @@ class WorldPool:
         the block just queued); the others wait for their next stop."""
         event, got, asked = reading
         self.staging.wait(event)
-        sensors = got.numpy().reshape(len(asked), self.checkpoints, -1)
+        sensors = np.array(got.numpy()).reshape(len(asked), self.checkpoints, -1)
+        self.staging.give_back(got)
         world = {id(t): w for w, t in enumerate(self._trial) if t is not None}  # moved since
         for (trial, stop), trace in zip(asked, sensors, strict=True):
             w = world.get(id(trial))
@@ -367,8 +368,10 @@ class WorldPool:
         """The sensors of a read-out into their batches; a batch complete is handed on."""
         event, got, trials, worlds = reading
         self.staging.wait(event)
-        sensors = got["out"].numpy().reshape(len(trials), worlds.checkpoints.shape[1], -1)
+        sensors = np.array(got["out"].numpy())
+        sensors = sensors.reshape(len(trials), worlds.checkpoints.shape[1], -1)
         lost = (got["overflow"].numpy()[:, 0] & mjx_device.CAPACITY_OVERFLOW) != 0
+        self.staging.give_back(*got.values())
         for (trial, settled), trace, overflowed in zip(trials, sensors, lost, strict=True):
             if overflowed and self.stats.overflow_retries < self.capacity_retries:
                 if worlds.contacts == self.stats.contacts_per_world:  # once per overflow

@@ -3,7 +3,12 @@ that say when a copy has run, and GPU timing of the blocks of steps.
 
 A copy from ordinary (pageable) host memory may make the host wait until the stream is idle,
 which would leave the GPU without a next block while the host loads trials; a copy from pinned
-memory is queued like a kernel. On a CPU every copy runs at once and the events are void.
+memory is queued like a kernel. Allocating or freeing pinned memory synchronises the whole device
+(the CUDA programming guide lists a page-locked allocation among the implicit synchronisations;
+cudaFreeHost waits for the device), so the pinned buffers of downloads and index arrays are
+lent and reused, never made per copy: an index array's until a later mark is waited for (its
+copy has run), a download's until its reader gives it back. On a CPU every copy runs at once and
+the events are void.
 """
 
 from __future__ import annotations
@@ -29,6 +34,11 @@ class Staging:
         self._pinned = device.is_cuda
         self._buffers: dict[str, collections.deque] = collections.defaultdict(collections.deque)
         self._kept: list[tuple[int, object]] = []
+        # host buffers (pinned on a GPU) by dtype: free ones; those lent as copies' sources,
+        # with the marks they were lent after; those lent to downloads, by address
+        self._spare: dict[object, list] = collections.defaultdict(list)
+        self._lent: list[tuple[int, object, object]] = []
+        self._downloads: dict[int, tuple[object, object]] = {}
         self._marks = 0  # events recorded so far
         self._blocks: list[tuple[object, object] | None] = []  # (start, end) timing events
         self.wait_seconds = 0.0  # host seconds spent waiting for the GPU
@@ -56,24 +66,52 @@ class Staging:
 
     def download(self, rows, worlds):
         """Rows ``worlds`` (a device index array) of the flat array ``rows``, copied into
-        pinned host memory: read it after ``wait`` on a later ``mark``."""
+        pinned host memory: read it after ``wait`` on a later ``mark``, then ``give_back``."""
         from eval.backends.warp_worlds import move_rows
 
         wp = self._wp
-        n = worlds.shape[0]
-        compact = wp.empty((n, rows.shape[1]), dtype=rows.dtype, device=self.device)
+        n, columns = worlds.shape[0], rows.shape[1]
+        compact = wp.empty((n, columns), dtype=rows.dtype, device=self.device)
         move_rows(rows, worlds, compact, self.indices(np.arange(n)))
-        host = wp.empty((n, rows.shape[1]), dtype=rows.dtype, device="cpu", pinned=self._pinned)
+        buffer = self._spare_buffer(n * columns, rows.dtype)
+        host = buffer[: n * columns].reshape((n, columns))
+        self._downloads[host.ptr] = rows.dtype, buffer
         wp.copy(host, compact)
         self.keep(compact)
         return host
 
+    def give_back(self, *downloads) -> None:
+        """Takes back the host buffers of ``downloads`` once they are read."""
+        for host in downloads:
+            dtype, buffer = self._downloads.pop(host.ptr)
+            self._spare[dtype].append(buffer)
+
     def indices(self, values) -> object:
-        """``values`` as a device array of ints, kept alive until the kernels that read it ran."""
+        """``values`` as a device array of ints, kept alive until the kernels that read it ran
+        (copied from a lent host buffer: a copy from pageable memory may wait for the GPU)."""
         wp = self._wp
-        array = wp.array(np.asarray(values, dtype=np.int32), dtype=int, device=self.device)
+        values = np.asarray(values, dtype=np.int32).reshape(-1)
+        buffer = self._spare_buffer(len(values), wp.int32)
+        self._lent.append((self._marks, wp.int32, buffer))
+        host = buffer[: len(values)]
+        host.numpy()[:] = values
+        array = wp.empty(len(values), dtype=int, device=self.device)
+        wp.copy(array, host)
         self.keep(array)
         return array
+
+    def _spare_buffer(self, size: int, dtype):
+        """A host buffer of at least ``size`` elements of ``dtype`` (pinned on a GPU): the
+        smallest spare one that fits, else a new one (a power of two of elements, so that few
+        sizes serve every copy)."""
+        spare = self._spare[dtype]
+        fits = [buffer for buffer in spare if buffer.size >= size]
+        if fits:
+            buffer = min(fits, key=lambda b: b.size)
+            spare.remove(buffer)
+            return buffer
+        elements = 1 << max(0, size - 1).bit_length()
+        return self._wp.empty(elements, dtype=dtype, device="cpu", pinned=self._pinned)
 
     def keep(self, thing) -> None:
         """Holds ``thing`` (device memory queued work may still read) until a later ``wait``."""
@@ -86,11 +124,17 @@ class Staging:
         return self._marks, event
 
     def wait(self, mark) -> None:
-        """Waits for the work queued before ``mark``; frees what it kept."""
+        """Waits for the work queued before ``mark``; frees what it kept and takes back the
+        host buffers of the copies queued before it."""
         number, event = mark
         if event is not None:
             self._wait_for(event)
         self._kept = [(n, thing) for n, thing in self._kept if n >= number]
+        lent = self._lent
+        self._lent = [(n, dtype, buffer) for n, dtype, buffer in lent if n >= number]
+        for n, dtype, buffer in lent:
+            if n < number:
+                self._spare[dtype].append(buffer)
 
     def _wait_for(self, event) -> None:
         began = time.perf_counter()

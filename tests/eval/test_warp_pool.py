@@ -252,6 +252,42 @@ def test_the_pool_steps_with_quick_thread_switches_and_leaves_them_as_they_were(
     assert sys.getswitchinterval() == before > 10 * SWITCH_SECONDS
 
 
+def test_host_buffers_are_reused_an_index_arrays_once_waited_for_a_downloads_once_given_back(
+    monkeypatch,
+):
+    # A pinned allocation or free synchronises the device: after a first round of a block's
+    # copies (an index array; a download, with its own index array), the rounds after it make
+    # no host buffer; a download not yet given back keeps its buffer and what it holds.
+    import warp as wp
+
+    from eval.backends.warp_stage import Staging
+
+    made: set[int] = set()
+    spare_buffer = Staging._spare_buffer
+
+    def noting(self, size, dtype):
+        buffer = spare_buffer(self, size, dtype)
+        made.add(buffer.ptr)
+        return buffer
+
+    monkeypatch.setattr(Staging, "_spare_buffer", noting)
+    staging = Staging(wp.get_device("cpu"), None)
+    rows = wp.array(np.arange(8, dtype=np.float32).reshape(4, 2), dtype=wp.float32)
+    for _ in range(4):
+        got = staging.download(rows, staging.indices([2, 0]))
+        staging.wait(staging.mark())
+        np.testing.assert_array_equal(got.numpy(), [[4, 5], [0, 1]])
+        staging.give_back(got)
+        assert len(made) == 3
+    held = staging.download(rows, staging.indices([3]))
+    staging.wait(staging.mark())
+    other = staging.download(rows, staging.indices([1]))  # the spare one is held: a new one
+    assert other.ptr != held.ptr
+    staging.wait(staging.mark())
+    np.testing.assert_array_equal(held.numpy(), [[6, 7]])
+    np.testing.assert_array_equal(other.numpy(), [[2, 3]])
+
+
 def test_the_timeline_sums_the_gpu_seconds_of_the_blocks_queued_by_each_entry():
     from eval.backends.mjx_stats import MjxStats
 
