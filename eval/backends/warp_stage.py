@@ -50,10 +50,12 @@ class Staging:
         size = max(1, n * columns)
         slots = self._buffers[name]
         if len(slots) < SLOTS or slots[0][0].size < size:
-            host = wp.empty(size, dtype=dtype, device="cpu", pinned=self._pinned)
-            slot = [host, wp.empty(size, dtype=dtype, device=self.device), None]
-            if len(slots) == SLOTS:
-                self.keep(slots.popleft())  # its last copy may not have run yet
+            host = self._spare_buffer(size, dtype)  # as the trials loaded at once vary: few
+            slot = [host, wp.empty(host.size, dtype=dtype, device=self.device), None]
+            if len(slots) == SLOTS:  # its host buffer a spare once its last copy has run
+                old_host, old_device, _ = slots.popleft()
+                self._lent.append((self._marks, dtype, old_host))
+                self.keep(old_device)
         else:
             slot = slots.popleft()
             if slot[2] is not None:
@@ -110,8 +112,7 @@ class Staging:
             buffer = min(fits, key=lambda b: b.size)
             spare.remove(buffer)
             return buffer
-        elements = 1 << max(0, size - 1).bit_length()
-        return self._wp.empty(elements, dtype=dtype, device="cpu", pinned=self._pinned)
+        return self._wp.empty(_rounded_up(size), dtype=dtype, device="cpu", pinned=self._pinned)
 
     def keep(self, thing) -> None:
         """Holds ``thing`` (device memory queued work may still read) until a later ``wait``."""
@@ -159,3 +160,8 @@ class Staging:
         """Seconds each block of timed work ran on the GPU, in order (waits for them)."""
         elapsed = self._wp.get_event_elapsed_time
         return [0.0 if pair is None else elapsed(*pair) / 1000 for pair in self._blocks]
+
+
+def _rounded_up(size: int) -> int:
+    """The power of two at or above ``size`` (at least 1)."""
+    return 1 << max(0, size - 1).bit_length()

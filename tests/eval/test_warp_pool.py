@@ -286,6 +286,13 @@ def test_host_buffers_are_reused_an_index_arrays_once_waited_for_a_downloads_onc
     staging.wait(staging.mark())
     np.testing.assert_array_equal(held.numpy(), [[6, 7]])
     np.testing.assert_array_equal(other.numpy(), [[2, 3]])
+    # Uploads of 3, 3, 4 and 4 rows: two slots of 4 serve all four (and hold what they were sent)
+    made.clear()
+    for n in (3, 3, 4, 4):
+        sent = staging.upload("x", np.arange(n, dtype=np.float32)[:, None] + n, wp.float32)
+        np.testing.assert_array_equal(sent.numpy()[:, 0], np.arange(n) + n)
+        staging.wait(staging.mark())
+    assert len(made) == 2
 
 
 def test_the_timeline_sums_the_gpu_seconds_of_the_blocks_queued_by_each_entry():
