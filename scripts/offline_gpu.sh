@@ -20,7 +20,9 @@
 #                                      preparation on the host's cores (bench_objects.py, a fresh
 #                                      cache)
 #   scripts/offline_gpu.sh bench [LOGS] there, next, with .gpu1/ copied over: installs warp, then
-#                                      a warm-up run (Warp builds its kernels), a 10,020-row
+#                                      bench_pinned_sync.py (not with PINNED=0: whether a
+#                                      pinned allocation, free or pageable copy waits for the
+#                                      GPU), a warm-up run (Warp builds its kernels), a 10,020-row
 #                                      `graspeval run --backend mjx` for each flag set in
 #                                      RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
 #                                      runs two; default "defaults"; "--mjx-pool 0" the chunks
@@ -245,6 +247,7 @@ warp() {
 bench() {
   begin "$@"
   install_warp
+  [[ ${PINNED:-1} == 0 ]] || timed pinned_sync python3 scripts/bench_pinned_sync.py
   [[ -e /tmp/warmup/manifest.json ]] || run warmup --reps 1
   local flags
   IFS=';' read -ra sets <<<"${RUN_FLAGS:-defaults}"
