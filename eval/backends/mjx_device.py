@@ -143,7 +143,8 @@ def quick_thread_switches() -> Iterator[None]:
     read-outs) lets go of the GIL, and getting it back from a thread running Python (the main
     thread taking the workers' trials into batches) waits out that interval. On an H200 host
     (2026-12-25) queueing a block (128 graph launches) took ~140 ms of the host while trials
-    came, and the GPU idled 15-45 % of that time; ``scripts/bench_switch_interval.py`` shows
+    came, and the GPU idled 15-45 % of that time (this wait one of two causes that fit; the
+    other, pinned buffers made per copy, is ``warp_stage``'s). ``bench_switch_interval.py`` shows
     the wait on this VM: a C call of 0.11 ms alone (``usleep(20)``) took 5.3 ms beside a thread
     running Python at 5 ms, 0.45 ms at 0.2 ms."""
     before = sys.getswitchinterval()
