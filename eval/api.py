@@ -19,7 +19,6 @@ import dataclasses
 import json
 import sys
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +36,7 @@ from eval.results.files import (
     file_in_the_way,
     refuse_finished_run,
 )
+from eval.results.manifest import timestamp
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
         graspgen.GraspError, mjcf.ObjectError: a planner or object that cannot be used.
     """
     config = _config(config, fields)
-    started = _now()
+    started = timestamp()
     rows, timer = run_trials(config, out=Path(config.out) if config.out else None)
     frame = trials_frame(rows)
     planner_errors = warn_planner_errors(rows)
@@ -120,7 +120,7 @@ def evaluate(config: RunConfig | None = None, **fields: Any) -> RunResult:
             "skipped_objects": timer.skipped,
             "resumed_rows": timer.resumed,
             "started": started,
-            "finished": _now(),
+            "finished": timestamp(),
             "command": sys.argv,
         },
     )
@@ -147,7 +147,3 @@ def _config(config: RunConfig | None, fields: dict[str, Any]) -> RunConfig:
     if "methods" in fields:
         fields["methods"] = tuple(graspgen.planners.name_of(m) for m in fields["methods"])
     return dataclasses.replace(config or RunConfig(), **fields)
-
-
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")

@@ -258,9 +258,12 @@ bench() {
   done
   if [[ ${SWEEP:-0} != 0 ]]; then  # 4 points of 2,520 rows: one pool, one kernel build
     rm -rf /tmp/sweep4  # afresh: a sweep stopped by RUN_TIMEOUT would resume
-    timed sweep4 python3 -m eval.cli sweep --backend mjx --workers "$workers" --reps 84 \
-      --grid h=0.2,0.25,0.3,0.35 --out /tmp/sweep4
+    timed sweep4 python3 "$root/scripts/bench_outside.py" sweep --backend mjx \
+      --workers "$workers" --reps 84 --grid h=0.2,0.25,0.3,0.35 --out /tmp/sweep4
+    # its output, manifest and rows in one tar (a call brings back 8 files)
+    cp /tmp/sweep4/manifest.json "$logs/sweep4.manifest.json" 2>/dev/null || true
     cp /tmp/sweep4/trials.parquet "$logs/sweep4.trials.parquet" 2>/dev/null || true
+    (cd "$logs" && tar -cf sweep4.tar sweep4.* && rm -f sweep4.txt sweep4.*.*)
   fi
   if [[ ${PADDED:-0} != 0 ]]; then
     timed bench_padded python3 scripts/bench_padded.py --worlds 8192 --steps 512

@@ -60,19 +60,25 @@ def _run(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     base = run_config(args)  # as in run, before the imports
-    from eval.results import spread_markdown, sweep_markdown
-    from eval.studies.sweep import parse_grid, run_sweep
+    from eval.execution.spawning import workers_ahead
+    from eval.studies.grid import POINTS, parse_grid, points, unwritten
 
     grid = parse_grid(args.grid or [])
     out = out_folder(base, "sweep-")
-    with _resumable("sweep", out, out / "points", "*.parquet", "*/journal/*.parquet"):
-        frame = run_sweep(base, grid, out)
+    configs = points(base, grid)
+    # as in run: the workers of the points yet to run import while this process does
+    with workers_ahead([configs[number] for number in unwritten(configs, out)]):
+        from eval.results import spread_markdown, sweep_markdown
+        from eval.studies.sweep import run_sweep
+
+        with _resumable("sweep", out, out / POINTS, "*.parquet", "*/journal/*.parquet"):
+            frame = run_sweep(base, grid, out)
     swept = list(grid)
     spread = spread_markdown(frame, swept)
     table = f"{sweep_markdown(frame, swept)}\n## Spread over the sweep\n\n{spread}"
     (out / "summary.md").write_text(table)
     print(table)
-    print(f"wrote {out}/: trials.parquet, points/, sweep.json, summary.md")
+    print(f"wrote {out}/: trials.parquet, points/, sweep.json, manifest.json, summary.md")
     return 0
 
 

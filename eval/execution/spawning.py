@@ -73,8 +73,9 @@ def start_workers(
 @contextlib.contextmanager
 def workers_ahead(configs: list[RunConfig]) -> Iterator[None]:
     """Spawns the workers of a run of ``configs`` now, for the run's ``start_workers`` to take
-    (the default protocol's; none for a Ray run), and ends them at the end if it did not."""
-    spawned = None if configs[0].ray else start_workers(configs)
+    (the default protocol's; none for a Ray run, or for no configs: a sweep with every point
+    written), and ends them at the end if it did not."""
+    spawned = None if not configs or configs[0].ray else start_workers(configs)
     entry = (configs, spawned)
     if spawned is not None:
         _ahead.append(entry)

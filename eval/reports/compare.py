@@ -23,7 +23,7 @@ from eval.errors import CompareError
 from eval.results import percent_cell, rate_entry
 from eval.results.files import SWEEP_INDEX, read_json, read_trials, unfinished
 from eval.results.stats import fisher_p, mcnemar_p
-from eval.studies.sweep import grid_text
+from eval.studies.grid import grid_text
 
 GRASP_COLUMNS = ("grasp_x", "grasp_y", "grasp_z", "theta_x", "theta_y", "theta_z", "width")
 PLAN_TOLERANCE = 1e-6  # metres and radians: planners given the same view agree far closer

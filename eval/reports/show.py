@@ -24,6 +24,7 @@ from eval.errors import ShowError
 from eval.execution.batches import apply_draws, trial_model
 from eval.progress import progress
 from eval.results.files import SWEEP_INDEX, file_safe, read_trials, unfinished
+from eval.studies.grid import point_file
 from eval.studies.sweep import sweep_points
 from eval.timer import Timer
 from eval.trial.noise import make_noise
@@ -62,7 +63,7 @@ def _recorded(folder: Path, point: int | None) -> tuple[RunConfig, Path]:
             raise ShowError(
                 f"{folder} holds a sweep;{said} name a point with --point 0 to {len(configs) - 1}"
             )
-        rows = folder / "points" / f"{point:04d}.parquet"
+        rows = point_file(folder, point)
         if not rows.is_file():
             raise ShowError(f"{folder}: point {point} has not run yet (re-run the sweep to resume)")
         return configs[point], rows

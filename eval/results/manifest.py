@@ -11,6 +11,7 @@ import json
 import os
 import platform
 import subprocess
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
@@ -48,6 +49,11 @@ def manifest(config, timings: dict[str, float], extra: dict | None = None) -> di
         "seconds": {k: round(v, 3) for k, v in timings.items()},
         **(extra or {}),
     }
+
+
+def timestamp() -> str:
+    """Now, as a manifest's ``started`` and ``finished`` say it (UTC, to the second)."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def machine() -> dict:

@@ -9,17 +9,16 @@ same folder is refused.
 
 from __future__ import annotations
 
-import dataclasses
-import itertools
 import json
 import shutil
+import sys
+import time
 from pathlib import Path
 
 import pandas as pd
 
 from eval import configargs
-from eval.config import MACHINE_FIELDS, RunConfig, RunConfigError, changed_fields
-from eval.errors import ConfigValueError
+from eval.config import RunConfig, RunConfigError, changed_fields
 from eval.progress import progress
 from eval.results import trials_frame, write_atomic
 from eval.results.files import (
@@ -30,49 +29,14 @@ from eval.results.files import (
     refuse_other_kind,
     unclaimed_on_failure,
 )
+from eval.results.manifest import manifest, timestamp
+from eval.studies.grid import POINTS, grid_text, point_file, points, unwritten
+from eval.timer import Timer
 from eval.trial.protocol import ProtocolConfig
 
-
-def parse_grid(items: list[str]) -> dict[str, list]:
-    """``NAME=V1,V2,...`` strings to {field: [values]}, each value parsed as the field's type."""
-    hints = configargs.field_types(RunConfig)
-    sweepable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend")]
-    grid: dict[str, list] = {}
-    for item in items:
-        name, sep, values = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or not values.strip():
-            raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
-        if name not in sweepable:
-            hint = configargs.did_you_mean(name, sweepable) or f"; one of {', '.join(sweepable)}"
-            raise RunConfigError(f"--grid {name!r}: not a sweepable run field{hint}")
-        if name in grid:
-            raise RunConfigError(f"--grid {name!r} given twice")
-        # A value of several (camera_jitter's MM,DEG, a point's objects) holds commas itself.
-        texts = values.split(";") if ";" in values else configargs.split_items(values)
-        try:
-            grid[name] = [configargs.parse_value(v.strip(), hints[name], name) for v in texts]
-        except ConfigValueError as error:
-            if ";" in values or not configargs.takes_several(hints[name]):
-                raise
-            raise ConfigValueError(
-                f"{error}; a value of several is written with ';' between values "
-                f"(--grid {name}=A,B;C,D)"
-            ) from None
-        if len(set(map(repr, grid[name]))) < len(grid[name]):  # two points, one run
-            raise RunConfigError(f"--grid {name}: a value given twice in {values!r}")
-    if not grid:
-        raise RunConfigError("give at least one --grid NAME=V1,V2,...")
-    return grid
-
-
-def points(base: RunConfig, grid: dict[str, list]) -> list[RunConfig]:
-    """Every combination of the grid values applied to ``base`` (checked like any run)."""
-    names = list(grid)
-    return [
-        dataclasses.replace(base, **dict(zip(names, combo, strict=True)))
-        for combo in itertools.product(*(grid[n] for n in names))
-    ]
+# What a sweep's manifest.json says of the invocation that last ran points of it (the config,
+# versions and machine as a run's say them; each point's seconds; the shared pool's record).
+SWEEP_MANIFEST = "manifest.json"
 
 
 def sweep_points(out: Path) -> list[RunConfig]:
@@ -89,11 +53,6 @@ def sweep_points(out: Path) -> list[RunConfig]:
         for name, values in described["grid"].items()
     }
     return points(base, grid)
-
-
-def grid_text(grid: dict) -> str:
-    """A sweep's grid as ``--grid`` writes it: ``h=0.2,0.3 crop_z_max=0.3,0.5``."""
-    return " ".join(f"{name}={','.join(map(str, values))}" for name, values in grid.items())
 
 
 def _differences(previous: dict, description: dict) -> str:
@@ -132,9 +91,9 @@ def run_sweep(
             )
 
     def kept() -> bool:  # rows of a point, written or in its journal, to resume from
-        return any((out / "points").rglob("*.parquet"))
+        return any((out / POINTS).rglob("*.parquet"))
 
-    with unclaimed_on_failure(out, (SWEEP_INDEX, "points"), kept):
+    with unclaimed_on_failure(out, (SWEEP_INDEX, POINTS), kept):
         if not index.exists():
             write_atomic(index, lambda p: p.write_text(json.dumps(description, indent=2)))
         return _run_points(base, grid, configs, out, protocol)
@@ -151,8 +110,8 @@ def _run_points(
     from eval.execution.dispatch import run_points, run_trials
     from eval.execution.journal import RowJournal
 
-    paths = [out / "points" / f"{number:04d}.parquet" for number in range(len(configs))]
-    todo = [number for number, path in enumerate(paths) if not path.exists()]
+    paths = [point_file(out, number) for number in range(len(configs))]
+    todo = unwritten(configs, out)
     # where a point keeps its rows while it runs (its journal, or its Ray shards)
     states = [path.with_suffix("") for path in paths]
 
@@ -161,13 +120,16 @@ def _run_points(
         write_atomic(paths[number], lambda p: frame.to_parquet(p, index=False))
         shutil.rmtree(states[number], ignore_errors=True)
 
+    started, start = timestamp(), time.perf_counter()
+    ran: dict[int, Timer] = {}
     if base.ray:
         for number in progress(todo, desc="points", unit="point"):
-            write(number, run_trials(configs[number], protocol, states[number])[0])
+            rows, ran[number] = run_trials(configs[number], protocol, states[number])
+            write(number, rows)
     elif todo:
         journals = [RowJournal(states[n] / JOURNAL, configs[n]) for n in todo]
         try:
-            run_points(
+            done = run_points(
                 [configs[n] for n in todo],
                 protocol,
                 lambda i, rows: write(todo[i], rows),
@@ -177,9 +139,53 @@ def _run_points(
             for number, journal in zip(todo, journals, strict=True):
                 if not paths[number].exists():
                     journal.flush()
+        ran = {number: point.timer for number, point in zip(todo, done, strict=True)}
     combined = pd.concat([read_trials(path) for path in paths], ignore_index=True)
     write_atomic(out / "trials.parquet", lambda p: combined.to_parquet(p, index=False))
+    if ran:
+        wall = {"wall": time.perf_counter() - start}
+        record = _manifest(base, grid, configs, ran, shared=not base.ray, seconds=wall)
+        text = json.dumps(record | {"started": started, "finished": timestamp()}, indent=2)
+        write_atomic(out / SWEEP_MANIFEST, lambda p: p.write_text(text))
     return combined
+
+
+def _manifest(
+    base: RunConfig,
+    grid: dict[str, list],
+    configs: list[RunConfig],
+    ran: dict[int, Timer],
+    shared: bool,
+    seconds: dict[str, float],
+) -> dict:
+    """The manifest of an invocation that ran the points ``ran`` (their timers) in ``seconds``
+    (its wall): the base config's fields; each point's values, stage seconds and resumed rows
+    (``physics`` and ``host_wall`` are the walls of the points ``shared`` while run together:
+    one backend, whose record and milestones it holds; on Ray each point's own); the points
+    written before."""
+    entries = [
+        {
+            "point": number,
+            "values": _values(configs[number], grid),
+            "seconds": {name: round(value, 3) for name, value in timer.seconds.items()},
+            "resumed_rows": timer.resumed,
+            "skipped_objects": timer.skipped,
+        }
+        for number, timer in ran.items()
+    ]
+    first = next(iter(ran.values()))
+    together = {"backend": first.backend, "milestones": first.milestones.seconds}
+    return manifest(
+        base,
+        seconds,
+        {
+            "grid": {name: list(values) for name, values in grid.items()},
+            "points": entries,
+            "points_written_before": sorted(set(range(len(configs))) - set(ran)),
+            **(together if shared else {}),
+            "command": sys.argv,
+        },
+    )
 
 
 def _values(config: RunConfig, grid: dict[str, list]) -> dict:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 import pandas.testing
 import pytest
@@ -105,8 +107,14 @@ def test_a_sweep_on_ray_runs_each_point_in_its_own_shards(cluster, tmp_path, mon
         pd.read_parquet(tmp_path / "ray" / "trials.parquet"),
     )
     assert sorted(p.name for p in (tmp_path / "ray").iterdir()) == [
-        "points", "summary.md", "sweep.json", "trials.parquet"
+        "manifest.json", "points", "summary.md", "sweep.json", "trials.parquet"
     ]  # fmt: skip
+    # one point after another on the cluster: no backend here, each point's own wall
+    manifest = json.loads((tmp_path / "ray" / "manifest.json").read_text())
+    assert "backend" not in manifest and "backend" in json.loads(
+        (tmp_path / "local" / "manifest.json").read_text()
+    )
+    assert all(entry["seconds"]["ray"] > 0 for entry in manifest["points"])
     assert sorted(p.name for p in (tmp_path / "ray" / "points").iterdir()) == [
         "0000.parquet", "0001.parquet"
     ]  # fmt: skip

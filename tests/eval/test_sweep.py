@@ -18,9 +18,10 @@ import pytest
 from eval.backends import Batch
 from eval.backends.cpu import CpuBackend
 from eval.cli import main
+from eval.config import RunConfig
 from eval.errors import ConfigValueError
-from eval.execution import dispatch
-from eval.studies.sweep import parse_grid
+from eval.execution import dispatch, spawning
+from eval.studies.grid import parse_grid, point_file, points, unwritten
 
 SWEEP = ["sweep", "--objects", "tube", "--poses", "1", "--reps", "2", "--grid", "h=0.2,0.25,0.3"]
 
@@ -45,7 +46,11 @@ def test_killed_sweep_resumes_to_the_uninterrupted_rows(tmp_path):
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert not (killed / "trials.parquet").exists()  # it died before the end
+    before = sorted(int(p.stem) for p in (killed / "points").glob("*.parquet"))
     assert main([*SWEEP, "--out", str(killed)]) == 0
+    manifest = json.loads((killed / "manifest.json").read_text())
+    assert manifest["points_written_before"] == before  # this invocation ran the rest
+    assert [entry["point"] for entry in manifest["points"]] == sorted({0, 1, 2} - set(before))
     pandas.testing.assert_frame_equal(
         _sorted(whole / "trials.parquet"), _sorted(killed / "trials.parquet")
     )
@@ -128,6 +133,16 @@ def test_a_sweep_simulates_all_its_points_in_one_queue_of_one_structure(tmp_path
     assert sorted(p.name for p in (together / "points").iterdir()) == [
         f"000{n}.parquet" for n in range(3)
     ]
+    manifest = json.loads((together / "manifest.json").read_text())
+    assert [entry["values"] for entry in manifest["points"]] == [
+        {"h": 0.2}, {"h": 0.25}, {"h": 0.3}
+    ]  # fmt: skip
+    assert manifest["points_written_before"] == [] and manifest["grid"] == {"h": [0.2, 0.25, 0.3]}
+    assert manifest["backend"] == backend.record() | {"objects_per_structure": [1]}
+    assert "physics done" in manifest["milestones"]
+    # the pool's wall is every point's: all three simulated in its one run_queue call
+    assert len({entry["seconds"]["physics"] for entry in manifest["points"]}) == 1
+    assert all(entry["seconds"]["render"] > 0 for entry in manifest["points"])
 
 
 def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
@@ -277,3 +292,37 @@ def test_show_refuses_a_damaged_sweep_index_in_one_line(tmp_path, capsys, index)
     assert main(["show", str(tmp_path), "--trial", "0", "--point", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "sweep.json: not what graspeval sweep writes" in err[0]
+
+
+def test_the_points_yet_to_run_are_those_without_rows_written(tmp_path):
+    configs = points(RunConfig(objects=("tube",)), {"h": [0.2, 0.25, 0.3, 0.35]})
+    (tmp_path / "points").mkdir()
+    for number in (0, 2):
+        point_file(tmp_path, number).write_bytes(b"")
+    (tmp_path / "points" / "0001").mkdir()  # a point's journal: it has not finished
+    assert unwritten(configs, tmp_path) == [1, 3]
+
+
+def test_a_sweep_plans_in_the_workers_it_spawned_before_its_imports(tmp_path, monkeypatch):
+    # the sweep's points run in workers spawned as the command began (before the 2.5 s of
+    # importing eval.studies.sweep), the run taking those rather than spawning its own
+    ahead, taken = [], []
+    spawn = spawning.start_workers
+
+    def spawned_ahead(configs, protocol=None):
+        ahead.append(spawn(configs, protocol))
+        return ahead[-1]
+
+    def spawned_for_the_run(configs, protocol=None):
+        taken.append(spawn(configs, protocol))
+        return taken[-1]
+
+    def make_backend(config):  # the sweep ends here, its workers with it
+        raise RuntimeError("no backend here")
+
+    monkeypatch.setattr(spawning, "start_workers", spawned_ahead)
+    monkeypatch.setattr(dispatch, "start_workers", spawned_for_the_run)
+    monkeypatch.setattr(dispatch, "make_backend", make_backend)
+    with pytest.raises(RuntimeError, match="no backend here"):
+        main([*SWEEP, "--reps", "6", "--workers", "2", "--out", str(tmp_path / "s")])
+    assert len(ahead) == 1 and ahead[0] is not None and taken == ahead
