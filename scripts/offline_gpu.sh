@@ -26,7 +26,8 @@
 #                                      `graspeval run --backend mjx` for each flag set in
 #                                      RUN_FLAGS ("defaults;--mjx-chunk 1024 --mjx-streams 8"
 #                                      runs two; default "defaults"; "--mjx-pool 0" the chunks
-#                                      before the pool), a 4-point sweep (SWEEP=1),
+#                                      before the pool), a 4-point sweep (SWEEP=1; its
+#                                      output, manifest and rows in sweep4.tar),
 #                                      bench_padded.py (PADDED=1), bench_backends.py (not
 #                                      with BACKENDS=0) and, with PARITY=N, `run --reps N` through
 #                                      both backends here, compared row by row
