@@ -7,12 +7,17 @@ drives it (worker processes, padded batches made in the main process), so its tr
 ceiling that no physics backend can raise. Prints JSON: wall and ``host_wall`` seconds, trials/s,
 the workers' core-seconds per stage, the main process's CPU seconds, and the machine.
 
-Run: ``python scripts/bench_host.py [--reps N] [--workers W] [--chunk C] [--objects SET]``.
+With ``--points P`` (P > 1), P points of a sweep over h (0.2 m, then 5 cm more each) on the same
+trials, as ``graspeval sweep --grid h=...`` plans them (their views rendered once for all).
+
+Run: ``python scripts/bench_host.py [--reps N] [--workers W] [--chunk C] [--objects SET]
+[--points P]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import queue
@@ -62,6 +67,7 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=4, help="repetitions of each object pose")
     parser.add_argument("--poses", type=int, default=3, help="resting poses of each object")
     parser.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
+    parser.add_argument("--points", type=int, default=1, help="points of a sweep over h")
     parser.add_argument("--chunk", type=int, default=4096, help="trials a batch")
     parser.add_argument(
         "--objects", default=None, help="an object set, as run takes it (default: the built-ins)"
@@ -73,15 +79,22 @@ def main() -> None:
         poses=args.poses, reps=args.reps, workers=args.workers, backend="mjx", **objects
     )  # the workers make the trials as for the mjx backend (float32 controls)
     backend = InstantBackend(args.chunk)
-    (point,) = prepare_points([config], ProtocolConfig(), backend)
-    timer = point.timer
-    processes = process_count(config, len(point.trials))
+    configs = [config]  # the run's own h, or the sweep's points
+    if args.points > 1:
+        configs = [dataclasses.replace(config, h=0.2 + 0.05 * n) for n in range(args.points)]
+    points = prepare_points(configs, ProtocolConfig(), backend)
+    processes = process_count(config, sum(len(point.trials) for point in points))
     start, cpu_start = time.perf_counter(), time.process_time()
-    with tqdm(total=point.expected, desc="trials", unit="trial") as bar:
-        run_in_processes([point], bar, processes)
+    with tqdm(total=sum(point.expected for point in points), desc="trials", unit="trial") as bar:
+        run_in_processes(points, bar, processes)
     wall = time.perf_counter() - start
-    rows, rows_expected = point.rows, point.expected
-    assert len(rows) == rows_expected, (len(rows), rows_expected)
+    rows = [row for point in points for row in point.rows]
+    expected = sum(point.expected for point in points)
+    assert len(rows) == expected, (len(rows), expected)
+    seconds = points[0].timer.seconds  # host_wall: every point's
+    stages = {
+        k: round(sum(p.timer.seconds[k] for p in points), 2) for k in ("render", "plan", "ik")
+    }
     print(
         json.dumps(
             {
@@ -89,9 +102,10 @@ def main() -> None:
                 "simulated": backend.trials,
                 "processes": processes,
                 "wall_s": round(wall, 2),
-                "host_wall_s": round(timer.seconds["host_wall"], 2),
+                "points": len(points),
+                "host_wall_s": round(seconds["host_wall"], 2),
                 "rows_per_s": round(len(rows) / wall, 1),
-                "core_s": {k: round(timer.seconds[k], 2) for k in ("render", "plan", "ik")},
+                "core_s": stages,
                 "main_process_cpu_s": round(time.process_time() - cpu_start, 2),
                 "machine": machine() | {"gl_renderer": renderer()},
             },

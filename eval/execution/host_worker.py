@@ -13,7 +13,7 @@ import dataclasses
 from eval.config import RunConfig
 from eval.execution.whereabouts import WatchedTimer, Whereabouts
 from eval.trial.objects import ObjectParts, objects_key, prepare_objects
-from eval.trial.prepare import Pending, open_camera, prepare_trials
+from eval.trial.prepare import Pending, open_camera, prepare_for_points
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.render import DepthCamera
 from eval.trial.sampling import TrialSpec
@@ -31,28 +31,39 @@ def start_worker(
 
 def prepare_task(
     task: int,
-    point: int,
+    points: tuple[int, ...],
     name: str,
     parts: ObjectParts,
     trials: list[TrialSpec],
     methods: tuple[str, ...] | None = None,
-) -> tuple[list[dict], list[Pending], dict]:
-    """Shard ``task``: ``trials`` of object ``name`` of point ``point`` (its ``methods`` only,
-    when given), its whereabouts kept as it goes."""
-    config, protocol, objects = _worker["configs"][point], _worker["protocol"], _worker["objects"]
+) -> list[tuple[list[dict], list[Pending], dict]]:
+    """Shard ``task``: ``trials`` of object ``name`` of each of ``points`` (points with the
+    same views: each trial rendered once for all of them; their ``methods`` only, when given),
+    its whereabouts kept as it goes. Each point's rows, trials to simulate and seconds."""
+    protocol, objects = _worker["protocol"], _worker["objects"]
     whereabouts = _worker["whereabouts"]
     whereabouts.task(task)
-    timer = WatchedTimer(whereabouts=whereabouts, plan_timeout=config.plan_timeout)
-    key = objects_key(config), name  # points that share their objects build them once
+    configs = [_worker["configs"][point] for point in points]
+    timers = [WatchedTimer(whereabouts=whereabouts, plan_timeout=c.plan_timeout) for c in configs]
+    key = objects_key(configs[0]), name  # points that share their objects build them once
     if key not in objects:
-        one = dataclasses.replace(config, objects=(name,))
-        objects[key] = prepare_objects(one, timer, show_progress=False, parts={name: parts})[name]
+        one = dataclasses.replace(configs[0], objects=(name,))
+        built = prepare_objects(one, timers[0], show_progress=False, parts={name: parts})
+        objects[key] = built[name]
     if methods is not None:
-        config = dataclasses.replace(config, methods=methods)
-    done, pending = prepare_trials(
-        objects[key], trials, config, protocol, timer, _camera(key), whereabouts.trial
+        configs = [dataclasses.replace(config, methods=methods) for config in configs]
+    results = prepare_for_points(
+        objects[key],
+        trials,
+        list(zip(configs, timers, strict=True)),
+        protocol,
+        _camera(key),
+        whereabouts.trial,
     )
-    return done, pending, dict(timer.seconds)
+    return [
+        (done, pending, dict(timer.seconds))
+        for (done, pending), timer in zip(results, timers, strict=True)
+    ]
 
 
 def _camera(key: tuple) -> DepthCamera:

@@ -23,6 +23,7 @@ from eval.execution.points import Point
 from eval.execution.solo import SoloWorker
 from eval.execution.whereabouts import SpawnedWorkers, WatchedPool
 from eval.execution.worker_deaths import Isolation
+from eval.trial.prepare import same_views
 
 
 def run_in_processes(
@@ -44,13 +45,7 @@ def run_in_processes(
     (``host_wall``) and the physics wall time. A worker process that dies takes its pool with it:
     the trials it was in are prepared again alone (``worker_deaths``) and the rest in a new pool.
     """
-    tasks = dict(
-        enumerate(
-            (number, name, point.simulation.prepared[name].parts, shard)
-            for number, point in enumerate(points)
-            for name, shard in shards(tuple(point.simulation.prepared), point.left)
-        )
-    )
+    tasks = dict(enumerate(_tasks(points)))
     initargs = [p.config for p in points], points[0].simulation.protocol
     start = time.perf_counter()
     where: dict[int, tuple[int, str]] = {}
@@ -63,7 +58,11 @@ def run_in_processes(
         if pool is not None:
             pool.close()
         raise
-    batches.expect((number, name, len(shard)) for number, name, _, shard in tasks.values())
+    batches.expect(
+        (number, name, len(shard))
+        for numbers, name, _, shard in tasks.values()
+        for number in numbers
+    )
     try:
         isolation = Isolation(points, SoloWorker(start_worker, initargs, prepare_task))
         try:
@@ -108,7 +107,28 @@ def _prepare_in_pool(
     tasks left unfinished by a worker's death (none when all finished)."""
     left = dict(tasks)
     with contextlib.closing(pool) as done:
-        for task, result in done:
-            number, name, _, trials = left.pop(task)
-            batches.add(number, name, result, len(trials))
+        for task, results in done:
+            numbers, name, _, trials = left.pop(task)
+            for number, result in zip(numbers, results, strict=True):
+                batches.add(number, name, result, len(trials))
     return left
+
+
+def _tasks(points: list[Point]) -> list[tuple]:
+    """The shards of every point's trials left, as tasks ``(point numbers, object, its parts,
+    trials)``: one task for the same shard of points with the same views (``same_views``: a
+    sweep over h or the crop box), whose trials are rendered once for all of them."""
+    tasks: list[list] = []
+    alike: dict[tuple, list[list]] = {}  # (object, shard) -> the tasks of that shard
+    for number, point in enumerate(points):
+        for name, shard in shards(tuple(point.simulation.prepared), point.left):
+            twins = alike.setdefault((name, tuple(shard)), [])
+            task = next(
+                (t for t in twins if same_views(points[t[0][0]].config, point.config)), None
+            )
+            if task is None:
+                task = [[], name, point.simulation.prepared[name].parts, shard]
+                twins.append(task)
+                tasks.append(task)
+            task[0].append(number)
+    return [(tuple(numbers), *rest) for numbers, *rest in tasks]

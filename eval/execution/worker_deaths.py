@@ -47,7 +47,7 @@ def _death_error(death: Death, where: str) -> WorkerDiedError:
     )
 
 
-Task = tuple  # (point number, object name, its parts, the shard's trials)
+Task = tuple  # (point numbers, object name, its parts, the shard's trials)
 Delivery = Callable[[int, str, tuple[list[dict], list, dict], int], None]
 
 
@@ -105,13 +105,14 @@ class Isolation:
         )
         left = dict(left)
         for task in started:
-            number, name, parts, trials = left[task]
+            numbers, name, parts, trials = left[task]
             index = max(where[task][0], 0)  # died building the scene: its first trial alone
             trial = trials[index]
-            deliver(number, name, self._alone(task, number, name, parts, trial), 1)
+            for number in numbers:  # whichever point's planning it died in
+                deliver(number, name, self._alone(task, number, name, parts, trial), 1)
             rest = [*trials[:index], *trials[index + 1 :]]
             if rest:
-                left[task] = (number, name, parts, rest)
+                left[task] = (numbers, name, parts, rest)
             else:
                 del left[task]
         return left
@@ -128,7 +129,7 @@ class Isolation:
         point = self._points[number]
         rows, pending, seconds = [], [], {}
         for method in point.config.methods:
-            result = self._worker.run(task, number, name, parts, [trial], (method,))
+            result = self._worker.run(task, (number,), name, parts, [trial], (method,))
             if isinstance(result, Death):
                 where = f"object {name}'s trial {trial.trial} ({method})"
                 if result.stage == "hung":  # its Watchdog ended it: a time-out, not a crash
@@ -143,9 +144,10 @@ class Isolation:
                 row = trial_row(trial, method) | trial_columns(item, point.config, trial)
                 rows.append(row | {"outcome": "no_grasp", "detail": detail, "planner_error": True})
                 continue
-            rows += result[0]
-            pending += result[1]
-            for stage, value in result[2].items():
+            ((done, planned, spent),) = result  # the one point's
+            rows += done
+            pending += planned
+            for stage, value in spent.items():
                 seconds[stage] = seconds.get(stage, 0.0) + value
         return rows, pending, seconds
 

@@ -20,7 +20,7 @@ from eval.timer import Timer
 from eval.trial import tool
 from eval.trial.ik import ArmIK
 from eval.trial.noise import make_noise
-from eval.trial.objects import PreparedObject
+from eval.trial.objects import PreparedObject, objects_key
 from eval.trial.protocol import ProtocolConfig, UnreachableError, build_plan, plan_waypoints
 from eval.trial.render import DepthCamera, View, scene_camera
 from eval.trial.rows import grasp_columns, trial_row
@@ -93,16 +93,42 @@ def prepare_trials(
     trials (an OpenGL context costs tens of milliseconds); by default one is opened here.
     ``starting(index)`` is called before each trial.
     """
-    preparer = TrialPreparer(item, config, protocol, timer)
-    done: list[dict] = []
-    pending: list[Pending] = []
+    ((done, pending),) = prepare_for_points(
+        item, trials, [(config, timer)], protocol, camera, starting
+    )
+    return done, pending
+
+
+def prepare_for_points(
+    item: PreparedObject,
+    trials: list[TrialSpec],
+    points: list[tuple[RunConfig, Timer]],
+    protocol: ProtocolConfig,
+    camera: DepthCamera | None = None,
+    starting: Callable[[int], None] | None = None,
+) -> list[tuple[list[dict], list[Pending]]]:
+    """``prepare_trials`` for several points (each a config and its timer) whose views of
+    ``trials`` are the same (``same_views``: a sweep's points that differ in what is done with
+    a view): each trial rendered once, under the first point's timer, and planned and solved
+    for every point. One ``(done, pending)`` a point."""
+    preparers = [TrialPreparer(item, config, protocol, timer) for config, timer in points]
+    results: list[tuple[list[dict], list[Pending]]] = [([], []) for _ in points]
     with nullcontext(camera) if camera is not None else open_camera(item) as camera:
         for index, trial in enumerate(trials):
             if starting is not None:
                 starting(index)
-            for result in preparer.prepare(trial, camera):
-                (pending if isinstance(result, Pending) else done).append(result)
-    return done, pending
+            data, view = preparers[0].look(trial, camera)
+            for preparer, (done, pending) in zip(preparers, results, strict=True):
+                for result in preparer.planned(trial, data, view):
+                    (pending if isinstance(result, Pending) else done).append(result)
+    return results
+
+
+def same_views(a: RunConfig, b: RunConfig) -> bool:
+    """Whether two points render the same view of a trial they share: the same object scenes
+    (``objects_key``: the objects, their physics, the gripper) and noise model; the trial (its
+    placement, seed and camera error) is the rest of what a view is drawn from."""
+    return objects_key(a) == objects_key(b) and a.noise == b.noise
 
 
 class TrialPreparer:
@@ -119,13 +145,19 @@ class TrialPreparer:
         self.gripper_index = built.model.actuator(built.gripper.actuator).id
         self.planners = [graspgen.resolve(method) for method in config.methods]
 
-    def prepare(self, trial: TrialSpec, camera: DepthCamera) -> list[Pending | dict]:
-        """One entry per method: its trial ready to simulate, or its finished row."""
+    def look(self, trial: TrialSpec, camera: DepthCamera) -> tuple[mujoco.MjData, View]:
+        """The trial's start (the arm at home, the object placed) and its view from it."""
         built = self.item.built
         data = built.home_data()
         built.place_object(data, self.item.resting[trial.pose], trial.xy, trial.yaw)
         with self.timer.stage("render"):
             view = camera.view(data, self.noise, trial.seed, trial.camera_error())
+        return data, view
+
+    def planned(self, trial: TrialSpec, data: mujoco.MjData, view: View) -> list[Pending | dict]:
+        """One entry per method: its trial ready to simulate, or its finished row (``data``,
+        the trial's start, and ``view`` are read, not changed: a planner gets copies)."""
+        built = self.item.built
         drawn = trial_columns(self.item, self.config, trial)
         gripping = dataclasses.replace(
             self.protocol, close_effort=self.config.close_effort, hold_force=drawn["hold_force"]

@@ -8,6 +8,7 @@ import multiprocessing
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -60,7 +61,7 @@ def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkey
     monkeypatch.setattr(host_worker, "_worker", {})
     host_worker.start_worker([config], ProtocolConfig(), Whereabouts(1))
     try:
-        done, pending, seconds = host_worker.prepare_task(0, 0, "tube", item.parts, trials)
+        ((done, pending, seconds),) = host_worker.prepare_task(0, (0,), "tube", item.parts, trials)
     finally:  # the worker's camera, once it has opened it
         if "camera" in host_worker._worker:
             host_worker._worker["camera"][1].close()
@@ -68,6 +69,30 @@ def test_a_worker_plans_from_the_parts_it_is_sent_without_rebuilding_them(monkey
     np.testing.assert_array_equal(pending[0].state, here[0].state)
     np.testing.assert_array_equal(pending[0].controls, here[0].controls)
     assert seconds["build"] > 0  # the scene, compiled in the worker
+
+
+def test_a_shard_is_one_task_for_the_points_that_see_its_trials_alike():
+    base = RunConfig(objects=("tube",), poses=1, reps=spawning.SHARD_TRIALS, methods=("denoun",))
+    item = prepare_objects(base, Timer())["tube"]
+    trials = trial_specs(base, {"tube": item})  # one shard
+    configs = [
+        dataclasses.replace(base, h=0.2),
+        dataclasses.replace(base, h=0.3, crop_z_max=0.4),  # what is done with a view
+        dataclasses.replace(base, noise="simple"),  # another view
+        dataclasses.replace(base, friction=0.8),  # another scene
+        dataclasses.replace(base, h=0.35),
+    ]
+    points = [
+        SimpleNamespace(config=c, left=trials, simulation=SimpleNamespace(prepared={"tube": item}))
+        for c in configs
+    ]
+    points.append(  # the first point's trials less one (resumed): another shard
+        SimpleNamespace(config=configs[0], left=trials[1:], simulation=points[0].simulation)
+    )
+    tasks = local._tasks(points)
+    assert [numbers for numbers, *_ in tasks] == [(0, 1, 4), (2,), (3,), (5,)]
+    assert all(name == "tube" for _, name, _, _ in tasks)
+    assert [len(shard) for *_, shard in tasks] == [len(trials)] * 3 + [len(trials) - 1]
 
 
 class _OneThreadPool(ThreadPoolExecutor):
@@ -142,12 +167,12 @@ def test_workers_spawned_ahead_for_another_run_are_left_and_end_with_their_block
 def test_a_failed_shard_stops_the_run_without_planning_the_shards_still_queued(monkeypatch):
     started = []
 
-    def prepare(task, point, name, parts, trials):
+    def prepare(task, points, name, parts, trials):
         started.append(name)
         if len(started) == 1:
             raise RuntimeError("the planner crashed")
         time.sleep(2)  # the shard running when the run stops, which it waits for
-        return [], [], {}
+        return [([], [], {})]
 
     monkeypatch.setattr(whereabouts, "ProcessPoolExecutor", _OneThreadPool)
     monkeypatch.setattr(local, "prepare_task", prepare)
@@ -168,11 +193,11 @@ def test_a_stopped_run_simulates_no_more_than_the_batch_under_way(monkeypatch):
     )  # fmt: skip
     planned, simulated = [], []
 
-    def prepare(task, point, name, parts, trials):  # each object's shard a batch of its own
+    def prepare(task, points, name, parts, trials):  # each object's shard a batch of its own
         planned.append(name)
         if len(planned) == len(config.objects):
             raise KeyboardInterrupt  # Ctrl-C with three batches handed to the simulation
-        return [], [name], {}
+        return [([], [name], {})]
 
     def simulate(self, jobs, done) -> float:
         while (job := jobs.get()) is not None:

@@ -142,7 +142,12 @@ def test_a_sweep_simulates_all_its_points_in_one_queue_of_one_structure(tmp_path
     assert "physics done" in manifest["milestones"]
     # the pool's wall is every point's: all three simulated in its one run_queue call
     assert len({entry["seconds"]["physics"] for entry in manifest["points"]}) == 1
-    assert all(entry["seconds"]["render"] > 0 for entry in manifest["points"])
+    # the points differ in h alone: each view rendered once, for point 0, and planned for all
+    # (their rows are those of the points run one after another, above)
+    assert [entry["seconds"].get("render", 0) > 0 for entry in manifest["points"]] == [
+        True, False, False
+    ]  # fmt: skip
+    assert all(entry["seconds"]["plan"] > 0 for entry in manifest["points"])
 
 
 def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):

@@ -80,7 +80,7 @@ def test_a_death_outside_the_planners_stops_the_run_and_says_where():
 
     point = SimpleNamespace(config=SimpleNamespace(methods=("denoun",)))
     isolation = worker_deaths.Isolation([point], Dies())
-    task = (0, "tube", None, [SimpleNamespace(trial=7), SimpleNamespace(trial=8)])
+    task = ((0,), "tube", None, [SimpleNamespace(trial=7), SimpleNamespace(trial=8)])
     with pytest.raises(WorkerDiedError) as raised:
         isolation.retry({3: task}, {3: (1, "render")}, deliver=None)
     assert str(raised.value) == (
@@ -143,12 +143,12 @@ def test_trials_are_prepared_here_only_where_no_plug_in_could_crash_the_run():
 def test_a_death_before_any_shard_began_is_not_blamed_on_a_trial():
     isolation = worker_deaths.Isolation([], SoloWorker(solo_tasks.keep, (), solo_tasks.work))
     with pytest.raises(WorkerDiedError, match="died as it started, before any trial"):
-        isolation.retry({0: (0, "tube", None, [])}, {}, deliver=None)
+        isolation.retry({0: ((0,), "tube", None, [])}, {}, deliver=None)
 
 
 def test_a_death_between_shards_sends_them_all_to_a_new_pool_until_it_repeats(capsys):
     isolation = worker_deaths.Isolation([], SoloWorker(solo_tasks.keep, (), solo_tasks.work))
-    left = {1: (0, "tube", None, [10, 11]), 2: (0, "tube", None, [12])}
+    left = {1: ((0,), "tube", None, [10, 11]), 2: ((0,), "tube", None, [12])}
     finished_only = {0: (7, "ik")}  # the dead process's last shard had come back
     for _ in range(worker_deaths.IDLE_DEATHS_BEFORE_STOP - 1):
         assert isolation.retry(left, finished_only, deliver=None) == left
@@ -159,19 +159,37 @@ def test_a_death_between_shards_sends_them_all_to_a_new_pool_until_it_repeats(ca
 
 def test_the_trials_left_are_the_shards_less_the_one_each_was_in():
     class Lives:
-        def run(self, task, number, name, parts, trials, methods):
-            return [{"trial": trials[0], "method": methods[0]}], [], {"plan": 1.0}
+        def run(self, task, points, name, parts, trials, methods):
+            assert len(points) == 1  # alone: one point at a time
+            return [
+                (
+                    [{"trial": trials[0], "method": methods[0], "point": points[0]}],
+                    [],
+                    {"plan": 1.0},
+                )
+            ]
 
     point = SimpleNamespace(config=SimpleNamespace(methods=("a", "b")))
-    isolation = worker_deaths.Isolation([point], Lives())
+    isolation = worker_deaths.Isolation([point, point], Lives())
     delivered = []
-    left = {0: (0, "tube", None, [10, 11, 12]), 1: (0, "tube", None, [20]), 2: (0, "x", None, [30])}
-    where = {0: (1, "plan"), 1: (-1, "start"), 5: (0, "plan")}  # 1: died building its scene
+    left = {
+        0: ((0,), "tube", None, [10, 11, 12]),
+        1: ((0,), "tube", None, [20]),
+        2: ((0,), "x", None, [30]),
+        3: ((0, 1), "x", None, [40, 41]),  # two points' shard: their views shared
+    }
+    where = {0: (1, "plan"), 1: (-1, "start"), 3: (0, "plan"), 5: (0, "plan")}  # 1: died building
     rest = isolation.retry(left, where, lambda *args: delivered.append(args))
-    assert rest == {0: (0, "tube", None, [10, 12]), 2: (0, "x", None, [30])}
-    assert [(d[1], [r["trial"] for r in d[2][0]], d[3]) for d in delivered] == [
-        ("tube", [11, 11], 1), ("tube", [20, 20], 1),
+    assert rest == {
+        0: ((0,), "tube", None, [10, 12]),
+        2: ((0,), "x", None, [30]),
+        3: ((0, 1), "x", None, [41]),
+    }
+    assert [(d[0], d[1], [r["trial"] for r in d[2][0]], d[3]) for d in delivered] == [
+        (0, "tube", [11, 11], 1), (0, "tube", [20, 20], 1),
+        (0, "x", [40, 40], 1), (1, "x", [40, 40], 1),
     ]  # fmt: skip
+    assert [r["point"] for r in delivered[3][2][0]] == [1, 1]  # each point's trial alone
     assert delivered[0][2][2] == {"plan": 2.0}  # both methods' seconds
 
 
