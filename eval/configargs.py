@@ -19,7 +19,7 @@ import types
 import typing
 from typing import Any, Literal, get_args, get_origin
 
-from eval.errors import ConfigValueError
+from eval.errors import ConfigValueError, RunConfigError
 
 NONE_WORDS = ("none", "null", "")
 # A piece after an item that has its own values (``tube#scale=2,mass=0.3``): one more of them.
@@ -58,6 +58,15 @@ def split_items(text: str) -> list[str]:
 
 
 _MOST_COMMAS_IN_A_PATH = 8  # bounds the look-ahead: a long list costs a few checks per item
+
+
+def assignment(item: str, flag: str, form: str) -> tuple[str, str]:
+    """A ``flag`` item ``NAME=VALUE`` as (field name, value text), dashes in the name read as
+    underscores; a missing ``=`` or value is refused, saying to write ``form``."""
+    name, sep, value = item.partition("=")
+    if not sep or not value.strip():
+        raise RunConfigError(f"{flag} {item!r}: write {form}")
+    return name.strip().replace("-", "_"), value
 
 
 def _path_end(pieces: list[str], start: int) -> int:

@@ -22,10 +22,7 @@ def parse_grid(items: list[str]) -> dict[str, list]:
     sweepable = [n for n in hints if n not in (*MACHINE_FIELDS, "backend")]
     grid: dict[str, list] = {}
     for item in items:
-        name, sep, values = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or not values.strip():
-            raise RunConfigError(f"--grid {item!r}: write NAME=V1,V2,...")
+        name, values = configargs.assignment(item, "--grid", "NAME=V1,V2,...")
         if name not in sweepable:
             hint = configargs.did_you_mean(name, sweepable) or f"; one of {', '.join(sweepable)}"
             raise RunConfigError(f"--grid {name!r}: not a sweepable run field{hint}")

@@ -45,10 +45,7 @@ def parse_space(items: list[str]) -> list[SearchSpace]:
     tunable = [n for n in hints if n not in untunable and not configargs.takes_several(hints[n])]
     spaces: dict[str, SearchSpace] = {}
     for item in items:
-        name, sep, spec = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or not spec.strip():
-            raise RunConfigError(f"--param {item!r}: write NAME=LO:HI or NAME=A,B,C")
+        name, spec = configargs.assignment(item, "--param", "NAME=LO:HI or NAME=A,B,C")
         if name in hints and configargs.takes_several(hints[name]) and name not in untunable:
             raise RunConfigError(
                 f"--param {name}: a field of several values cannot be tuned (Optuna draws one "
