@@ -38,22 +38,31 @@ def analyse(points: object, config: GraspConfig | None = None) -> Analysis:
     return Analysis(seg, estimate(seg.object_points, seg.plane, config.top_percentile))
 
 
-_last_analysis: tuple[np.ndarray, GraspConfig, Analysis] | None = None
+# The fields of GraspConfig that ``analyse`` reads (``segment`` and ``estimate``): configs equal
+# in them analyse a view alike, whatever their h, rules or gripper.
+ANALYSIS_FIELDS = (
+    "crop", "voxel_size", "plane_threshold", "ransac_iterations", "min_plane_fraction", "seed",
+    "min_object_points", "cluster_tolerance", "top_percentile",
+)  # fmt: skip
+
+_last_analysis: tuple[np.ndarray, tuple, Analysis] | None = None
 
 
 def _shared_analysis(points: object, config: GraspConfig) -> Analysis:
     """``analyse(points, config)``, the last one kept: the methods of one trial plan from the
-    same view (each from a copy of its own), and the analysis, a pure function of the points
-    and the config, is most of a built-in planner's time. The kept analysis is the built-ins'
-    alone; ``analyse`` itself always computes."""
+    same view (each from a copy of its own), as do a sweep's points that differ in h or the
+    rules, and the analysis, a pure function of the points and the config's
+    ``ANALYSIS_FIELDS``, is most of a built-in planner's time. The kept analysis is the
+    built-ins' alone; ``analyse`` itself always computes."""
     global _last_analysis
+    key = tuple(getattr(config, name) for name in ANALYSIS_FIELDS)
     if isinstance(points, np.ndarray) and _last_analysis is not None:
-        seen, seen_config, analysis = _last_analysis
-        if seen_config == config and seen.dtype == points.dtype and np.array_equal(seen, points):
+        seen, seen_key, analysis = _last_analysis
+        if seen_key == key and seen.dtype == points.dtype and np.array_equal(seen, points):
             return analysis
     analysis = analyse(points, config)
     if isinstance(points, np.ndarray):
-        _last_analysis = points.copy(), config, analysis
+        _last_analysis = points.copy(), key, analysis
     return analysis
 
 

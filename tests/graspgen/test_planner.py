@@ -248,3 +248,44 @@ def test_the_methods_of_one_view_share_its_analysis_and_a_new_view_gets_its_own(
     np.testing.assert_array_equal(fresh.position, alone["suzuki"].position)
     np.testing.assert_array_equal(fresh.closing, alone["suzuki"].closing)
     assert again.kind == "top"
+
+
+def test_the_analysis_reads_only_the_fields_it_is_shared_by():
+    from graspgen import planner
+
+    read = set()
+
+    class Watched:  # the config, noting each field the analysis reads
+        def __getattr__(self, name):
+            read.add(name)
+            return getattr(CONFIG, name)
+
+    view = scene_points([lying("box", (0.06, 0.03, 0.02), (0.5, 0.05), 0.4)], noise_seed=1)
+    graspgen.analyse(view, Watched())
+    assert read == set(planner.ANALYSIS_FIELDS)
+
+
+def test_configs_that_differ_in_h_or_the_rules_share_a_views_analysis(monkeypatch):
+    from graspgen import planner
+
+    calls = []
+    analyse = planner.analyse
+
+    def counted(points, config=None):
+        calls.append(config)
+        return analyse(points, config)
+
+    monkeypatch.setattr(planner, "analyse", counted)
+    monkeypatch.setattr(planner, "_last_analysis", None)
+    view = scene_points([lying("box", (0.06, 0.03, 0.02), (0.5, 0.05), 0.4)], noise_seed=1)
+    higher = CONFIG.replace(pregrasp_distance=0.3, axis_rule="literal", centroid_correction=False)
+    graspgen.plan(view.copy(), "denoun", CONFIG)
+    shared = graspgen.plan(view.copy(), "denoun", higher)
+    assert len(calls) == 1  # the second config's plan: the first's analysis
+    graspgen.plan(view.copy(), "denoun", CONFIG.replace(plane_threshold=0.012))
+    assert len(calls) == 2  # a field the analysis reads: its own
+    monkeypatch.setattr(planner, "_last_analysis", None)
+    alone = graspgen.plan(view.copy(), "denoun", higher)  # as if it had planned first
+    np.testing.assert_array_equal(shared.position, alone.position)
+    np.testing.assert_array_equal(shared.closing, alone.closing)
+    np.testing.assert_array_equal(shared.pregrasp, alone.pregrasp)
