@@ -47,7 +47,7 @@ def main() -> None:
     point.left = mine
     profile = cProfile.Profile()
     profile.enable()
-    for _ in plan_here(point):
+    for _ in plan_here([point]):
         pass
     profile.disable()
     if args.stats:

@@ -4,8 +4,6 @@ worker processes and a Ray cluster."""
 
 from __future__ import annotations
 
-import itertools
-import operator
 import os
 import sys
 import tempfile
@@ -17,15 +15,15 @@ from tqdm import tqdm
 from eval.backends import make_backend
 from eval.config import RunConfig
 from eval.errors import RunConfigError
-from eval.execution.batches import shards
+from eval.execution.batches import point_tasks
 from eval.execution.journal import RowJournal
 from eval.execution.points import Point, attach_backend, ordered, prepare_points
 from eval.execution.spawning import most_trials, plans_in_workers, process_count, start_workers
 from eval.progress import progress
 from eval.results.files import JOURNAL
 from eval.timer import Milestones, Timer
-from eval.trial.objects import prepare_objects, warn_fewer_poses
-from eval.trial.prepare import Pending, open_camera, prepare_trials, trial_specs
+from eval.trial.objects import objects_key, prepare_objects, warn_fewer_poses
+from eval.trial.prepare import Pending, open_camera, prepare_for_points, trial_specs
 from eval.trial.protocol import ProtocolConfig
 
 # What a run holds in memory until its rows are written (measured on a 42-column run, Python
@@ -139,8 +137,7 @@ def run_points(
                 run_in_processes(points, bar, processes, spawned, on_backend)
             else:
                 on_backend()
-                for point in points:
-                    _run_here(point, bar)
+                _run_here(points, bar)
             milestones.reach("physics done")
     finally:
         if spawned is not None:  # ends them if unused or the run failed before its pool took
@@ -152,28 +149,39 @@ def run_points(
     return points
 
 
-def _run_here(point: Point, bar) -> None:
-    """A point's trials planned and simulated in this process, handed on a shard at a time (so
-    a planner past its time limit on too many trials stops the run there, not an object later)."""
-    pending = []
-    for done, ready in plan_here(point):
-        point.add(done)
-        bar.update(len(done))
-        pending += ready
-    point.add(point.simulation.run(pending, bar))
+def _run_here(points: list[Point], bar) -> None:
+    """The points' trials planned in this process a shard at a time (so a planner past its
+    time limit on too many trials stops the run there, not an object later), those of points
+    that see them alike together; then each point's simulated."""
+    pending: list[list[Pending]] = [[] for _ in points]
+    for numbers, results in plan_here(points):
+        for number, (done, ready) in zip(numbers, results, strict=True):
+            points[number].add(done)
+            bar.update(len(done))
+            pending[number] += ready
+    for point, ready in zip(points, pending, strict=True):
+        point.add(point.simulation.run(ready, bar))
 
 
-def plan_here(point: Point) -> Iterator[tuple[list[dict], list[Pending]]]:
-    """Each shard of ``point.left`` planned in this process, as a worker plans it (a camera
-    kept open for an object's shards): its rows that ended before simulation, and its trials
-    to simulate."""
-    simulation, config = point.simulation, point.config
-    cut = shards(tuple(simulation.prepared), point.left)
-    for name, its_shards in itertools.groupby(cut, key=operator.itemgetter(0)):
-        item = simulation.prepared[name]
-        with open_camera(item) as camera:
-            for _, shard in its_shards:
-                yield prepare_trials(item, shard, config, simulation.protocol, point.timer, camera)
+def plan_here(points: list[Point]) -> Iterator[tuple[tuple[int, ...], list]]:
+    """Each task of the points' trials left (``point_tasks``: a shard, for the points that see
+    it alike) planned in this process as a worker plans it (a camera kept open for an object's
+    shards): the task's point numbers and, for each, its rows that ended before simulation
+    and its trials to simulate."""
+    camera, opened_for = None, None
+    try:
+        for numbers, name, _, shard in point_tasks(points):
+            lead = points[numbers[0]]
+            item = lead.simulation.prepared[name]
+            if opened_for != (objects_key(lead.config), name):
+                if camera is not None:
+                    camera.close()
+                camera, opened_for = open_camera(item), (objects_key(lead.config), name)
+            runs = [(points[n].config, points[n].timer) for n in numbers]
+            yield numbers, prepare_for_points(item, shard, runs, lead.simulation.protocol, camera)
+    finally:
+        if camera is not None:
+            camera.close()
 
 
 def warn_planner_errors(rows: list[dict]) -> dict[str, int]:

@@ -16,14 +16,13 @@ from collections.abc import Callable
 
 from tqdm import tqdm
 
-from eval.execution.batches import shards
+from eval.execution.batches import point_tasks
 from eval.execution.feeding import Batcher
 from eval.execution.host_worker import prepare_task, start_worker
 from eval.execution.points import Point
 from eval.execution.solo import SoloWorker
 from eval.execution.whereabouts import SpawnedWorkers, WatchedPool
 from eval.execution.worker_deaths import Isolation
-from eval.trial.prepare import same_views
 
 
 def run_in_processes(
@@ -45,7 +44,7 @@ def run_in_processes(
     (``host_wall``) and the physics wall time. A worker process that dies takes its pool with it:
     the trials it was in are prepared again alone (``worker_deaths``) and the rest in a new pool.
     """
-    tasks = dict(enumerate(_tasks(points)))
+    tasks = dict(enumerate(point_tasks(points)))
     initargs = [p.config for p in points], points[0].simulation.protocol
     start = time.perf_counter()
     where: dict[int, tuple[int, str]] = {}
@@ -112,23 +111,3 @@ def _prepare_in_pool(
             for number, result in zip(numbers, results, strict=True):
                 batches.add(number, name, result, len(trials))
     return left
-
-
-def _tasks(points: list[Point]) -> list[tuple]:
-    """The shards of every point's trials left, as tasks ``(point numbers, object, its parts,
-    trials)``: one task for the same shard of points with the same views (``same_views``: a
-    sweep over h or the crop box), whose trials are rendered once for all of them."""
-    tasks: list[list] = []
-    alike: dict[tuple, list[list]] = {}  # (object, shard) -> the tasks of that shard
-    for number, point in enumerate(points):
-        for name, shard in shards(tuple(point.simulation.prepared), point.left):
-            twins = alike.setdefault((name, tuple(shard)), [])
-            task = next(
-                (t for t in twins if same_views(points[t[0][0]].config, point.config)), None
-            )
-            if task is None:
-                task = [[], name, point.simulation.prepared[name].parts, shard]
-                twins.append(task)
-                tasks.append(task)
-            task[0].append(number)
-    return [(tuple(numbers), *rest) for numbers, *rest in tasks]

@@ -120,9 +120,18 @@ def test_objects_are_padded_in_structures_of_at_most_the_size_asked(tmp_path, mo
 
 
 def test_a_sweep_simulates_all_its_points_in_one_queue_of_one_structure(tmp_path, monkeypatch):
-    alone, together = tmp_path / "alone", tmp_path / "together"
+    alone, together, last = tmp_path / "alone", tmp_path / "together", tmp_path / "last"
     sweep = [*SWEEP, "--reps", "5"]  # 15 trials: shards for two workers
-    assert main([*sweep, "--out", str(alone), "--workers", "1"]) == 0  # point after point
+    assert main([*sweep, "--out", str(alone), "--workers", "1"]) == 0  # planned here
+    # the last point as a run of its own: views drawn and analysed for it alone
+    run = ["run", "--objects", "tube", "--poses", "1", "--reps", "5", "--h", "0.3"]
+    assert main([*run, "--workers", "1", "--out", str(last)]) == 0
+    own = _sorted(alone / "trials.parquet").query("point == 2").drop(columns=["point", "h"])
+    pandas.testing.assert_frame_equal(
+        own.reset_index(drop=True),
+        pd.read_parquet(last / "trials.parquet").sort_values(["trial", "method"])
+        .reset_index(drop=True),
+    )  # fmt: skip
     backend = _OnePool()
     monkeypatch.setattr(dispatch, "make_backend", lambda config: backend)
     assert main([*sweep, "--out", str(together), "--workers", "2"]) == 0
@@ -143,11 +152,12 @@ def test_a_sweep_simulates_all_its_points_in_one_queue_of_one_structure(tmp_path
     # the pool's wall is every point's: all three simulated in its one run_queue call
     assert len({entry["seconds"]["physics"] for entry in manifest["points"]}) == 1
     # the points differ in h alone: each view rendered once, for point 0, and planned for all
-    # (their rows are those of the points run one after another, above)
-    assert [entry["seconds"].get("render", 0) > 0 for entry in manifest["points"]] == [
-        True, False, False
-    ]  # fmt: skip
-    assert all(entry["seconds"]["plan"] > 0 for entry in manifest["points"])
+    # (in workers as here or in this process; their rows are the last point's run alone)
+    for planned in (manifest, json.loads((alone / "manifest.json").read_text())):
+        assert [entry["seconds"].get("render", 0) > 0 for entry in planned["points"]] == [
+            True, False, False
+        ]  # fmt: skip
+        assert all(entry["seconds"]["plan"] > 0 for entry in planned["points"])
 
 
 def test_a_different_grid_for_the_same_folder_is_refused(tmp_path, capsys):
