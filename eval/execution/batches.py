@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -22,15 +21,12 @@ from eval.config import (
 from eval.execution.spawning import SHARD_TRIALS
 from eval.timer import Timer
 from eval.trial.objects import PreparedObject
-from eval.trial.prepare import Pending, same_views
+from eval.trial.prepare import Pending
 from eval.trial.protocol import CHECKPOINTS, ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from eval.trial.verdict import SETTLING, HeldTest, classify, read_checkpoints
 from mjcf import scene
 from mjcf.padded import PaddedScenes, pad_in_groups
-
-if TYPE_CHECKING:
-    from eval.execution.points import Point
 
 
 def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str, list[TrialSpec]]]:
@@ -46,26 +42,6 @@ def shards(objects: tuple[str, ...], trials: list[TrialSpec]) -> list[tuple[str,
         ends = [*starts[1:], len(mine)] if mine else []
         cut += [(name, mine[a:b]) for a, b in zip(starts, ends, strict=True)]
     return cut
-
-
-def point_tasks(points: list[Point]) -> list[tuple]:
-    """The shards of every point's trials left, as tasks ``(point numbers, object, its parts,
-    trials)``: one task for the same shard of points with the same views (``same_views``: a
-    sweep over h or the crop box), whose trials are rendered once for all of them."""
-    tasks: list[list] = []
-    alike: dict[tuple, list[list]] = {}  # (object, shard) -> the tasks of that shard
-    for number, point in enumerate(points):
-        for name, shard in shards(tuple(point.simulation.prepared), point.left):
-            twins = alike.setdefault((name, tuple(shard)), [])
-            task = next(
-                (t for t in twins if same_views(points[t[0][0]].config, point.config)), None
-            )
-            if task is None:
-                task = [[], name, point.simulation.prepared[name].parts, shard]
-                twins.append(task)
-                tasks.append(task)
-            task[0].append(number)
-    return [(tuple(numbers), *rest) for numbers, *rest in tasks]
 
 
 def padded_scenes(

@@ -15,9 +15,8 @@ from tqdm import tqdm
 from eval.backends import make_backend
 from eval.config import RunConfig
 from eval.errors import RunConfigError
-from eval.execution.batches import point_tasks
 from eval.execution.journal import RowJournal
-from eval.execution.points import Point, attach_backend, ordered, prepare_points
+from eval.execution.points import Point, attach_backend, ordered, point_tasks, prepare_points
 from eval.execution.spawning import most_trials, plans_in_workers, process_count, start_workers
 from eval.progress import progress
 from eval.results.files import JOURNAL

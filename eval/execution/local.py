@@ -16,10 +16,9 @@ from collections.abc import Callable
 
 from tqdm import tqdm
 
-from eval.execution.batches import point_tasks
 from eval.execution.feeding import Batcher
 from eval.execution.host_worker import prepare_task, start_worker
-from eval.execution.points import Point
+from eval.execution.points import Point, point_tasks
 from eval.execution.solo import SoloWorker
 from eval.execution.whereabouts import SpawnedWorkers, WatchedPool
 from eval.execution.worker_deaths import Isolation

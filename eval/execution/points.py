@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from eval.backends import Backend
 from eval.config import RunConfig
-from eval.execution.batches import Simulation, padded_scenes
+from eval.execution.batches import Simulation, padded_scenes, shards
 from eval.execution.journal import RowJournal
 from eval.execution.object_workers import build_in_workers
 from eval.timer import Timer
@@ -22,7 +22,7 @@ from eval.trial.objects import (
     warn_fewer_poses,
     warn_skipped,
 )
-from eval.trial.prepare import trial_specs
+from eval.trial.prepare import same_views, trial_specs
 from eval.trial.protocol import ProtocolConfig
 from eval.trial.sampling import TrialSpec
 from eval.trial.time_limit import count_timeouts
@@ -135,3 +135,23 @@ def attach_backend(points: list[Point], backend: Backend) -> None:
         if key not in padded:
             padded[key] = padded_scenes(point.simulation.prepared, point.config, backend)
         point.simulation.backend, point.simulation.padded = backend, padded[key]
+
+
+def point_tasks(points: list[Point]) -> list[tuple]:
+    """The shards of every point's trials left, as tasks ``(point numbers, object, its parts,
+    trials)``: one task for the same shard of points with the same views (``same_views``: a
+    sweep over h or the crop box), whose trials are rendered once for all of them."""
+    tasks: list[list] = []
+    alike: dict[tuple, list[list]] = {}  # (object, shard) -> the tasks of that shard
+    for number, point in enumerate(points):
+        for name, shard in shards(tuple(point.simulation.prepared), point.left):
+            twins = alike.setdefault((name, tuple(shard)), [])
+            task = next(
+                (t for t in twins if same_views(points[t[0][0]].config, point.config)), None
+            )
+            if task is None:
+                task = [[], name, point.simulation.prepared[name].parts, shard]
+                twins.append(task)
+                tasks.append(task)
+            task[0].append(number)
+    return [(tuple(numbers), *rest) for numbers, *rest in tasks]

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from eval.config import RunConfig
-from eval.execution import batches, dispatch, feeding, host_worker, local, spawning, whereabouts
+from eval.execution import dispatch, feeding, host_worker, local, spawning, whereabouts
 from eval.execution.dispatch import run_points
+from eval.execution.points import point_tasks
 from eval.execution.whereabouts import Whereabouts
 from eval.timer import Timer
 from eval.trial import objects
@@ -89,7 +90,7 @@ def test_a_shard_is_one_task_for_the_points_that_see_its_trials_alike():
     points.append(  # the first point's trials less one (resumed): another shard
         SimpleNamespace(config=configs[0], left=trials[1:], simulation=points[0].simulation)
     )
-    tasks = batches.point_tasks(points)
+    tasks = point_tasks(points)
     assert [numbers for numbers, *_ in tasks] == [(0, 1, 4), (2,), (3,), (5,)]
     assert all(name == "tube" for _, name, _, _ in tasks)
     assert [len(shard) for *_, shard in tasks] == [len(trials)] * 3 + [len(trials) - 1]
