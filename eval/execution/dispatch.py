@@ -171,11 +171,11 @@ def plan_here(points: list[Point]) -> Iterator[tuple[tuple[int, ...], list]]:
     try:
         for numbers, name, _, shard in point_tasks(points):
             lead = points[numbers[0]]
-            item = lead.simulation.prepared[name]
-            if opened_for != (objects_key(lead.config), name):
+            item, scene = lead.simulation.prepared[name], (objects_key(lead.config), name)
+            if opened_for != scene:
                 if camera is not None:
                     camera.close()
-                camera, opened_for = open_camera(item), (objects_key(lead.config), name)
+                camera, opened_for = open_camera(item), scene
             runs = [(points[n].config, points[n].timer) for n in numbers]
             yield numbers, prepare_for_points(item, shard, runs, lead.simulation.protocol, camera)
     finally:
