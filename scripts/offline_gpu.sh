@@ -56,6 +56,10 @@
 #                                      10,020-row run with each flag set of RUN_FLAGS (as bench
 #                                      reads them), interleaved, this tree's code; the runs'
 #                                      files in LOGS/flags.tar
+#   scripts/offline_gpu.sh both [LOGS] there, after bench, in a call of its own: PARITY (334)
+#                                      reps through both backends on this host (the same
+#                                      trials, each run's wall and manifest, `graspeval compare`
+#                                      of their rows), the files in LOGS/parity.tar
 #   scripts/offline_gpu.sh dataset [LOGS] there, last, with .gpu3/ copied over: this machine's
 #                                      object cache (the hulls and poses of the pybullet wheel's
 #                                      1,000 objects, so the run finds it warm), then `graspeval
@@ -208,12 +212,25 @@ parity() {  # IMPL REPS: the same `run --reps REPS` through mjx (IMPL) and cpu o
   local impl=$1 reps=$2 cpu=/tmp/parity_cpu_$2
   run "parity_$impl" --mjx-impl "$impl" --reps "$reps"
   if [[ ! -e $cpu/trials.parquet ]]; then  # one cpu run serves both implementations
-    timed "parity_cpu_$reps" python3 -m eval.cli run --backend cpu --workers "$workers" \
-      --reps "$reps" --out "$cpu"
-    cp "$cpu/trials.parquet" "$logs/parity_cpu_$reps.trials.parquet" 2>/dev/null || true
+    timed "parity_cpu_$reps" python3 "$root/scripts/bench_outside.py" run --backend cpu \
+      --workers "$workers" --reps "$reps" --out "$cpu"
+    local file
+    for file in manifest.json trials.parquet; do
+      cp "$cpu/$file" "$logs/parity_cpu_$reps.$file" 2>/dev/null || true
+    done
   fi
   timed "parity_compare_$impl" python3 -m eval.cli compare "$cpu" "/tmp/parity_$impl" \
     --json "$logs/parity_compare_$impl.json"
+}
+
+both() {  # after bench, in a call of its own: PARITY (334) reps through both backends on this
+  # host, the same trials (the mjx run, then the cpu run, each with its manifest, and their
+  # comparison), the files in LOGS/parity.tar (a call brings back 8 files)
+  begin "$@"
+  install_warp
+  parity warp "${PARITY:-334}"
+  (cd "$logs" && tar --remove-files -cf parity.tar parity_*)
+  log "both done in $((SECONDS - start)) s"
 }
 
 run() {  # NAME FLAGS...: one `graspeval run --backend mjx`, its manifest and rows kept; afresh
@@ -385,9 +402,10 @@ case ${1:-} in
   baseline-run) baseline_run "${2:-}" ;;
   ab) ab "${2:-}" ;;
   flags) flags "${2:-}" ;;
+  both) both "${2:-}" ;;
   dataset) dataset "${2:-}" ;;
   *) echo "usage: scripts/offline_gpu.sh stage | host [LOGS] | kernels [LOGS] | warp [LOGS] |" \
        "bench [LOGS] | save-kernels [LOGS] | baseline COMMIT | baseline-run [LOGS] |" \
-       "ab [LOGS] | flags [LOGS] | dataset [LOGS]" >&2
+       "ab [LOGS] | flags [LOGS] | both [LOGS] | dataset [LOGS]" >&2
      exit 2 ;;
 esac
