@@ -6,7 +6,10 @@ solves the IK of real trials of the tube, rolls each out in C MuJoCo to the mome
 has closed, and saves the compiled model (.mjb) with those states and the controls that follow
 (lift, transport, hold: the object in hand, the contact-rich part); ``--run DIR`` (on the GPU
 host) tiles them to each batch size and times ``--steps`` physics steps of each backend.
-Prints JSON with the device.
+Prints JSON with the device. ``--runs CPU_RUN MJX_RUN``: two ``graspeval run`` folders of the same
+trials (e.g. ``offline_gpu.sh both``'s) set side by side, end to end: each run's trials' wall and
+rows a second, the host's planning rate, the pool's world steps a trial step, world and trial
+steps a second and GPU busy share, and the ratio (``graspeval compare``'s speed section).
 """
 
 from __future__ import annotations
@@ -182,7 +185,18 @@ def main() -> None:
     parser.add_argument("--cpu-trials", type=int, default=256, help="trials for the cpu backend")
     parser.add_argument("--graph-mode", help="warp CUDA graph mode (WARP, WARP_STAGED, ...)")
     parser.add_argument("--no-raw", action="store_true", help="skip the raw mjx.step ceiling")
+    parser.add_argument(
+        "--runs",
+        nargs=2,
+        type=Path,
+        metavar=("CPU_RUN", "MJX_RUN"),
+        help="two run folders of the same trials: their speeds side by side",
+    )
     args = parser.parse_args()
+    if args.runs:
+        from eval.reports.compare import compare_runs
+
+        print(json.dumps(compare_runs(*args.runs)["speed"], indent=2))
     if args.prepare:
         prepare(args.prepare, args.trials)
     if args.run:

@@ -229,7 +229,7 @@ class MjxBackend:
         import jax
 
         devices = jax.devices()
-        self.stats.device = str(devices[0])
+        self.stats.device, self.stats.device_kind = str(devices[0]), devices[0].device_kind
         self.stats.deterministic = not (self.impl == "warp" and devices[0].platform == "gpu")
         return devices
 

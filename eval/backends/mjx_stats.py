@@ -14,6 +14,7 @@ class MjxStats:
 
     impl: str = ""
     device: str = ""
+    device_kind: str = ""  # the device's model, as JAX names it ("NVIDIA H100 80GB HBM3", "cpu")
     compiles: int = 0
     shapes: list[tuple[int, int]] = field(default_factory=list)
     world_steps: int = 0  # physics steps of all worlds, padding included

@@ -7,7 +7,8 @@ The runs must be of the same trials: their configs may differ only in where and 
 (the backend, its implementation and the machine fields), and rows are matched on what defines
 a trial (object, resting pose, repetition, seed; and the sweep point, for two sweeps of one
 grid, compared point by point), never on a trial counter. Being the same trials, the two runs'
-outcomes are paired: McNemar's exact test weighs the trials whose outcome changed.
+outcomes are paired: McNemar's exact test weighs the trials whose outcome changed. Where both
+folders have manifests, their speeds are set side by side (``eval.reports.speed``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import pandas as pd
 
 from eval.config import changed_fields, identity
 from eval.errors import CompareError
+from eval.reports.speed import compare_speed, run_speed, speed_markdown
 from eval.results import percent_cell, rate_entry
 from eval.results.files import SWEEP_INDEX, read_json, read_trials, unfinished
 from eval.results.stats import fisher_p, mcnemar_p
@@ -154,6 +156,7 @@ def compare_runs(folder_a: Path, folder_b: Path) -> dict:
             f"{o}/{m}": _rates(part)
             for (o, m), part in joined.groupby(["object", "method"], sort=False)
         },
+        "speed": compare_speed(run_speed(folder_a, a), run_speed(folder_b, b)),
     }
 
 
@@ -187,4 +190,6 @@ def markdown(comparison: dict) -> str:
         "outcomes are paired: McNemar's exact test weighs the trials that succeeded in one run "
         "only; Fisher's exact test, beside it, treats the runs as independent samples.",
     ]
+    if comparison.get("speed"):
+        lines += ["", "## Speed", "", *speed_markdown(comparison["speed"])]
     return "\n".join(lines) + "\n"

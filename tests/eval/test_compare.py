@@ -11,7 +11,7 @@ import pytest
 
 from eval.cli import EXIT_USER_ERROR, main
 from eval.errors import CompareError
-from eval.reports.compare import compare_runs
+from eval.reports.compare import compare_runs, markdown
 
 NONE = math.nan
 
@@ -203,3 +203,67 @@ def test_a_sweep_against_a_run_or_another_grid_is_refused(tmp_path, runs):
         compare_runs(a, runs[0])
     with pytest.raises(CompareError, match=r"sweep different grids: h=0\.2,0\.3 and h=0\.2,0\.25$"):
         compare_runs(a, b)
+
+
+CPU_HOST = {"platform": "Linux-x86_64", "cpu": "Intel(R) Xeon(R) Processor", "cores": 16}
+
+
+def _timed(folder: Path, backend: dict, machine: dict = CPU_HOST, **record) -> None:
+    """A manifest of a run of the fixture's trials that took the milestones in ``record``."""
+    config = {"objects": ["tube"], "seed": 0, "backend": backend["name"]}
+    manifest = {"config": config, "backend": backend, "machine": machine, **record}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+POOL = {
+    "name": "mjx", "device": "cuda:0", "device_kind": "NVIDIA H100 80GB HBM3",
+    "trial_steps": 600, "pool_seconds": 1.5, "world_steps_per_trial_step": 1.07,
+    "world_steps_per_second": 428, "gpu_busy": 0.84,
+}  # fmt: skip
+
+
+def test_runs_timed_on_one_host_are_set_side_by_side(runs):
+    _timed(runs[0], {"name": "cpu"}, milestones={"all trials planned": 2.0, "physics done": 3.5})
+    _timed(
+        runs[1], POOL, resumed_rows=2, milestones={"all trials planned": 0.8, "physics done": 1.2}
+    )
+    speed = compare_runs(*runs)["speed"]
+    # A: its 7 rows in 3.5 s, planned in 2.0; B: 8 rows, 2 of them resumed, in 1.2 s
+    assert speed["a"]["rows_per_second"] == 2.0 and speed["a"]["planned_rows_per_second"] == 3.5
+    assert speed["b"]["rows"] == 6 and speed["b"]["rows_per_second"] == 5.0
+    assert speed["b"]["trial_steps_per_second"] == 400  # 600 trial steps in the pool's 1.5 s
+    assert speed["b"]["device"] == "NVIDIA H100 80GB HBM3" and speed["b"]["gpu_busy"] == 0.84
+    assert speed["b_over_a"] == 2.5 and speed["same_host"]
+    printed = markdown(compare_runs(*runs))
+    assert (
+        "| B | mjx | NVIDIA H100 80GB HBM3 | 6 | 1.2 | 5.0 | 7.5 | 1.07 | 428 | 400 | 0.84 |"
+        in printed
+    )
+    assert "B simulated 2.5x A's rows a second, on one kind of host (Intel(R) Xeon(R)" in printed
+
+
+def test_runs_timed_on_other_hosts_are_said_to_be_so(runs):
+    _timed(runs[0], {"name": "cpu"}, milestones={"physics done": 3.5})
+    _timed(runs[1], POOL, {**CPU_HOST, "cores": 2}, milestones={"physics done": 1.0})
+    comparison = compare_runs(*runs)
+    assert not comparison["speed"]["same_host"]
+    assert "on different hosts: not the backends' ratio alone" in markdown(comparison)
+
+
+def test_runs_without_milestones_are_compared_without_speeds(runs):
+    _timed(runs[0], {"name": "cpu"}, milestones={"physics done": 3.5})
+    _timed(runs[1], POOL)  # a manifest from before the milestones
+    comparison = compare_runs(*runs)
+    assert comparison["speed"] is None and "## Speed" not in markdown(comparison)
+
+
+def test_a_sweeps_speed_counts_the_rows_of_the_points_it_ran(tmp_path):
+    grid = {"h": [0.2, 0.3]}
+    a = _sweep(tmp_path / "a", grid, ["success", "dropped"])
+    b = _sweep(tmp_path / "b", grid, ["success", "success"])
+    done = {"physics done": 2.0}
+    _timed(a, {"name": "cpu"}, milestones=done, points=[{"point": 0}, {"point": 1}])
+    # b resumed: point 0 was written before, point 1 ran with none of its rows resumed
+    _timed(b, POOL, milestones=done, points=[{"point": 1, "resumed_rows": 0}])
+    speed = compare_runs(a, b)["speed"]
+    assert (speed["a"]["rows"], speed["b"]["rows"]) == (2, 1) and speed["b_over_a"] == 0.5

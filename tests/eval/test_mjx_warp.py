@@ -226,6 +226,9 @@ def test_a_short_run_on_warp_gives_the_rows_of_the_cpu_backend(monkeypatch):
     assert len(pools) == 1 and timer.backend["pool_widths"][0] == 2  # both objects together
     assert timer.backend["impl"] == "warp" and timer.backend["overflowed_trials"] == 0
     assert timer.backend["graph_mode"] == "native" and timer.backend["compiles"] == 0
+    import jax
+
+    assert timer.backend["device_kind"] == jax.devices()[0].device_kind  # the card, for speeds
 
 
 @pytest.fixture(scope="module")
