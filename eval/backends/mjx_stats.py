@@ -46,9 +46,13 @@ class MjxStats:
     def note_feed_host(self, seconds: float, taking: float, parts: dict[str, float]) -> None:
         """``feed_host_seconds``: of the ``seconds`` until the last batch came, ``taking`` spent
         taking batches and ``parts`` in the pools' parts (``WorldPool.host_seconds``)."""
-        split = {"taking batches": taking, **parts}
-        split["the loop's rest"] = seconds - sum(split.values())
-        self.feed_host_seconds = {part: round(value, 3) for part, value in split.items()}
+        split = {
+            part: round(value, 3) for part, value in {"taking batches": taking, **parts}.items()
+        }
+        # the rest from the rounded parts, so that they add up to ``seconds`` as the manifest
+        # says them (seven parts each rounded apart could miss it by 3.5 ms)
+        split["the loop's rest"] = round(seconds - sum(split.values()), 3)
+        self.feed_host_seconds = split
 
     def add_gpu_seconds(self, blocks: list[tuple[float, float]]) -> None:
         """Adds the GPU seconds of ``blocks`` ((seconds into the physics it was queued, its GPU

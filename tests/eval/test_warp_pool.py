@@ -125,7 +125,7 @@ def test_trials_moved_into_new_worlds_mid_way_carry_on_as_if_never_moved(
     assert [entry[5] for entry in timeline] == [0.0] * len(timeline)
     feeding = backend.stats.feed_host_seconds
     assert {"taking batches", "loading trials", "queueing blocks", "reading out"} <= set(feeding)
-    assert sum(feeding.values()) == pytest.approx(backend.stats.fed_seconds, abs=2e-3)
+    assert sum(feeding.values()) == pytest.approx(backend.stats.fed_seconds, abs=1e-9)
     assert min(feeding.values()) >= -1e-3
 
 
@@ -303,6 +303,18 @@ def test_the_timeline_sums_the_gpu_seconds_of_the_blocks_queued_by_each_entry():
     stats.add_gpu_seconds([(0.5, 0.2), (1.0, 0.3), (1.7, 0.4), (3.6, 0.5)])
     assert [entry[5] for entry in stats.timeline] == [0.5, 0.9, 0.9]
     assert stats.gpu_seconds == pytest.approx(1.4)
+
+
+def test_the_feeds_host_seconds_add_up_to_its_seconds_as_the_manifest_says_them():
+    from eval.backends.mjx_stats import MjxStats
+
+    stats = MjxStats()
+    # four parts of 100.4 ms each, said as 0.100 s: the rest is what those leave of the 1.000 s
+    parts = {"loading trials": 0.1004, "queueing blocks": 0.1004, "reading out": 0.1004}
+    stats.note_feed_host(1.0, 0.1004, parts)
+    assert stats.feed_host_seconds["taking batches"] == 0.1
+    assert stats.feed_host_seconds["the loop's rest"] == 0.6
+    assert sum(stats.feed_host_seconds.values()) == pytest.approx(1.0, abs=1e-9)
 
 
 def test_the_width_fits_the_work_to_a_quantum_and_sets_grow_twofold():
