@@ -99,6 +99,7 @@ def _tune(args: argparse.Namespace) -> int:
         args.storage,
         held_out=args.held_out,
         held_out_seed=args.held_out_seed,
+        batch=args.batch,
     )
     print(
         f"best of {best['trials']} study trials (number {best['best_trial']}): "
@@ -171,6 +172,15 @@ def _tune_flags(tune: argparse.ArgumentParser) -> None:
         help="a tuned run field: a range (float/int) or choices; repeat for more",
     )
     tune.add_argument("--budget", type=int, default=20, help="study trials in all (default: 20)")
+    tune.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="K",
+        help="study trials asked of the sampler together and run together, as a sweep's points "
+        "are: one set of workers, each view drawn and analysed once, on MJX one pool of worlds "
+        "(default: 1)",
+    )
     tune.add_argument("--method", default=None, help="method to maximise (default: the first)")
     tune.add_argument("--storage", default=None, help="Optuna storage URL (default: SQLite in OUT)")
     tune.add_argument(

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 from pathlib import Path
 
 from eval import configargs
 from eval.config import MACHINE_FIELDS, TRIAL_FIELDS, RunConfig, RunConfigError, changed_fields
+from eval.progress import progress
 from eval.results.files import refuse_other_kind, unclaimed_on_failure
 from eval.results.stats import mcnemar_p
 from eval.results.summary import rate_entry
@@ -144,19 +146,23 @@ def tune(
     protocol: ProtocolConfig | None = None,
     held_out: bool = True,
     held_out_seed: int | None = None,
+    batch: int = 1,
 ) -> dict:
-    """Runs study trials until ``budget`` of them are complete, then (``held_out``) the best
+    """Runs study trials until ``budget`` of them are complete, ``batch`` at a time (asked of
+    the sampler together and run together: see ``_evaluate``), then (``held_out``) the best
     parameters and the run's own values on held-out trials drawn from ``held_out_seed``
     (default: the run's seed + 1); returns what ``best.json`` holds.
 
     Raises:
-        RunConfigError: a budget under 1, a held-out seed that is negative or the run's own
+        RunConfigError: a budget or batch under 1, a held-out seed that is negative or the run's own
             (its trials are the tuning ones), a storage that cannot be opened, or a study of
             another config, search space or method in that storage (resuming it would mix two
             studies' trials).
     """
     if budget < 1:
         raise RunConfigError(f"--budget must be at least 1 study trial, got {budget}")
+    if batch < 1:
+        raise RunConfigError(f"--batch must be at least 1 study trial, got {batch}")
     held_out_seed = base.seed + 1 if held_out_seed is None else held_out_seed
     if held_out_seed < 0 or held_out_seed == base.seed:
         raise RunConfigError(
@@ -166,51 +172,59 @@ def tune(
     import optuna
     from sqlalchemy.exc import SQLAlchemyError
 
-    from eval.execution.dispatch import run_trials
     from graspgen.planners import failure_line
 
     if method not in base.methods:
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
     check_space(base, spaces)
     refuse_other_kind(out, "study")
-    # A study trial that fails is logged by Optuna as a warning with its traceback; the failure
+    # A study trial told failed is logged by Optuna as a warning (with its traceback); the failure
     # reaches the user anyway (a run's one line, or a bug's traceback), so once, not twice.
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     with unclaimed_on_failure(out, ("study.db",), kept=lambda: False):  # opened, not run
         out.mkdir(parents=True, exist_ok=True)
         url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
+        # asked several at once, the sampler counts the ones still running as middling results,
+        # so a batch's parameter sets spread rather than pile up (an "experimental" argument
+        # since Optuna 2.8, its interface unchanged in the range pinned)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            sampler = optuna.samplers.TPESampler(seed=base.seed, constant_liar=batch > 1)
         try:
             study = optuna.create_study(
                 study_name=study_name,
                 storage=url,
                 direction="maximize",
                 load_if_exists=True,
-                sampler=optuna.samplers.TPESampler(seed=base.seed),
+                sampler=sampler,
             )
         except (SQLAlchemyError, ImportError) as error:  # a bad URL, a missing driver, a
             reason = failure_line(error)  # damaged file
             raise RunConfigError(f"study storage {url}: cannot be opened ({reason})") from None
         _claim(study, base, spaces, method)
 
-    def objective(trial: optuna.Trial) -> float:
-        values = {}
-        for space in spaces:
-            if space.choices:
-                values[space.name] = trial.suggest_categorical(space.name, list(space.choices))
-            elif isinstance(space.low, int):
-                values[space.name] = trial.suggest_int(space.name, space.low, space.high)
-            else:
-                values[space.name] = trial.suggest_float(space.name, space.low, space.high)
-        config = dataclasses.replace(base, methods=(method,), **values)
-        rows, _ = run_trials(config, protocol)
-        successes = _successes(rows)
-        trial.set_user_attr("successes", sum(successes.values()))
-        trial.set_user_attr("trials", len(successes))
-        return sum(successes.values()) / len(successes)
-
     done = sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
-    if done < budget:
-        study.optimize(objective, n_trials=budget - done, show_progress_bar=True)
+    with progress(total=budget, desc="study trials", unit="trial") as bar:
+        bar.update(done)
+        while done < budget:
+            asked = [study.ask() for _ in range(min(batch, budget - done))]
+            configs = [
+                dataclasses.replace(base, methods=(method,), **_suggest(trial, spaces))
+                for trial in asked
+            ]
+            try:
+                results = _evaluate(configs, protocol)
+            except BaseException:  # stopped or failed: no value to tell, the study goes on later
+                for trial in asked:
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                raise
+            for trial, rows in zip(asked, results, strict=True):
+                successes = _successes(rows)
+                trial.set_user_attr("successes", sum(successes.values()))
+                trial.set_user_attr("trials", len(successes))
+                study.tell(trial, sum(successes.values()) / len(successes))
+            done += len(asked)
+            bar.update(len(asked))
     chosen = study.best_trial
     best = {
         "value": study.best_value,
@@ -225,6 +239,30 @@ def tune(
     (out / "best.json").write_text(json.dumps(best, indent=2))
     study.trials_dataframe().to_csv(out / "study_trials.csv", index=False)
     return best
+
+
+def _suggest(trial, spaces: list[SearchSpace]) -> dict:
+    """The values the sampler draws for ``trial`` (an ``optuna.Trial``) from each space."""
+    values = {}
+    for space in spaces:
+        if space.choices:
+            values[space.name] = trial.suggest_categorical(space.name, list(space.choices))
+        elif isinstance(space.low, int):
+            values[space.name] = trial.suggest_int(space.name, space.low, space.high)
+        else:
+            values[space.name] = trial.suggest_float(space.name, space.low, space.high)
+    return values
+
+
+def _evaluate(configs: list[RunConfig], protocol: ProtocolConfig | None) -> list[list[dict]]:
+    """Each config's rows. Run together, as a sweep's points are (one set of workers, one
+    backend: on MJX one pool of worlds; each view drawn and analysed once for the configs that
+    see their trials alike); on Ray one after another."""
+    from eval.execution import dispatch
+
+    if configs[0].ray:
+        return [dispatch.run_trials(config, protocol)[0] for config in configs]
+    return [point.ordered() for point in dispatch.run_points(configs, protocol)]
 
 
 def _successes(rows: list[dict]) -> dict[int, bool]:
@@ -244,16 +282,13 @@ def _held_out(
     """The best parameters and the run's own values on held-out trials (those of ``seed``),
     with McNemar's exact paired test; kept in the study, so a resumed study whose best and
     held-out seed have not changed does not run them again."""
-    from eval.execution.dispatch import run_trials
-
     chosen = study.best_trial.number
     stored = study.user_attrs.get("held_out")
     if stored is not None and (stored["best_trial"], stored["seed"]) == (chosen, seed):
         return stored
     fresh = dataclasses.replace(base, methods=(method,), seed=seed)
     own = {space.name: getattr(base, space.name) for space in spaces}
-    best, _ = run_trials(dataclasses.replace(fresh, **study.best_params), protocol)
-    ours, _ = run_trials(fresh, protocol)
+    best, ours = _evaluate([dataclasses.replace(fresh, **study.best_params), fresh], protocol)
     best_won, ours_won = _successes(best), _successes(ours)
     paired = best_won.keys() & ours_won.keys()
     held = {

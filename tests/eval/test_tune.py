@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from eval.cli import main
@@ -92,23 +93,25 @@ def test_the_best_and_the_runs_own_values_are_checked_on_held_out_trials(
                for line in text.splitlines())  # fmt: skip
     # resumed with its budget spent, the same best and held-out seed: nothing runs again
     tune = ["tune", *trials, "--param", "h=0.2:0.3", "--budget", "2", "--seed", "3"]
-    monkeypatch.setattr(dispatch, "run_trials", lambda *a, **k: pytest.fail("ran trials again"))
+    for runs in ("run_trials", "run_points"):
+        monkeypatch.setattr(dispatch, runs, lambda *a, **k: pytest.fail("ran trials again"))
     assert main([*tune, "--held-out-seed", "4", "--out", str(out)]) == 0
     assert json.loads((out / "best.json").read_text()) == best
-    # another held-out seed is another check: run on that seed's trials
+    # another held-out seed is another check: the best and the own values run together on that
+    # seed's trials
     seeds = []
 
     class RanTrialsError(Exception):
         pass
 
-    def record(config, *args, **kwargs):
-        seeds.append(config.seed)
+    def record(configs, *args, **kwargs):
+        seeds.append([config.seed for config in configs])
         raise RanTrialsError
 
-    monkeypatch.setattr(dispatch, "run_trials", record)
+    monkeypatch.setattr(dispatch, "run_points", record)
     with pytest.raises(RanTrialsError):
         main([*tune, "--held-out-seed", "9", "--out", str(out)])
-    assert seeds == [9]
+    assert seeds == [[9, 9]]
 
 
 def test_a_study_reports_its_trials_ranked_with_their_counts_and_a_figure_a_field(tmp_path):
@@ -182,6 +185,53 @@ def test_a_budget_under_one_is_refused_in_one_line(tmp_path, capsys, budget):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--budget must be at least 1" in err[0]
     assert not (tmp_path / "x").exists()  # refused before any study or trial
+
+
+def test_a_batch_under_one_is_refused_in_one_line(tmp_path, capsys):
+    assert main([*TUNE, "--batch", "0", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--batch must be at least 1 study trial, got 0" in err[0]
+    assert not (tmp_path / "x").exists()  # refused before any study or trial
+
+
+def test_study_trials_asked_together_run_together_as_each_would_alone(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from eval.execution import dispatch
+
+    together, run_points = [], dispatch.run_points
+
+    def kept(configs, *args, **kwargs):
+        points = run_points(configs, *args, **kwargs)
+        pairs = zip(configs, points, strict=True)
+        together.append([(config.h, config.tool_point, point.ordered()) for config, point in pairs])
+        return points
+
+    monkeypatch.setattr(dispatch, "run_points", kept)
+    # held at full effort by its palm the EZGripper wraps the duct tape; by its fingertips not
+    trials = ["--objects", "duct_tape", "tube", "--poses", "1", "--reps", "2", "--hold-force", "1"]
+    out = tmp_path / "t"
+    assert main(["tune", *trials, "--param", "h=0.15:0.35", "--param",
+                 "tool_point=palm,fingertips", "--budget", "3", "--batch", "2",
+                 "--out", str(out)]) == 0  # fmt: skip
+    # two study trials, then the budget's last, then the best and the own values held out
+    assert [len(ran) for ran in together] == [2, 1, 2]
+    asked = [entry for ran in together[:2] for entry in ran]
+    study = pd.read_csv(out / "study_trials.csv")
+    assert study["params_h"].tolist() == [h for h, _, _ in asked]
+    assert study["params_tool_point"].tolist() == [tool for _, tool, _ in asked]
+    told = study["user_attrs_successes"].tolist()
+    assert len(set(told)) > 1  # study trials told apart: each value must be its own trials'
+    for (h, tool, rows), successes in zip(asked, told, strict=True):
+        folder = tmp_path / f"h{h}"
+        flags = ["--methods", "denoun", "--h", repr(h), "--tool-point", tool]
+        assert main(["run", *trials, *flags, "--out", str(folder)]) == 0
+        alone = pd.read_parquet(folder / "trials.parquet")
+        assert [r["outcome"] for r in rows] == alone["outcome"].tolist()
+        assert successes == (alone["outcome"] == "success").sum()
+        # where each object ended (m): the same simulation, not only the same verdict
+        moved = [r["object_z_moved"] for r in rows]
+        np.testing.assert_array_equal(moved, alone["object_z_moved"].to_numpy())
 
 
 @pytest.mark.parametrize("seed", ["0", "-1"])
