@@ -20,6 +20,9 @@ from eval.results.files import read_json
 TRIALS_DONE = "physics done"  # the milestone that ends a run's trials (``eval.timer``)
 PLANNED = "all trials planned"  # the milestone by which the host had planned every trial
 POOL_FIGURES = ("world_steps_per_trial_step", "world_steps_per_second", "gpu_busy")
+# The table's columns after each run's rows and trials' wall and rate, in order.
+COLUMNS = ("planned_rows_per_second", "world_steps_per_trial_step", "world_steps_per_second",
+           "trial_steps_per_second", "gpu_busy")  # fmt: skip
 # The machine entries two runs must share to be timed on one host (``eval.results.manifest``).
 HOST_FIELDS = ("platform", "cpu", "cores")
 
@@ -87,8 +90,7 @@ def speed_markdown(speed: dict) -> list[str]:
     ]
     for side in "ab":
         run = speed[side]
-        cells = [run.get(key) for key in ("planned_rows_per_second", *POOL_FIGURES[:2])]
-        cells += [run.get("trial_steps_per_second"), run.get("gpu_busy")]
+        cells = [run.get(column) for column in COLUMNS]
         lines.append(
             f"| {side.upper()} | {run['backend']} | {run['device'] or ''} | {run['rows']} | "
             f"{run['seconds']:.1f} | {run['rows_per_second']:.1f} | "
