@@ -178,8 +178,9 @@ def tune(
         raise RunConfigError(f"--method {method!r} is not among --methods {base.methods}")
     check_space(base, spaces)
     refuse_other_kind(out, "study")
-    # A study trial told failed is logged by Optuna as a warning (with its traceback); the failure
-    # reaches the user anyway (a run's one line, or a bug's traceback), so once, not twice.
+    # Optuna's own log lines (a study created in its storage, a trial told twice) would break
+    # into the progress bars; a failed study trial reaches the user as the run's one line (or a
+    # bug's traceback), told to the study without one (ask and tell log no failure).
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     with unclaimed_on_failure(out, ("study.db",), kept=lambda: False):  # opened, not run
         out.mkdir(parents=True, exist_ok=True)
